@@ -1,0 +1,331 @@
+"""Configuration of the simulated satellite, its orbit, sensors and episode.
+
+:class:`SatelliteConfig` holds the paper's satellite (PHYSICS.md §2) as
+defaults.  It is validated when it is built: every bad value raises
+``ValueError`` naming the field and the value.  Field names are public:
+``gymnasium.make(env_id, **fields)`` passes them straight through.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from dataclasses import dataclass, field, fields
+from typing import Optional
+
+__all__ = [
+    "DomainRandomization",
+    "SatelliteConfig",
+    "EARTH_MU",
+    "EARTH_RADIUS",
+    "EARTH_ROTATION_RATE",
+    "ONE_DAY",
+]
+
+#: Earth's gravitational parameter, m^3/s^2.
+EARTH_MU = 3.986004418e14
+#: Earth's equatorial radius, m (an orbit must clear it).
+EARTH_RADIUS = 6.378137e6
+#: Earth's sidereal rotation rate, rad/s (tilted-dipole field model).
+EARTH_ROTATION_RATE = 7.2921159e-5
+#: One day, s: the paper plots one day of its 100-orbit runs.
+ONE_DAY = 86400.0
+
+FIELD_MODELS = ("dipole", "tilted_dipole", None)
+
+
+def _bad(name, value, why):
+    return ValueError(f"SatelliteConfig.{name}={value!r}: {why}")
+
+
+def _real(name, value):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise _bad(name, value, "must be a real number")
+    value = float(value)
+    if not math.isfinite(value):
+        raise _bad(name, value, "must be finite")
+    return value
+
+
+def _positive(name, value):
+    value = _real(name, value)
+    if value <= 0.0:
+        raise _bad(name, value, "must be > 0")
+    return value
+
+
+def _non_negative(name, value):
+    value = _real(name, value)
+    if value < 0.0:
+        raise _bad(name, value, "must be >= 0")
+    return value
+
+
+def _vector3(name, value):
+    try:
+        items = tuple(value)
+    except TypeError:
+        raise _bad(name, value, "must be a sequence of three real numbers") from None
+    if len(items) != 3:
+        raise _bad(name, value, f"must have three components, got {len(items)}")
+    return tuple(_real(f"{name}[{i}]", v) for i, v in enumerate(items))
+
+
+def _flag(name, value):
+    if not isinstance(value, bool):
+        raise _bad(name, value, "must be True or False")
+    return value
+
+
+@dataclass(frozen=True)
+class DomainRandomization:
+    """Per-episode parameter ranges drawn at ``reset`` (off unless given).
+
+    Each factor is drawn uniformly in ``[1 - r, 1 + r]`` (or ``[lo, hi]``
+    where a pair is given) and multiplies the nominal value.  The policy's
+    own nominal model is not changed: that is the point of the exercise.
+
+    Attributes:
+        inertia: relative half-range of each principal moment, drawn
+            independently per axis; draws that break the triangle inequality
+            are redrawn.  ``0.1`` means +-10 %.
+        bias_momentum: relative half-range of the pitch-wheel bias.
+        disturbance_scale: ``(lo, hi)`` multiplier of the disturbance torque.
+        sensor_noise_scale: ``(lo, hi)`` multiplier of the earth-sensor sigma.
+    """
+
+    inertia: float = 0.0
+    bias_momentum: float = 0.0
+    disturbance_scale: tuple = (1.0, 1.0)
+    sensor_noise_scale: tuple = (1.0, 1.0)
+
+    def __post_init__(self):
+        for name in ("inertia", "bias_momentum"):
+            v = _non_negative(f"randomization.{name}", getattr(self, name))
+            if v >= 1.0:
+                raise _bad(f"randomization.{name}", v, "must be < 1")
+            object.__setattr__(self, name, v)
+        for name in ("disturbance_scale", "sensor_noise_scale"):
+            value = getattr(self, name)
+            try:
+                lo, hi = value
+            except (TypeError, ValueError):
+                raise _bad(f"randomization.{name}", value, "must be a pair (lo, hi)") from None
+            lo = _non_negative(f"randomization.{name}[0]", lo)
+            hi = _non_negative(f"randomization.{name}[1]", hi)
+            if hi < lo:
+                raise _bad(f"randomization.{name}", value, "needs lo <= hi")
+            object.__setattr__(self, name, (lo, hi))
+
+    @classmethod
+    def robustness_scenario(cls) -> "DomainRandomization":
+        """The benchmark's robustness scenario: inertia +-10 %, disturbances x3,
+        earth-sensor noise x2 (fixed factors, so every episode is that hard)."""
+        return cls(inertia=0.1, disturbance_scale=(3.0, 3.0), sensor_noise_scale=(2.0, 2.0))
+
+
+@dataclass(frozen=True)
+class SatelliteConfig:
+    """The satellite, its orbit, sensors, actuators, reward and episode.
+
+    SI units and radians throughout, except ``inclination_deg`` and
+    ``dipole_tilt_deg`` which say so in their names.
+
+    Satellite and orbit (PHYSICS.md §2):
+        inertia: principal moments ``(A, B, C)`` about ``b1, b2, b3``, kg m^2.
+        bias_momentum: pitch-wheel bias ``h3`` along ``+b3``, N m s.
+        orbit_period: circular-orbit period, s (sets ``Omega`` and the radius).
+        inclination_deg: orbit inclination, degrees.
+
+    Environment torques (PHYSICS.md §3):
+        gravity_gradient: include the gravity-gradient torque.
+        magnetic_field: ``"dipole"`` (non-tilted, orbit-periodic),
+            ``"tilted_dipole"`` (tilted, rotating with the Earth) or ``None``
+            (no field: the coils do nothing).
+        disturbance: include the paper's orbit-periodic disturbance
+            ``a0 + a1 cos(Omega t) + a2 sin(Omega t)`` (body frame, N m).
+        disturbance_a0, disturbance_a1, disturbance_a2: its coefficients, N m.
+        disturbance_scale: multiplier of that torque (robustness studies).
+        earth_magnetic_moment: dipole strength ``M_e``, T m^3.
+        dipole_tilt_deg: tilt of the dipole from the spin axis, degrees
+            (``"tilted_dipole"`` only).
+
+    Sensors:
+        earth_sensor_sigma: 1-sigma white noise on measured roll and pitch,
+            rad (paper: 3 sigma = 0.1 deg).
+        earth_sensor_range: measured roll/pitch saturate at +-this, rad (the
+            sensor's field of view; also the observation bound).
+        tachometer_sigma: 1-sigma white noise on each measured wheel
+            momentum, N m s.
+        magnetometer_sigma: 1-sigma noise on each measured field component,
+            T (only with ``observe_magnetometer``).
+
+    Actuators (limits chosen for a ~850 kg m^2 satellite with a 12 N m s
+    wheel; the paper does not give them):
+        max_wheel_torque: per wheel, N m.  0.1 N m is a common rating for
+            wheels of this size, and ~100x the largest torque the paper's
+            loops ask for in steady state.
+        max_wheel_momentum: per wheel, N m s about the nominal (0, 0, bias);
+            a wheel at its limit can only be driven back.  4 N m s holds two
+            days of the paper's secular disturbance (~2e-5 N m) with no
+            momentum removal at all.
+        max_dipole: per coil, A m^2.  30 A m^2 gives ~5e-4 N m at 1.6e-5 T,
+            tens of times the disturbance, as for typical torque rods.
+
+    Integration:
+        control_period: zero-order-hold period of the commands, s.  The
+            fastest mode is the ~470 s nutation, so 1 s resolves it well.
+        substeps: RK4 steps per control period.
+
+    Episode and reward:
+        episode_orbits: episode length in orbits (truncation).
+        attitude_limit: termination when any true angle exceeds this, rad.
+        reward_angle_scale: attitude-error scale of the reward, rad.
+        wheel_effort_weight, coil_effort_weight: weights of the effort
+            penalties (mean squared normalised command).
+        success_tolerance: ``info["is_success"]`` says every true angle stayed
+            within this, rad, after ``settle_time`` s.
+        settle_time: initial transient excluded from the success test, s.
+
+    Starting state (uniform in +-range per component):
+        initial_attitude_range: rad; initial_rate_range: rad/s (body rate
+            relative to the orbit frame); initial_wheel_range: N m s about the
+            nominal wheel momenta.
+
+    Randomization:
+        randomization: a :class:`DomainRandomization` or ``None`` (off).
+    """
+
+    inertia: tuple = (860.0, 850.0, 200.0)
+    bias_momentum: float = 12.0
+    orbit_period: float = 6959.0
+    inclination_deg: float = 60.0
+    gravity_gradient: bool = True
+    magnetic_field: Optional[str] = "dipole"
+    disturbance: bool = True
+    disturbance_a0: tuple = (-5e-6, 4e-6, -20e-6)
+    disturbance_a1: tuple = (0.0, 7.07e-6, 5e-6)
+    disturbance_a2: tuple = (-7.07e-6, 0.0, -5e-6)
+    disturbance_scale: float = 1.0
+    earth_magnetic_moment: float = 7.96e15
+    dipole_tilt_deg: float = 9.4
+    earth_sensor_sigma: float = math.radians(0.1) / 3.0
+    earth_sensor_range: float = 0.5
+    tachometer_sigma: float = 0.0
+    magnetometer_sigma: float = 1e-7
+    max_wheel_torque: float = 0.1
+    max_wheel_momentum: float = 4.0
+    max_dipole: float = 30.0
+    control_period: float = 1.0
+    substeps: int = 1
+    episode_orbits: float = 1.0
+    attitude_limit: float = 0.35
+    reward_angle_scale: float = 1e-3
+    wheel_effort_weight: float = 0.01
+    coil_effort_weight: float = 0.01
+    success_tolerance: float = 2e-3
+    settle_time: float = 2000.0
+    initial_attitude_range: float = 5e-3
+    initial_rate_range: float = 1e-5
+    initial_wheel_range: float = 0.1
+    randomization: Optional[DomainRandomization] = field(default=None)
+
+    def __post_init__(self):
+        s = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
+        inertia = _vector3("inertia", self.inertia)
+        for i, moment in enumerate(inertia):
+            if moment <= 0.0:
+                raise _bad("inertia", self.inertia, f"component {i} must be > 0")
+        a, b, c = inertia
+        if a + b < c or b + c < a or c + a < b:
+            raise _bad("inertia", self.inertia, "principal moments break the triangle inequality")
+        s("inertia", inertia)
+        s("bias_momentum", _non_negative("bias_momentum", self.bias_momentum))
+        period = _positive("orbit_period", self.orbit_period)
+        radius = (EARTH_MU * (period / (2 * math.pi)) ** 2) ** (1 / 3)
+        if radius <= EARTH_RADIUS:
+            raise _bad("orbit_period", self.orbit_period,
+                       f"gives an orbit radius of {radius / 1e3:.0f} km, inside the Earth")
+        s("orbit_period", period)
+        inc = _real("inclination_deg", self.inclination_deg)
+        if not 0.0 <= inc <= 180.0:
+            raise _bad("inclination_deg", self.inclination_deg, "must be in [0, 180]")
+        s("inclination_deg", inc)
+        for name in ("gravity_gradient", "disturbance"):
+            _flag(name, getattr(self, name))
+        if self.magnetic_field not in FIELD_MODELS:
+            raise _bad("magnetic_field", self.magnetic_field,
+                       "must be 'dipole', 'tilted_dipole' or None")
+        for name in ("disturbance_a0", "disturbance_a1", "disturbance_a2"):
+            s(name, _vector3(name, getattr(self, name)))
+        for name in ("disturbance_scale", "earth_magnetic_moment", "earth_sensor_sigma",
+                     "tachometer_sigma", "magnetometer_sigma", "max_dipole",
+                     "wheel_effort_weight", "coil_effort_weight", "settle_time",
+                     "initial_attitude_range", "initial_rate_range", "initial_wheel_range"):
+            s(name, _non_negative(name, getattr(self, name)))
+        tilt = _real("dipole_tilt_deg", self.dipole_tilt_deg)
+        if not 0.0 <= tilt <= 180.0:
+            raise _bad("dipole_tilt_deg", self.dipole_tilt_deg, "must be in [0, 180]")
+        s("dipole_tilt_deg", tilt)
+        for name in ("max_wheel_torque", "max_wheel_momentum", "control_period",
+                     "episode_orbits", "reward_angle_scale", "success_tolerance"):
+            s(name, _positive(name, getattr(self, name)))
+        for name in ("attitude_limit", "earth_sensor_range"):
+            v = _positive(name, getattr(self, name))
+            if v >= math.pi / 2:
+                raise _bad(name, getattr(self, name), "must be < pi/2 rad")
+            s(name, v)
+        if self.initial_attitude_range >= self.attitude_limit:
+            raise _bad("initial_attitude_range", self.initial_attitude_range,
+                       f"must be below attitude_limit={self.attitude_limit}")
+        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
+            raise _bad("substeps", self.substeps, "must be an integer >= 1")
+        if self.randomization is not None and not isinstance(self.randomization, DomainRandomization):
+            if isinstance(self.randomization, dict):
+                s("randomization", DomainRandomization(**self.randomization))
+            else:
+                raise _bad("randomization", self.randomization,
+                           "must be a DomainRandomization, a dict of its fields, or None")
+
+    # Derived quantities (properties, so they cannot disagree with the fields).
+
+    @property
+    def orbit_rate(self) -> float:
+        """``Omega = 2 pi / orbit_period``, rad/s."""
+        return 2.0 * math.pi / self.orbit_period
+
+    @property
+    def orbit_radius(self) -> float:
+        """Circular-orbit radius ``(mu / Omega^2)^(1/3)``, m."""
+        return (EARTH_MU / self.orbit_rate**2) ** (1.0 / 3.0)
+
+    @property
+    def nominal_wheel_momentum(self) -> tuple:
+        """``(0, 0, bias_momentum)``, N m s, body axes."""
+        return (0.0, 0.0, self.bias_momentum)
+
+    @property
+    def episode_steps(self) -> int:
+        """Control steps in one episode (the truncation step)."""
+        return max(1, math.ceil(round(self.episode_orbits * self.orbit_period / self.control_period, 9)))
+
+    def replace(self, **changes) -> "SatelliteConfig":
+        """A copy with ``changes`` applied (and validated)."""
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def check_field_names(cls, names) -> None:
+        """Raise ``TypeError`` naming any of ``names`` that is not a field."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(names) - known)
+        if unknown:
+            raise TypeError(
+                f"unknown SatelliteConfig field(s) {unknown}; valid fields: {sorted(known)}"
+            )
+
+    @classmethod
+    def from_kwargs(cls, **kwargs) -> "SatelliteConfig":
+        """Build from keyword arguments, naming any unknown one."""
+        cls.check_field_names(kwargs)
+        return cls(**kwargs)

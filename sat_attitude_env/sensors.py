@@ -1,0 +1,77 @@
+"""Sensor models and their noise streams.
+
+* Earth (horizon) sensor: roll and pitch from the nadir direction,
+  ``roll = atan2(r3, r1)``, ``pitch = atan2(-r2, r1)``, where ``r`` is the
+  radial unit vector in body axes (PHYSICS.md §3).  A rotation about the
+  nadir leaves both unchanged: yaw is not measured.
+* Wheel tachometers: the wheel momenta, optionally with white noise.
+* Magnetometer (optional observation): the body-frame field with white noise.
+
+Every sensor saturates at its range, so observations stay inside the
+observation space whatever the noise draw.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._elementwise import atan2, clip
+
+__all__ = ["NoiseBlocks", "earth_sensor"]
+
+
+def earth_sensor(r1, r2, r3, noise_roll, noise_pitch, sigma, sensor_range):
+    """Measured ``(roll, pitch)``, rad.
+
+    ``r`` is the radial unit vector in body axes (components), ``noise_*``
+    standard-normal draws, ``sigma`` the 1-sigma noise (rad), and readings
+    saturate at ``+-sensor_range`` (rad).
+    """
+    roll = atan2(r3, r1) + sigma * noise_roll
+    pitch = atan2(-r2, r1) + sigma * noise_pitch
+    return clip(roll, -sensor_range, sensor_range), clip(pitch, -sensor_range, sensor_range)
+
+
+class NoiseBlocks:
+    """Standard-normal sensor noise for ``n`` satellites, each from its own
+    ``numpy.random.Generator``, drawn ``block`` rows at a time.
+
+    Drawing in blocks makes noise cheap for thousands of satellites while
+    satellite ``i`` still sees exactly the stream a lone satellite seeded the
+    same way would: the single and the vectorised environments both use this
+    class, so their trajectories agree bit for bit.
+    """
+
+    def __init__(self, n: int, channels: int, block: int = 256):
+        self.channels = channels
+        self.block = block
+        self._buffer = np.zeros((n, block, max(channels, 1)))
+        self._position = np.zeros(n, dtype=np.intp)
+        self._rows = np.arange(n)
+        self._rngs: list = [None] * n
+
+    def restart(self, index: int, rng: np.random.Generator) -> None:
+        """Discard satellite ``index``'s buffered draws and refill from ``rng``
+        (called at each reset, after the reset's other draws)."""
+        self._rngs[index] = rng
+        self._fill(index)
+
+    def _fill(self, index: int) -> None:
+        if self.channels:
+            self._rngs[index].standard_normal((self.block, self.channels), out=self._buffer[index])
+        self._position[index] = 0
+
+    def draw(self, active=None) -> np.ndarray:
+        """The next row of draws, shape ``(n, channels)``.
+
+        Only satellites where the boolean mask ``active`` is true advance
+        (all when ``None``); the other rows hold stale values to be ignored.
+        """
+        rows = self._buffer[self._rows, self._position]
+        if active is None:
+            self._position += 1
+        else:
+            self._position += active
+        for index in np.flatnonzero(self._position == self.block):
+            self._fill(index)
+        return rows

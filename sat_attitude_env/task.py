@@ -1,0 +1,163 @@
+"""The control task on top of the physics: what is drawn at reset, the
+reward, termination and success.  Shared by the single and the vectorised
+environments, so both draw and score identically.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import SatelliteConfig
+from .dynamics import PhysicsParams, params_from_config
+from .frames import dcm_components, quaternion_from_angles
+
+__all__ = [
+    "Episode",
+    "RESET_OPTIONS",
+    "draw_episode",
+    "reward_terms",
+    "out_of_bounds",
+]
+
+#: Keys ``reset(options=...)`` accepts.  ``attitude``: (yaw, roll, pitch),
+#: rad; ``body_rate``: body rate relative to the orbit frame, body axes,
+#: rad/s; ``wheel_momentum``: N m s, body axes; ``time``: s since the
+#: ascending node.
+RESET_OPTIONS = ("attitude", "body_rate", "wheel_momentum", "time")
+
+
+@dataclass(frozen=True)
+class Episode:
+    """Everything drawn at reset for one satellite.
+
+    Attributes:
+        params: physics parameters (randomised ones included).
+        sensor_sigma: earth-sensor 1-sigma noise for this episode, rad.
+        quaternion, body_rate, wheel_momentum: initial state (body rate
+            relative to *inertial* space, as the dynamics use it).
+        time: initial time, s.
+        inertia, bias_momentum, disturbance_scale: the drawn values.
+    """
+
+    params: PhysicsParams
+    sensor_sigma: float
+    quaternion: tuple
+    body_rate: tuple
+    wheel_momentum: tuple
+    time: float
+    inertia: tuple
+    bias_momentum: float
+    disturbance_scale: float
+
+
+def _vector_option(options, name):
+    value = np.asarray(options[name], dtype=float) if not isinstance(options[name], str) else None
+    if value is None or value.shape != (3,):
+        raise ValueError(f"reset option {name!r} must be three real numbers, got {options[name]!r}")
+    if not np.all(np.isfinite(value)):
+        raise ValueError(f"reset option {name!r} must be finite, got {options[name]!r}")
+    return tuple(float(v) for v in value)
+
+
+def validate_options(options, config: SatelliteConfig) -> dict:
+    """Check ``reset`` options; returns them as floats.  Unknown keys and bad
+    values raise ``ValueError`` naming the option."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise ValueError(f"reset options must be a dict or None, got {type(options).__name__}")
+    unknown = sorted(set(options) - set(RESET_OPTIONS))
+    if unknown:
+        raise ValueError(f"unknown reset option(s) {unknown}; valid options: {list(RESET_OPTIONS)}")
+    out = {}
+    for name in ("attitude", "body_rate", "wheel_momentum"):
+        if name in options:
+            out[name] = _vector_option(options, name)
+    if "attitude" in out and max(abs(a) for a in out["attitude"]) >= config.attitude_limit:
+        raise ValueError(
+            f"reset option 'attitude'={options['attitude']!r} exceeds attitude_limit="
+            f"{config.attitude_limit} rad: the episode would end at once"
+        )
+    if "time" in options:
+        t = options["time"]
+        if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)) or not math.isfinite(t):
+            raise ValueError(f"reset option 'time' must be a finite number of seconds, got {t!r}")
+        out["time"] = float(t)
+    return out
+
+
+def _uniform(rng, half_range, size=3):
+    return tuple(float(v) for v in rng.uniform(-half_range, half_range, size=size))
+
+
+def draw_episode(rng: np.random.Generator, config: SatelliteConfig, options: dict) -> Episode:
+    """Draw one episode's parameters and initial state from ``rng``.
+
+    Order of draws (fixed, so seeds reproduce): domain randomisation (when
+    configured), then attitude, body rate and wheel momentum, each drawn
+    even when an option overrides it, so an option never shifts the
+    other draws.  ``options`` must come from :func:`validate_options`.
+    """
+    inertia, bias, dist_scale, sigma = (
+        config.inertia, config.bias_momentum, config.disturbance_scale, config.earth_sensor_sigma
+    )
+    dr = config.randomization
+    if dr is not None:
+        while True:
+            factors = rng.uniform(1.0 - dr.inertia, 1.0 + dr.inertia, size=3)
+            a, b, c = (float(x * f) for x, f in zip(config.inertia, factors))
+            if a + b >= c and b + c >= a and c + a >= b:
+                break
+        inertia = (a, b, c)
+        bias = float(bias * rng.uniform(1.0 - dr.bias_momentum, 1.0 + dr.bias_momentum))
+        dist_scale = float(dist_scale * rng.uniform(*dr.disturbance_scale))
+        sigma = float(sigma * rng.uniform(*dr.sensor_noise_scale))
+
+    attitude = _uniform(rng, config.initial_attitude_range)
+    rate_orbit = _uniform(rng, config.initial_rate_range)
+    wheel = _uniform(rng, config.initial_wheel_range)
+    attitude = options.get("attitude", attitude)
+    rate_orbit = options.get("body_rate", rate_orbit)
+    if "wheel_momentum" in options:
+        wheel = options["wheel_momentum"]
+    else:
+        wheel = (wheel[0], wheel[1], bias + wheel[2])
+
+    q = tuple(float(v) for v in quaternion_from_angles(np.array(attitude)))
+    c = dcm_components(*q)
+    omega = config.orbit_rate
+    # Inertial body rate = rate relative to the orbit frame + orbit rate seen in body axes.
+    rate = (rate_orbit[0] + omega * c[2], rate_orbit[1] + omega * c[5], rate_orbit[2] + omega * c[8])
+    params = params_from_config(config, inertia=inertia, bias_momentum=bias, disturbance_scale=dist_scale)
+    return Episode(
+        params=params, sensor_sigma=sigma, quaternion=q, body_rate=rate, wheel_momentum=tuple(wheel),
+        time=options.get("time", 0.0), inertia=inertia, bias_momentum=bias, disturbance_scale=dist_scale,
+    )
+
+
+def reward_terms(yaw, roll, pitch, action, config: SatelliteConfig):
+    """``(attitude, wheel_effort, coil_effort)`` reward terms of one step.
+
+    ``attitude = 1 / (1 + |psi|^2 / s^2)`` with ``psi`` the true (yaw, roll,
+    pitch) after the step and ``s = reward_angle_scale``: 1 on target, 0.5 at
+    ``|psi| = s``, still sloped far away.  ``wheel_effort`` and
+    ``coil_effort`` are ``-weight * mean(a_i^2)`` of the clipped normalised
+    commands.  The reward is their sum, within ``[-(w_wheel + w_coil), 1]``.
+    """
+    e2 = (yaw * yaw + roll * roll + pitch * pitch) * (1.0 / config.reward_angle_scale**2)
+    attitude = 1.0 / (1.0 + e2)
+    a = action
+    wheel = -config.wheel_effort_weight * (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) / 3.0
+    coil = -config.coil_effort_weight * (a[3] * a[3] + a[4] * a[4] + a[5] * a[5]) / 3.0
+    return attitude, wheel, coil
+
+
+def out_of_bounds(yaw, roll, pitch, limit):
+    """True where any true angle exceeds ``limit`` (rad) or is not finite."""
+    if type(yaw) is float:
+        # Written so that NaN compares as out of bounds.
+        return not (abs(yaw) <= limit and abs(roll) <= limit and abs(pitch) <= limit)
+    return ~((np.abs(yaw) <= limit) & (np.abs(roll) <= limit) & (np.abs(pitch) <= limit))
