@@ -37,7 +37,7 @@ def sqrt(x):
 
 
 def clip(x, lo, hi):
-    """``min(max(x, lo), hi)``; ``lo`` and ``hi`` may be arrays too."""
-    if type(x) is float and type(lo) is float and type(hi) is float:
+    """``min(max(x, lo), hi)``; with an array ``x``, ``lo`` and ``hi`` may be arrays too."""
+    if type(x) is float:
         return min(max(x, lo), hi)
     return np.minimum(np.maximum(x, lo), hi)

@@ -150,21 +150,23 @@ def environment_inputs(t, p: PhysicsParams):
 def limit_commands(action, h, p: PhysicsParams):
     """Applied wheel torque (N m) and coil dipole (A m^2) from a normalised action.
 
-    ``action`` is six components in ``[-1, 1]`` (values outside are clipped):
-    three wheel-torque commands scaled by ``max_wheel_torque`` and three coil
+    ``action`` is six components already clipped to ``[-1, 1]``: three
+    wheel-torque commands scaled by ``max_wheel_torque`` and three coil
     dipoles scaled by ``max_dipole``.  ``h`` is the current wheel momentum;
     each wheel stays within ``max_wheel_momentum`` of its nominal momentum
     ``(0, 0, bias)`` over the coming control period.
     """
-    dt = p.control_period
+    inv_dt = 1.0 / p.control_period
     span = p.max_wheel_momentum
-    torque = []
-    for i in range(3):
-        nominal = p.bias_momentum if i == 2 else 0.0
-        tau = clip(action[i], -1.0, 1.0) * p.max_wheel_torque
-        torque.append(clip(tau, (nominal - span - h[i]) / dt, (nominal + span - h[i]) / dt))
-    dipole = tuple(clip(action[3 + i], -1.0, 1.0) * p.max_dipole for i in range(3))
-    return tuple(torque), dipole
+    tau_max = p.max_wheel_torque
+    bias = p.bias_momentum
+    torque = (
+        clip(action[0] * tau_max, (-span - h[0]) * inv_dt, (span - h[0]) * inv_dt),
+        clip(action[1] * tau_max, (-span - h[1]) * inv_dt, (span - h[1]) * inv_dt),
+        clip(action[2] * tau_max, (bias - span - h[2]) * inv_dt, (bias + span - h[2]) * inv_dt),
+    )
+    m = p.max_dipole
+    return torque, (action[3] * m, action[4] * m, action[5] * m)
 
 
 def derivatives(q, w, h, wheel_torque, dipole, field, dist, p: PhysicsParams):
@@ -208,10 +210,6 @@ def derivatives(q, w, h, wheel_torque, dipole, field, dist, p: PhysicsParams):
     return dq, (t1 / a, t2 / b, t3 / c)
 
 
-def _axpy(x, k, s):
-    return tuple(xi + s * ki for xi, ki in zip(x, k))
-
-
 def rk4_step(q, w, h, wheel_torque, dipole, t, p: PhysicsParams):
     """Advance one control period with ``p.substeps`` classical RK4 steps.
 
@@ -222,27 +220,43 @@ def rk4_step(q, w, h, wheel_torque, dipole, t, p: PhysicsParams):
     """
     dt = p.control_period / p.substeps
     half = 0.5 * dt
+    sixth = dt / 6.0
+    tau1, tau2, tau3 = wheel_torque
     env_start = environment_inputs(t, p)
     for k in range(p.substeps):
         t0 = t + k * dt
         env_mid = environment_inputs(t0 + half, p)
         env_end = environment_inputs(t0 + dt, p)
-        h_mid = _axpy(h, wheel_torque, half)
-        h_end = _axpy(h, wheel_torque, dt)
-        kq1, kw1 = derivatives(q, w, h, wheel_torque, dipole, *env_start, p)
-        kq2, kw2 = derivatives(_axpy(q, kq1, half), _axpy(w, kw1, half), h_mid,
-                               wheel_torque, dipole, *env_mid, p)
-        kq3, kw3 = derivatives(_axpy(q, kq2, half), _axpy(w, kw2, half), h_mid,
-                               wheel_torque, dipole, *env_mid, p)
-        kq4, kw4 = derivatives(_axpy(q, kq3, dt), _axpy(w, kw3, dt), h_end,
-                               wheel_torque, dipole, *env_end, p)
-        sixth = dt / 6.0
-        q = tuple(x + sixth * (a + 2.0 * (b + c) + d) for x, a, b, c, d in zip(q, kq1, kq2, kq3, kq4))
-        w = tuple(x + sixth * (a + 2.0 * (b + c) + d) for x, a, b, c, d in zip(w, kw1, kw2, kw3, kw4))
+        q0, q1, q2, q3 = q
+        w1, w2, w3 = w
+        h1, h2, h3 = h
+        h_mid = (h1 + half * tau1, h2 + half * tau2, h3 + half * tau3)
+        h_end = (h1 + dt * tau1, h2 + dt * tau2, h3 + dt * tau3)
+        (a0, a1, a2, a3), (b1, b2, b3) = derivatives(q, w, h, wheel_torque, dipole, *env_start, p)
+        (c0, c1, c2, c3), (d1, d2, d3) = derivatives(
+            (q0 + half * a0, q1 + half * a1, q2 + half * a2, q3 + half * a3),
+            (w1 + half * b1, w2 + half * b2, w3 + half * b3),
+            h_mid, wheel_torque, dipole, *env_mid, p)
+        (e0, e1, e2, e3), (f1, f2, f3) = derivatives(
+            (q0 + half * c0, q1 + half * c1, q2 + half * c2, q3 + half * c3),
+            (w1 + half * d1, w2 + half * d2, w3 + half * d3),
+            h_mid, wheel_torque, dipole, *env_mid, p)
+        (g0, g1, g2, g3), (k1, k2, k3) = derivatives(
+            (q0 + dt * e0, q1 + dt * e1, q2 + dt * e2, q3 + dt * e3),
+            (w1 + dt * f1, w2 + dt * f2, w3 + dt * f3),
+            h_end, wheel_torque, dipole, *env_end, p)
+        q = (q0 + sixth * (a0 + 2.0 * (c0 + e0) + g0),
+             q1 + sixth * (a1 + 2.0 * (c1 + e1) + g1),
+             q2 + sixth * (a2 + 2.0 * (c2 + e2) + g2),
+             q3 + sixth * (a3 + 2.0 * (c3 + e3) + g3))
+        w = (w1 + sixth * (b1 + 2.0 * (d1 + f1) + k1),
+             w2 + sixth * (b2 + 2.0 * (d2 + f2) + k2),
+             w3 + sixth * (b3 + 2.0 * (d3 + f3) + k3))
         h = h_end
         env_start = env_end
-    norm = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    return (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm), w, h
+    q0, q1, q2, q3 = q
+    norm = sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+    return (q0 / norm, q1 / norm, q2 / norm, q3 / norm), w, h
 
 
 def _split(state):
@@ -267,12 +281,13 @@ def derivatives_array(state, wheel_torque, dipole, t, p: PhysicsParams) -> np.nd
 
 def step_array(state, action, t, p: PhysicsParams):
     """One control period for a batch: ``state`` ``(n, 10)``, normalised
-    ``action`` ``(n, 6)``, times ``t`` (s).  Returns ``(new_state, wheel_torque,
+    ``action`` ``(n, 6)`` (clipped to [-1, 1] here), times ``t`` (s).  Returns ``(new_state, wheel_torque,
     dipole)``, the last two as applied, ``(n, 3)`` each."""
     q, w, h = _split(state)
     n = q[0].shape[0]
     a = np.broadcast_to(np.asarray(action, dtype=float), (n, 6))
     t = np.broadcast_to(np.asarray(t, dtype=float), (n,)).copy()
+    a = np.clip(a, -1.0, 1.0)
     tau, m = limit_commands(tuple(a[:, i] for i in range(6)), h, p)
     q, w, h = rk4_step(q, w, h, tau, m, t, p)
     return np.stack(q + w + h, axis=1), np.stack(tau, axis=1), np.stack(m, axis=1)

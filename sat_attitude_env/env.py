@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import collections
+import math
 from typing import Any, Optional
 
 import gymnasium as gym
@@ -39,7 +40,7 @@ def validate_action(action, batch: Optional[int] = None) -> np.ndarray:
         raise ValueError(f"action must be a real array of shape {shape}, got {action!r}") from None
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         bad = np.argwhere(~np.isfinite(a))[0]
         raise ValueError(f"action must be finite, got {a[tuple(bad)]!r} at index {tuple(int(i) for i in bad)}")
     return a
@@ -200,22 +201,30 @@ class EarthPointingEnv(gym.Env):
     def step(self, action):
         if self._episode is None:
             raise RuntimeError("call reset() before step()")
-        a = validate_action(action).tolist()
-        a = tuple(min(1.0, max(-1.0, x)) for x in a)
+        try:
+            a0, a1, a2, a3, a4, a5 = np.asarray(action, dtype=np.float64).tolist()
+            # A sum is finite exactly when every term is (these are bounded commands).
+            valid = math.isfinite(a0 + a1 + a2 + a3 + a4 + a5)
+        except (TypeError, ValueError):
+            valid = False
+        if not valid:
+            validate_action(action)  # raises with the reason
+        a = (min(1.0, max(-1.0, a0)), min(1.0, max(-1.0, a1)), min(1.0, max(-1.0, a2)),
+             min(1.0, max(-1.0, a3)), min(1.0, max(-1.0, a4)), min(1.0, max(-1.0, a5)))
         ep, cfg = self._episode, self.config
         p = ep.params
         tau, m = limit_commands(a, self._h, p)
-        t0 = self.time
-        self._q, self._w, self._h = rk4_step(self._q, self._w, self._h, tau, m, t0, p)
+        self._q, self._w, self._h = rk4_step(self._q, self._w, self._h, tau, m, self.time, p)
         self._steps += 1
         self._last_action = a
         obs, truth = self._observe()
+        t = self.time
         yaw, roll, pitch = truth["attitude"]
         finite = is_finite_state(self._q, self._w, self._h)
         terminated = (not finite) or out_of_bounds(yaw, roll, pitch, cfg.attitude_limit)
         truncated = (not terminated) and self._steps >= cfg.episode_steps
         terms = reward_terms(yaw, roll, pitch, a, cfg) if finite else (0.0, 0.0, 0.0)
-        if self.time > cfg.settle_time:
+        if t > cfg.settle_time:
             worst = max(abs(yaw), abs(roll), abs(pitch))
             if not worst <= self._worst_after_settle:
                 self._worst_after_settle = worst
@@ -245,13 +254,13 @@ class EarthPointingEnv(gym.Env):
 
     def _observe(self):
         ep = self._episode
-        noise = self._noise.draw()[0].tolist()
+        noise = self._noise.draw_first()
         obs, truth = measure(self._q, self._w, self._h, self.time, ep.params, noise,
                              ep.sensor_sigma, self._last_action, self.layout, self.config)
         if not is_finite_state(self._q, self._w, self._h):
             obs = [0.0] * len(obs)
-        obs = np.clip(np.array(obs, dtype=np.float32), self.observation_space.low,
-                      self.observation_space.high)
+        # Every component is already clipped to its sensor's range.
+        obs = np.array(obs, dtype=np.float32)
         if self.render_mode is not None:
             self._history.append((self.time, truth["attitude"], (obs[0], obs[1]), self._h))
         return obs, truth

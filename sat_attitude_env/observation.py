@@ -119,13 +119,15 @@ def measure(q, w, h, t, p: PhysicsParams, noise, sigma, last_action, layout: Obs
         yaw_m = clip(yaw + sigma * noise[2], -r, r)
         k = 3
     span = p.max_wheel_momentum
+    bias = p.bias_momentum
     if config.tachometer_sigma > 0.0:
         s = config.tachometer_sigma
-        nominal = (0.0, 0.0, p.bias_momentum)
-        obs += [clip(h[i] + s * noise[k + i], nominal[i] - span, nominal[i] + span) for i in range(3)]
+        h_m = (h[0] + s * noise[k], h[1] + s * noise[k + 1], h[2] + s * noise[k + 2])
         k += 3
     else:
-        obs += [h[0], h[1], h[2]]
+        h_m = h
+    obs += [clip(h_m[0], -span, span), clip(h_m[1], -span, span),
+            clip(h_m[2], bias - span, bias + span)]
     obs += [cos_u, sin_u]
     if layout.full_state:
         obs.append(yaw_m)
@@ -145,4 +147,6 @@ def measure(q, w, h, t, p: PhysicsParams, noise, sigma, last_action, layout: Obs
 
 def is_finite_state(q, w, h) -> bool:
     """Whether every state component is finite (scalar components)."""
-    return all(math.isfinite(x) for x in (*q, *w, *h))
+    # One sum is finite exactly when no term is NaN or infinite, short of an
+    # overflow of terms near 1e308, which is no satellite state either.
+    return math.isfinite(q[0] + q[1] + q[2] + q[3] + w[0] + w[1] + w[2] + h[0] + h[1] + h[2])

@@ -60,6 +60,8 @@ class NoiseBlocks:
         if self.channels:
             self._rngs[index].standard_normal((self.block, self.channels), out=self._buffer[index])
         self._position[index] = 0
+        if index == 0:
+            self._first_rows = self._buffer[0].tolist()
 
     def draw(self, active=None) -> np.ndarray:
         """The next row of draws, shape ``(n, channels)``.
@@ -75,3 +77,12 @@ class NoiseBlocks:
         for index in np.flatnonzero(self._position == self.block):
             self._fill(index)
         return rows
+
+    def draw_first(self) -> list:
+        """The next row of satellite 0 as a list of floats: the same values
+        :meth:`draw` gives, without numpy's per-call cost (single satellite)."""
+        row = self._first_rows[self._position[0]]
+        self._position[0] += 1
+        if self._position[0] == self.block:
+            self._fill(0)
+        return row
