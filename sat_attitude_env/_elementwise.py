@@ -20,16 +20,16 @@ def cos_sin(x):
     return np.cos(x), np.sin(x)
 
 
-def atan2(y, x):
-    return math.atan2(y, x) if type(y) is float else np.arctan2(y, x)
+def atan2(ys, xs):
+    """``atan2`` of several ``(y, x)`` pairs: ``ys`` and ``xs`` are sequences.
 
-
-def asin_clipped(x):
-    """``asin`` of ``x`` clipped to [-1, 1]: rounding can push a direction
-    cosine a hair past 1, and that must not become NaN."""
-    if type(x) is float:
-        return math.asin(min(1.0, max(-1.0, x)))
-    return np.arcsin(np.clip(x, -1.0, 1.0))
+    numpy's SIMD ``arctan2`` can differ from libm's in the last bit, so the
+    scalar path calls numpy too (one call for all pairs, to keep it cheap):
+    a single satellite and a batch then agree bit for bit.
+    """
+    if type(ys[0]) is float:
+        return np.arctan2(ys, xs).tolist()
+    return [np.arctan2(y, x) for y, x in zip(ys, xs)]
 
 
 def sqrt(x):

@@ -69,7 +69,12 @@ def _vector3(name, value):
         raise _bad(name, value, "must be a sequence of three real numbers") from None
     if len(items) != 3:
         raise _bad(name, value, f"must have three components, got {len(items)}")
-    return tuple(_real(f"{name}[{i}]", v) for i, v in enumerate(items))
+    out = []
+    for i, v in enumerate(items):
+        if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
+            raise _bad(name, value, f"component {i} must be a finite real number")
+        out.append(float(v))
+    return tuple(out)
 
 
 def _flag(name, value):

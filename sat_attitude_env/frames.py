@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from ._elementwise import asin_clipped, atan2
+from ._elementwise import atan2, sqrt
 
 __all__ = [
     "angles_from_dcm",
@@ -163,13 +163,18 @@ def quaternion_from_angles(angles) -> np.ndarray:
 
 
 def angles_from_quaternion_components(q0, q1, q2, q3):
-    """(yaw, roll, pitch) in rad from quaternion components (scalars or ``(n,)``)."""
+    """(yaw, roll, pitch) in rad from quaternion components (scalars or ``(n,)``).
+
+    Roll is ``atan2(-C13, sqrt(C11^2 + C12^2))``, equal to ``-asin(C13)`` for
+    an orthonormal matrix but never NaN when rounding pushes ``|C13|`` past 1.
+    """
     c12 = 2.0 * (q1 * q2 + q0 * q3)
     c11 = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
     c13 = 2.0 * (q1 * q3 - q0 * q2)
     c23 = 2.0 * (q2 * q3 + q0 * q1)
     c33 = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
-    return atan2(c23, c33), -asin_clipped(c13), atan2(c12, c11)
+    yaw, roll, pitch = atan2((c23, -c13, c12), (c33, sqrt(c11 * c11 + c12 * c12), c11))
+    return yaw, roll, pitch
 
 
 def angles_from_quaternion(q) -> np.ndarray:

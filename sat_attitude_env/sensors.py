@@ -27,8 +27,9 @@ def earth_sensor(r1, r2, r3, noise_roll, noise_pitch, sigma, sensor_range):
     standard-normal draws, ``sigma`` the 1-sigma noise (rad), and readings
     saturate at ``+-sensor_range`` (rad).
     """
-    roll = atan2(r3, r1) + sigma * noise_roll
-    pitch = atan2(-r2, r1) + sigma * noise_pitch
+    roll, pitch = atan2((r3, -r2), (r1, r1))
+    roll = roll + sigma * noise_roll
+    pitch = pitch + sigma * noise_pitch
     return clip(roll, -sensor_range, sensor_range), clip(pitch, -sensor_range, sensor_range)
 
 

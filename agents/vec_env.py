@@ -1,0 +1,278 @@
+"""Stable-Baselines3 ``VecEnv`` over the native batched simulator.
+
+SB3 cannot drive a Gymnasium ``VectorEnv`` directly: it expects same-step
+autoreset, the last observation of a finished episode in
+``infos[i]["terminal_observation"]``, ``infos[i]["TimeLimit.truncated"]``
+telling truncation from termination (so bootstrapping stays right), seeds
+set through :meth:`VecEnv.seed` and used at the next :meth:`reset`, and a
+list of per-environment info dicts.  :class:`SatVecEnv` provides exactly
+that on top of :class:`~sat_attitude_env.EarthPointingVectorEnv` in
+``"SameStep"`` mode, without giving up its batched physics.
+
+:func:`make_training_env` stacks the agent-side layers on it (action
+scaling, history, episode statistics, normalisation) in the order
+:mod:`agents.policy` replays at evaluation time.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable, Optional, Sequence
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
+
+from sat_attitude_env import ENV_ID, EarthPointingVectorEnv
+
+__all__ = ["SatVecEnv", "env_kwargs_for", "make_training_env", "vec_env_state", "set_vec_env_state"]
+
+#: Seeds drawn for automatic re-seeding live below this bound (2**31 - 1).
+_SEED_SPACE = 2**31 - 1
+
+
+def env_kwargs_for(env_id: str, env_kwargs: Optional[dict] = None) -> dict:
+    """Keyword arguments of the registered ``env_id`` merged with
+    ``env_kwargs`` (the latter win); raises ``ValueError`` for an id that is
+    not one of this package's environments."""
+    import sat_attitude_env  # noqa: F401  (registers the ids)
+
+    try:
+        spec = gym.spec(env_id)
+    except gym.error.Error as e:
+        raise ValueError(f"unknown environment id {env_id!r}: {e}") from None
+    if spec.vector_entry_point != "sat_attitude_env.vector_env:EarthPointingVectorEnv":
+        raise ValueError(f"{env_id!r} is not a sat_attitude_env environment "
+                         f"(vector entry point {spec.vector_entry_point!r})")
+    return dict(spec.kwargs) | dict(env_kwargs or {})
+
+
+class SatVecEnv(VecEnv):
+    """``num_envs`` satellites as one SB3 ``VecEnv``.
+
+    Arguments:
+        num_envs: number of satellites simulated together.
+        env_id: a registered ``sat_attitude_env`` id; its registered keyword
+            arguments (e.g. ``full_state``) are applied first.
+        info_keys: keys of the simulator's ``info`` (e.g. ``"attitude"``)
+            copied into every per-environment info dict; empty by default
+            because copying costs time every step.  For a finished episode
+            the values of its last step are given.
+        **env_kwargs: everything :class:`~sat_attitude_env.EarthPointingVectorEnv`
+            takes (``SatelliteConfig`` fields, ``observe_last_action`` ...).
+
+    Seeding follows SB3: :meth:`seed` stores ``seed + i`` for
+    sub-environment ``i``, used by the next :meth:`reset` only.  A reset
+    without stored seeds continues deterministically: new seeds are drawn
+    from a generator seeded by the last explicit seed (the simulator itself
+    would draw fresh OS entropy for ``seed=None``).
+    """
+
+    def __init__(self, num_envs: int = 8, env_id: str = ENV_ID, info_keys: Iterable[str] = (),
+                 **env_kwargs: Any):
+        kwargs = env_kwargs_for(env_id, env_kwargs)
+        kwargs.pop("autoreset_mode", None)
+        self.env_id = env_id
+        self.env_kwargs = kwargs
+        self.sim = EarthPointingVectorEnv(num_envs, autoreset_mode="SameStep", **kwargs)
+        self.info_keys = tuple(info_keys)
+        self.render_mode = None
+        self._reseed_rng: Optional[np.random.Generator] = None
+        self._actions: Optional[np.ndarray] = None
+        super().__init__(num_envs, self.sim.single_observation_space, self.sim.single_action_space)
+
+    @property
+    def config(self):
+        """The simulator's :class:`~sat_attitude_env.SatelliteConfig`."""
+        return self.sim.config
+
+    # VecEnv API
+
+    def reset(self):
+        seeds = list(self._seeds)
+        if all(s is None for s in seeds):
+            if self._reseed_rng is not None:
+                seeds = [int(s) for s in self._reseed_rng.integers(0, _SEED_SPACE, self.num_envs)]
+            else:
+                seeds = None
+        elif any(s is None for s in seeds):
+            raise ValueError(f"seed() must seed every sub-environment, got {seeds}")
+        if seeds is not None:
+            self._reseed_rng = np.random.default_rng(seeds[0])
+        options = self._options[0] if self._options and self._options[0] else None
+        obs, info = self.sim.reset(seed=seeds, options=options)
+        self.reset_infos = self._split_info(info, None)
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1)
+
+    def step_wait(self):
+        if self._actions is None:
+            raise RuntimeError("step_async() must come before step_wait()")
+        obs, reward, terminated, truncated, info = self.sim.step(self._actions)
+        self._actions = None
+        dones = terminated | truncated
+        infos = self._split_info(info, dones)
+        if dones.any():
+            final_obs = info["final_obs"]
+            final_info = info["final_info"]
+            success = final_info.get("is_success")
+            for i in np.flatnonzero(dones):
+                infos[i]["terminal_observation"] = final_obs[i]
+                infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+                if success is not None:
+                    infos[i]["is_success"] = bool(success[i])
+                for key in self.info_keys:
+                    infos[i][key] = np.copy(final_info[key][i])
+        return obs, reward.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        self.sim.close()
+
+    def seed(self, seed: Optional[int] = None) -> Sequence[Optional[int]]:
+        if seed is None:
+            seed = int(np.random.randint(0, _SEED_SPACE))
+        return super().seed(int(seed))
+
+    def get_attr(self, attr_name: str, indices=None) -> list:
+        # One simulator serves every index; its attributes are shared.
+        target = self if attr_name in ("render_mode", "env_id", "env_kwargs") else self.sim
+        value = getattr(target, attr_name)
+        return [value for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        if list(self._get_indices(indices)) != list(range(self.num_envs)):
+            raise ValueError("SatVecEnv shares one simulator: set_attr applies to every index only")
+        setattr(self.sim, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list:
+        result = getattr(self.sim, method_name)(*method_args, **method_kwargs)
+        return [result for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list:
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self):
+        return [None for _ in range(self.num_envs)]
+
+    # Checkpointing: the simulator is plain numpy and Generators, so it pickles.
+
+    def get_state(self) -> dict:
+        """Everything needed to continue bit for bit (see :func:`vec_env_state`)."""
+        return {"sim": self.sim, "reseed_rng": self._reseed_rng}
+
+    def set_state(self, state: dict) -> None:
+        sim = state["sim"]
+        if sim.num_envs != self.num_envs or sim.config != self.sim.config:
+            raise ValueError("checkpointed simulator does not match this environment "
+                             f"(num_envs {sim.num_envs} vs {self.num_envs}, or another config)")
+        self.sim = sim
+        self._reseed_rng = state["reseed_rng"]
+
+    # Internals
+
+    def _split_info(self, info: dict, dones) -> list:
+        infos = [{} for _ in range(self.num_envs)]
+        if self.info_keys:
+            for key in self.info_keys:
+                values = info[key]
+                for i in range(self.num_envs):
+                    infos[i][key] = np.copy(values[i])
+        if dones is not None:
+            for i in range(self.num_envs):
+                infos[i]["TimeLimit.truncated"] = False
+        return infos
+
+
+def _layers(venv):
+    layers = []
+    while True:
+        layers.append(venv)
+        if not hasattr(venv, "venv"):
+            return layers
+        venv = venv.venv
+
+
+def vec_env_state(venv) -> dict:
+    """The state of a stack of VecEnv layers that training must restore to
+    continue exactly: the simulator and its random streams, history buffers,
+    episode statistics and normalisation statistics.  Layers are matched by
+    position and class name when restored by :func:`set_vec_env_state`."""
+    state = []
+    for layer in _layers(venv):
+        if hasattr(layer, "get_state"):
+            s = layer.get_state()
+        elif isinstance(layer, VecNormalize):
+            s = {k: getattr(layer, k) for k in ("obs_rms", "ret_rms", "returns", "old_obs", "old_reward")}
+        elif isinstance(layer, VecMonitor):
+            s = {k: getattr(layer, k) for k in ("episode_returns", "episode_lengths", "episode_count")}
+        else:
+            s = None
+        state.append((type(layer).__name__, s))
+    return {"layers": state}
+
+
+def set_vec_env_state(venv, state: dict) -> None:
+    """Restore what :func:`vec_env_state` saved into an identically built stack."""
+    layers = _layers(venv)
+    saved = state["layers"]
+    names = [type(layer).__name__ for layer in layers]
+    if names != [name for name, _ in saved]:
+        raise ValueError(f"checkpointed environment layers {[n for n, _ in saved]} do not match {names}")
+    for layer, (_, s) in zip(layers, saved):
+        if s is None:
+            continue
+        if hasattr(layer, "set_state"):
+            layer.set_state(s)
+        else:
+            for key, value in s.items():
+                setattr(layer, key, value)
+
+
+def make_training_env(
+    env_id: str = ENV_ID,
+    n_envs: int = 8,
+    env_kwargs: Optional[dict] = None,
+    agent: Optional[dict] = None,
+    normalize: Optional[dict] = None,
+    gamma: float = 0.99,
+    seed: Optional[int] = None,
+    monitor: bool = True,
+):
+    """The vectorised training environment with the agent-side layers.
+
+    Order (inside out): :class:`SatVecEnv` (with ``control_period`` set to
+    the agent's decision period, see :func:`agents.wrappers.training_env_kwargs`)
+    → action scaling → history → ``VecMonitor`` (episode return and length,
+    in the original reward) → ``VecNormalize`` (when ``normalize`` is a
+    dict of its keyword arguments; ``gamma`` is the agent's).
+
+    ``agent`` holds the agent settings of :class:`agents.wrappers.AgentSpec`
+    (as a dict).  Returns the outermost VecEnv.
+    """
+    from .wrappers import AgentSpec, VecAgentWrapper, training_env_kwargs
+
+    spec = AgentSpec.from_dict(agent or {})
+    kwargs = training_env_kwargs(env_kwargs_for(env_id, env_kwargs), spec)
+    venv = SatVecEnv(n_envs, env_id, **kwargs)
+    venv = VecAgentWrapper(venv, spec)
+    if monitor:
+        venv = VecMonitor(venv)
+    if normalize is not None:
+        venv = VecNormalize(venv, gamma=gamma, **normalize)
+    if seed is not None:
+        venv.seed(seed)
+    return venv
+
+
+def decision_steps(orbits: float, env_kwargs: dict) -> int:
+    """Agent decisions in ``orbits`` orbits at the configured control period."""
+    from sat_attitude_env import SatelliteConfig
+
+    cfg = SatelliteConfig.from_kwargs(**{k: v for k, v in env_kwargs.items()
+                                         if k not in ("full_state", "observe_last_action",
+                                                      "observe_magnetometer")})
+    return max(1, math.ceil(orbits * cfg.orbit_period / cfg.control_period))

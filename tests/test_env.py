@@ -1,0 +1,335 @@
+"""The Gymnasium interface: spaces, checks, seeding, bad input, vectorisation."""
+
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import sat_attitude_env
+from sat_attitude_env import DomainRandomization, EarthPointingEnv, EarthPointingVectorEnv
+
+IDS = [sat_attitude_env.ENV_ID, sat_attitude_env.FULL_STATE_ENV_ID]
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_gymnasium_check_env_without_warnings(env_id):
+    env = gym.make(env_id).unwrapped
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env, skip_render_check=True)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_sb3_check_env_without_warnings(env_id):
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    env = gym.make(env_id)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_checker.check_env(env, warn=True)
+
+
+def test_module_prefix_make_and_make_vec():
+    env = gym.make("sat_attitude_env:sat_attitude_env/EarthPointing-v0")
+    assert isinstance(env.unwrapped, EarthPointingEnv)
+    venv = gym.make_vec(sat_attitude_env.ENV_ID, num_envs=4, vectorization_mode="vector_entry_point",
+                        episode_orbits=0.5)
+    assert isinstance(venv.unwrapped, EarthPointingVectorEnv)
+    assert venv.unwrapped.config.episode_orbits == 0.5
+    obs, info = venv.reset(seed=1)
+    assert obs.shape == (4, 7) and obs.dtype == np.float32
+    assert venv.observation_space.contains(obs)
+
+
+def test_spaces_and_names():
+    env = gym.make(sat_attitude_env.ENV_ID)
+    names = env.unwrapped.observation_names
+    assert names == ("roll_measured", "pitch_measured", "wheel_momentum_1", "wheel_momentum_2",
+                     "wheel_momentum_3", "cos_orbit_phase", "sin_orbit_phase")
+    assert env.observation_space.shape == (7,) and env.observation_space.dtype == np.float32
+    assert np.all(np.isfinite(env.observation_space.low)) and np.all(np.isfinite(env.observation_space.high))
+    assert env.action_space == gym.spaces.Box(-1, 1, (6,), np.float32)
+    full = gym.make(sat_attitude_env.FULL_STATE_ENV_ID)
+    assert full.unwrapped.observation_names[7] == "yaw_measured"
+    extra = EarthPointingEnv(observe_last_action=True, observe_magnetometer=True)
+    assert extra.observation_space.shape == (16,)
+    obs, _ = extra.reset(seed=0)
+    assert extra.observation_space.contains(obs)
+
+
+def test_yaw_is_not_observed():
+    env_a, env_b = EarthPointingEnv(), EarthPointingEnv()
+    oa, ia = env_a.reset(seed=3, options={"attitude": (0.0, 0.0, 0.0)})
+    ob, ib = env_b.reset(seed=3, options={"attitude": (0.2, 0.0, 0.0)})
+    np.testing.assert_array_equal(oa, ob)
+    assert ib["attitude"][0] == pytest.approx(0.2)
+
+
+def test_full_state_observes_yaw():
+    env = EarthPointingEnv(full_state=True, earth_sensor_sigma=0.0)
+    obs, _ = env.reset(seed=0, options={"attitude": (0.1, 0.0, 0.0)})
+    assert obs[7] == pytest.approx(0.1, abs=1e-7)
+
+
+def _run(env, seed, actions, options=None):
+    out = []
+    obs, info = env.reset(seed=seed, options=options)
+    out.append((obs, 0.0, False, False, info["attitude"]))
+    for a in actions:
+        obs, r, te, tr, info = env.step(a)
+        out.append((obs, r, te, tr, info["attitude"]))
+        if te or tr:
+            break
+    return out
+
+
+def test_same_seed_same_trajectory_bit_for_bit():
+    actions = np.random.default_rng(0).uniform(-0.01, 0.01, (300, 6)).astype(np.float32)
+    runs = [_run(EarthPointingEnv(tachometer_sigma=1e-3), 42, actions) for _ in range(2)]
+    for a, b in zip(*runs):
+        np.testing.assert_array_equal(a[0], b[0])
+        assert a[1:4] == b[1:4]
+        np.testing.assert_array_equal(a[4], b[4])
+    other = _run(EarthPointingEnv(tachometer_sigma=1e-3), 43, actions)
+    assert not np.array_equal(runs[0][5][0], other[5][0])
+
+
+def test_reset_options_set_the_state_exactly():
+    env = EarthPointingEnv()
+    obs, info = env.reset(seed=0, options={"attitude": (0.01, -0.02, 0.03), "body_rate": (1e-5, 2e-5, -3e-5),
+                                           "wheel_momentum": (0.1, 0.2, 11.0), "time": 500.0})
+    np.testing.assert_allclose(info["attitude"], (0.01, -0.02, 0.03), atol=1e-15)
+    np.testing.assert_allclose(info["body_rate"], (1e-5, 2e-5, -3e-5), atol=1e-18)
+    np.testing.assert_array_equal(info["wheel_momentum"], (0.1, 0.2, 11.0))
+    assert info["time"] == 500.0
+    cu = np.cos(env.config.orbit_rate * 500.0)
+    assert obs[5] == pytest.approx(cu, abs=1e-7)
+
+
+@pytest.mark.parametrize("options", [
+    {"yaw": 0.1},
+    {"attitude": (0.1, 0.2)},
+    {"attitude": (np.nan, 0.0, 0.0)},
+    {"attitude": (1.0, 0.0, 0.0)},
+    {"body_rate": "fast"},
+    {"time": np.inf},
+    "attitude",
+])
+def test_bad_reset_options_raise_and_keep_state(options):
+    env = EarthPointingEnv()
+    env.reset(seed=0)
+    env.step(np.zeros(6))
+    before = env.time, env._q
+    with pytest.raises(ValueError):
+        env.reset(options=options)
+    assert (env.time, env._q) == before
+
+
+@pytest.mark.parametrize("action", [
+    np.array([np.nan, 0, 0, 0, 0, 0]),
+    np.array([0, 0, np.inf, 0, 0, 0]),
+    np.zeros(5),
+    np.zeros((1, 6)),
+    "go",
+])
+def test_bad_action_raises_and_leaves_state_unchanged(action):
+    env, ref = EarthPointingEnv(), EarthPointingEnv()
+    env.reset(seed=5)
+    ref.reset(seed=5)
+    with pytest.raises(ValueError, match="action"):
+        env.step(action)
+    good = np.full(6, 0.01, dtype=np.float32)
+    a, b = env.step(good), ref.step(good)
+    np.testing.assert_array_equal(a[0], b[0])
+    assert a[1] == b[1]
+
+
+def test_out_of_range_actions_give_exactly_the_clipped_result():
+    rng = np.random.default_rng(2)
+    env, ref = EarthPointingEnv(), EarthPointingEnv()
+    env.reset(seed=9)
+    ref.reset(seed=9)
+    for _ in range(20):
+        a = rng.uniform(-5, 5, 6)
+        x, y = env.step(a), ref.step(np.clip(a, -1, 1))
+        np.testing.assert_array_equal(x[0], y[0])
+        assert x[1:4] == y[1:4]
+        np.testing.assert_array_equal(x[4]["wheel_torque"], y[4]["wheel_torque"])
+        assert np.all(np.abs(x[4]["wheel_torque"]) <= env.config.max_wheel_torque)
+        assert np.all(np.abs(x[4]["dipole"]) <= env.config.max_dipole)
+
+
+def test_wheel_momentum_saturates_exactly_at_the_limit():
+    env = EarthPointingEnv(max_wheel_momentum=0.05, attitude_limit=1.5, initial_wheel_range=0.0)
+    env.reset(seed=0, options={"wheel_momentum": (0.0, 0.0, 12.0)})
+    for _ in range(5):
+        _, _, _, _, info = env.step(np.array([1, -1, 1, 0, 0, 0], dtype=np.float32))
+    np.testing.assert_allclose(info["wheel_momentum"], (0.05, -0.05, 12.05), atol=1e-15)
+    np.testing.assert_allclose(info["wheel_torque"], 0.0, atol=1e-14)
+    obs = env.step(np.array([-1, 1, -1, 0, 0, 0], dtype=np.float32))[0]
+    assert obs[2] == pytest.approx(0.05 - 0.1, abs=1e-6)
+
+
+def test_reward_terms_bounds_and_truncation():
+    env = EarthPointingEnv(episode_orbits=0.01)
+    env.reset(seed=0)
+    steps, last = 0, None
+    while True:
+        obs, r, te, tr, info = env.step(np.full(6, 0.01))
+        steps += 1
+        t = info["reward_terms"]
+        assert r == pytest.approx(t["attitude"] + t["wheel_effort"] + t["coil_effort"])
+        assert -0.02 <= r <= 1.0
+        assert ("is_success" in info) == (te or tr)
+        if te or tr:
+            last = (te, tr, info)
+            break
+    assert steps == env.config.episode_steps == 70
+    assert last[1] and not last[0]
+    assert t["wheel_effort"] == pytest.approx(-0.01 * 1e-4)
+
+
+def test_termination_and_success():
+    env = EarthPointingEnv(attitude_limit=0.02, episode_orbits=1.0)
+    env.reset(seed=0, options={"attitude": (0.0, 0.0, 0.019)})
+    for k in range(5000):
+        _, _, te, tr, info = env.step(np.array([0, 0, -1, 0, 0, 0], dtype=np.float32))
+        if te or tr:
+            break
+    assert te and not tr and info["is_success"] is False
+    assert abs(info["attitude"][2]) > 0.02
+    # A perfect satellite with no torques and no error succeeds.
+    env = EarthPointingEnv(gravity_gradient=False, disturbance=False, magnetic_field=None,
+                           episode_orbits=0.4, settle_time=100.0)
+    env.reset(seed=0, options={"attitude": (0, 0, 0), "body_rate": (0, 0, 0), "wheel_momentum": (0, 0, 12)})
+    while True:
+        _, _, te, tr, info = env.step(np.zeros(6))
+        if te or tr:
+            break
+    assert tr and info["is_success"] is True
+
+
+def test_nonfinite_state_terminates_with_finite_observation():
+    env = EarthPointingEnv()
+    env.reset(seed=0, options={"body_rate": (1e200, 1e200, 0.0)})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        obs, r, te, tr, info = env.step(np.zeros(6))
+    assert te and info["state_finite"] is False
+    assert np.all(np.isfinite(obs)) and np.isfinite(r)
+
+
+def test_pickle_round_trip_continues_identically():
+    env = EarthPointingEnv()
+    env.reset(seed=11)
+    for _ in range(10):
+        env.step(np.full(6, 0.01))
+    clone = pickle.loads(pickle.dumps(env))
+    for _ in range(300):
+        a, b = env.step(np.full(6, -0.01)), clone.step(np.full(6, -0.01))
+        np.testing.assert_array_equal(a[0], b[0])
+
+
+def test_render_rgb_array():
+    pytest.importorskip("matplotlib")
+    env = gym.make(sat_attitude_env.ENV_ID, render_mode="rgb_array")
+    env.reset(seed=0)
+    for _ in range(20):
+        env.step(np.zeros(6, dtype=np.float32))
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    assert frame.std() > 0
+
+
+def test_domain_randomisation_draws_within_ranges():
+    dr = DomainRandomization(inertia=0.1, bias_momentum=0.05, disturbance_scale=(1, 3),
+                             sensor_noise_scale=(2, 2))
+    env = EarthPointingEnv(randomization=dr)
+    draws = []
+    for seed in range(20):
+        env.reset(seed=seed)
+        ep = env._episode
+        draws.append(ep.inertia + (ep.bias_momentum, ep.disturbance_scale, ep.sensor_sigma))
+    d = np.array(draws)
+    nominal = np.array([860, 850, 200])
+    assert np.all(np.abs(d[:, :3] / nominal - 1) <= 0.1) and d[:, :3].std(0).min() > 0
+    assert np.all(np.abs(d[:, 3] / 12 - 1) <= 0.05)
+    assert np.all((d[:, 4] >= 1) & (d[:, 4] <= 3))
+    np.testing.assert_allclose(d[:, 5], 2 * env.config.earth_sensor_sigma)
+    # Off by default.
+    plain = EarthPointingEnv()
+    plain.reset(seed=0)
+    assert plain._episode.inertia == (860.0, 850.0, 200.0)
+
+
+VECTOR_CASES = [
+    dict(),
+    dict(tachometer_sigma=1e-3, observe_magnetometer=True, observe_last_action=True),
+    dict(randomization=DomainRandomization.robustness_scenario()),
+    dict(full_state=True, magnetic_field="tilted_dipole"),
+]
+
+
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
+@pytest.mark.parametrize("kwargs", VECTOR_CASES)
+def test_vector_env_matches_single_envs(mode, kwargs):
+    n, seed = 3, 100
+    # Short episodes and a tight attitude limit: episodes end at different
+    # steps, by termination and by truncation, so autoreset is exercised.
+    common = dict(episode_orbits=0.01, attitude_limit=0.006, initial_attitude_range=5e-3, **kwargs)
+    venv = EarthPointingVectorEnv(num_envs=n, autoreset_mode=mode, **common)
+    singles = [EarthPointingEnv(**common) for _ in range(n)]
+    rng = np.random.default_rng(0)
+    vobs, vinfo = venv.reset(seed=seed)
+    sobs = [env.reset(seed=seed + i)[0] for i, env in enumerate(singles)]
+    np.testing.assert_array_equal(vobs, np.stack(sobs))
+    pending = [False] * n
+    ends = 0
+    for _ in range(250):
+        actions = rng.uniform(-0.02, 0.02, (n, 6))
+        vobs, vrew, vterm, vtrunc, vinfo = venv.step(actions)
+        for i, env in enumerate(singles):
+            if mode == "NextStep" and pending[i]:
+                obs, _ = env.reset()
+                rew, term, trunc, att = 0.0, False, False, None
+                pending[i] = False
+            else:
+                obs, rew, term, trunc, info = env.step(actions[i])
+                att = info["attitude"]
+                if term or trunc:
+                    ends += 1
+                    if mode == "NextStep":
+                        pending[i] = True
+                    else:
+                        np.testing.assert_array_equal(vinfo["final_obs"][i], obs)
+                        assert vinfo["_final_obs"][i]
+                        np.testing.assert_array_equal(vinfo["final_info"]["attitude"][i], att)
+                        obs, _ = env.reset()
+                        att = None
+            np.testing.assert_array_equal(vobs[i], obs, err_msg=f"env {i}")
+            assert vrew[i] == rew and vterm[i] == term and vtrunc[i] == trunc
+            if att is not None:
+                np.testing.assert_array_equal(vinfo["attitude"][i], att)
+    assert ends >= 4
+
+
+def test_vector_env_bad_input():
+    venv = EarthPointingVectorEnv(num_envs=2)
+    venv.reset(seed=0)
+    q_before = [x.copy() for x in venv._q]
+    with pytest.raises(ValueError, match="shape"):
+        venv.step(np.zeros((3, 6)))
+    bad = np.zeros((2, 6))
+    bad[1, 4] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        venv.step(bad)
+    for a, b in zip(q_before, venv._q):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="num_envs"):
+        EarthPointingVectorEnv(num_envs=0)
+    with pytest.raises(ValueError, match="autoreset_mode"):
+        EarthPointingVectorEnv(num_envs=2, autoreset_mode="sometimes")
+    with pytest.raises(ValueError, match="unknown reset option"):
+        venv.reset(options={"spin": 1})
