@@ -194,9 +194,10 @@ class EarthPointingEnv(gym.Env):
         self._worst_after_settle = 0.0
         self._last_action = (0.0,) * 6
         self._history.clear()
-        obs, truth = self._observe()
+        t = self.time
+        obs, truth = self._observe(t)
         zero = (0.0, 0.0, 0.0)
-        return obs, self._info(truth, zero, zero, None)
+        return obs, self._info(truth, zero, zero, None, t)
 
     def step(self, action):
         if self._episode is None:
@@ -216,9 +217,9 @@ class EarthPointingEnv(gym.Env):
         tau, m = limit_commands(a, self._h, p)
         self._q, self._w, self._h = rk4_step(self._q, self._w, self._h, tau, m, self.time, p)
         self._steps += 1
-        self._last_action = a
-        obs, truth = self._observe()
         t = self.time
+        self._last_action = a
+        obs, truth = self._observe(t)
         yaw, roll, pitch = truth["attitude"]
         finite = is_finite_state(self._q, self._w, self._h)
         terminated = (not finite) or out_of_bounds(yaw, roll, pitch, cfg.attitude_limit)
@@ -228,7 +229,7 @@ class EarthPointingEnv(gym.Env):
             worst = max(abs(yaw), abs(roll), abs(pitch))
             if not worst <= self._worst_after_settle:
                 self._worst_after_settle = worst
-        info = self._info(truth, tau, m, terms)
+        info = self._info(truth, tau, m, terms, t)
         if not finite:
             info["state_finite"] = False
         if terminated or truncated:
@@ -252,20 +253,20 @@ class EarthPointingEnv(gym.Env):
         """Simulation time since the ascending node, s."""
         return self._episode.time + self._steps * self.config.control_period
 
-    def _observe(self):
+    def _observe(self, t):
         ep = self._episode
         noise = self._noise.draw_first()
-        obs, truth = measure(self._q, self._w, self._h, self.time, ep.params, noise,
+        obs, truth = measure(self._q, self._w, self._h, t, ep.params, noise,
                              ep.sensor_sigma, self._last_action, self.layout, self.config)
         if not is_finite_state(self._q, self._w, self._h):
             obs = [0.0] * len(obs)
         # Every component is already clipped to its sensor's range.
         obs = np.array(obs, dtype=np.float32)
         if self.render_mode is not None:
-            self._history.append((self.time, truth["attitude"], (obs[0], obs[1]), self._h))
+            self._history.append((t, truth["attitude"], (obs[0], obs[1]), self._h))
         return obs, truth
 
-    def _info(self, truth, tau, m, terms):
+    def _info(self, truth, tau, m, terms, t):
         info = {
             "attitude": np.array(truth["attitude"]),
             "body_rate": np.array(truth["body_rate"]),
@@ -274,7 +275,7 @@ class EarthPointingEnv(gym.Env):
             "dipole": np.array(m),
             "magnetic_field": np.array(truth["magnetic_field"]),
             "disturbance_torque": np.array(truth["disturbance_torque"]),
-            "time": self.time,
+            "time": t,
         }
         if terms is not None:
             info["reward_terms"] = {"attitude": terms[0], "wheel_effort": terms[1],

@@ -38,6 +38,8 @@ __all__ = [
     "angles_from_dcm",
     "angles_from_quaternion",
     "angles_from_quaternion_components",
+    "attitude_and_nadir_angles",
+    "nadir_angles",
     "dcm_components",
     "dcm_from_angles",
     "dcm_from_quaternion",
@@ -175,6 +177,31 @@ def angles_from_quaternion_components(q0, q1, q2, q3):
     c33 = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
     yaw, roll, pitch = atan2((c23, -c13, c12), (c33, sqrt(c11 * c11 + c12 * c12), c11))
     return yaw, roll, pitch
+
+
+def nadir_angles(r1, r2, r3):
+    """Roll and pitch of the nadir direction, ``(atan2(r3, r1), atan2(-r2, r1))``
+    in rad: what a noise-free two-axis earth sensor reads.  ``r`` is the
+    radial unit vector in body axes (first column of ``C_bo``).  For small
+    angles these are roll and pitch; a rotation about the nadir leaves them
+    unchanged, so they carry no yaw."""
+    return tuple(atan2((r3, -r2), (r1, r1)))
+
+
+def attitude_and_nadir_angles(q0, q1, q2, q3):
+    """``(yaw, roll, pitch, nadir_roll, nadir_pitch)`` in rad from quaternion
+    components: :func:`angles_from_quaternion_components` and
+    :func:`nadir_angles` in a single ``atan2`` call (the single-satellite
+    step's cost is dominated by per-call overhead)."""
+    c11 = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
+    c12 = 2.0 * (q1 * q2 + q0 * q3)
+    c13 = 2.0 * (q1 * q3 - q0 * q2)
+    c21 = 2.0 * (q1 * q2 - q0 * q3)
+    c23 = 2.0 * (q2 * q3 + q0 * q1)
+    c31 = 2.0 * (q1 * q3 + q0 * q2)
+    c33 = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
+    return tuple(atan2((c23, -c13, c12, c31, -c21),
+                       (c33, sqrt(c11 * c11 + c12 * c12), c11, c11, c11)))
 
 
 def angles_from_quaternion(q) -> np.ndarray:

@@ -15,7 +15,7 @@ from ._elementwise import clip
 from .config import SatelliteConfig
 from .dynamics import PhysicsParams
 from .field import field_orbit
-from .frames import angles_from_quaternion_components, dcm_components
+from .frames import attitude_and_nadir_angles, dcm_components
 from .sensors import earth_sensor
 from .torques import disturbance_torque, orbit_phase
 
@@ -97,7 +97,7 @@ def measure(q, w, h, t, p: PhysicsParams, noise, sigma, last_action, layout: Obs
     ``magnetic_field`` (body, T) and ``disturbance_torque`` (body, N m).
     """
     c11, c12, c13, c21, c22, c23, c31, c32, c33 = dcm_components(*q)
-    yaw, roll, pitch = angles_from_quaternion_components(*q)
+    yaw, roll, pitch, nadir_roll, nadir_pitch = attitude_and_nadir_angles(*q)
     omega = p.orbit_rate
     rate = (w[0] - omega * c13, w[1] - omega * c23, w[2] - omega * c33)
     cos_u, sin_u = orbit_phase(t, p)
@@ -112,7 +112,7 @@ def measure(q, w, h, t, p: PhysicsParams, noise, sigma, last_action, layout: Obs
     dist = disturbance_torque(cos_u, sin_u, p) if p.disturbance else (0.0 * cos_u,) * 3
 
     r = config.earth_sensor_range
-    roll_m, pitch_m = earth_sensor(c11, c21, c31, noise[0], noise[1], sigma, r)
+    roll_m, pitch_m = earth_sensor(nadir_roll, nadir_pitch, noise[0], noise[1], sigma, r)
     obs = [roll_m, pitch_m]
     k = 2
     if layout.full_state:

@@ -1,8 +1,9 @@
 """Sensor models and their noise streams.
 
-* Earth (horizon) sensor: roll and pitch from the nadir direction,
+* Earth (horizon) sensor: roll and pitch of the nadir direction,
   ``roll = atan2(r3, r1)``, ``pitch = atan2(-r2, r1)``, where ``r`` is the
-  radial unit vector in body axes (PHYSICS.md §3).  A rotation about the
+  radial unit vector in body axes (PHYSICS.md §3;
+  :func:`sat_attitude_env.frames.nadir_angles`).  A rotation about the
   nadir leaves both unchanged: yaw is not measured.
 * Wheel tachometers: the wheel momenta, optionally with white noise.
 * Magnetometer (optional observation): the body-frame field with white noise.
@@ -15,22 +16,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._elementwise import atan2, clip
+from ._elementwise import clip
 
 __all__ = ["NoiseBlocks", "earth_sensor"]
 
 
-def earth_sensor(r1, r2, r3, noise_roll, noise_pitch, sigma, sensor_range):
+def earth_sensor(nadir_roll, nadir_pitch, noise_roll, noise_pitch, sigma, sensor_range):
     """Measured ``(roll, pitch)``, rad.
 
-    ``r`` is the radial unit vector in body axes (components), ``noise_*``
-    standard-normal draws, ``sigma`` the 1-sigma noise (rad), and readings
+    ``nadir_roll``, ``nadir_pitch`` are the noise-free readings
+    (:func:`sat_attitude_env.frames.nadir_angles`), ``noise_*``
+    standard-normal draws, ``sigma`` the 1-sigma noise (rad); readings
     saturate at ``+-sensor_range`` (rad).
     """
-    roll, pitch = atan2((r3, -r2), (r1, r1))
-    roll = roll + sigma * noise_roll
-    pitch = pitch + sigma * noise_pitch
-    return clip(roll, -sensor_range, sensor_range), clip(pitch, -sensor_range, sensor_range)
+    return (clip(nadir_roll + sigma * noise_roll, -sensor_range, sensor_range),
+            clip(nadir_pitch + sigma * noise_pitch, -sensor_range, sensor_range))
 
 
 class NoiseBlocks:

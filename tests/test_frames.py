@@ -6,6 +6,9 @@ from hypothesis import strategies as st
 
 from sat_attitude_env.frames import (
     angles_from_dcm,
+    angles_from_quaternion_components,
+    attitude_and_nadir_angles,
+    nadir_angles,
     angles_from_quaternion,
     dcm_from_angles,
     dcm_from_quaternion,
@@ -60,7 +63,7 @@ def test_batched_shapes():
 
 
 def _sensor(c):
-    return earth_sensor(c[0, 0], c[1, 0], c[2, 0], 0.0, 0.0, 0.0, 1.5)
+    return nadir_angles(float(c[0, 0]), float(c[1, 0]), float(c[2, 0]))
 
 
 @settings(max_examples=100, deadline=None)
@@ -85,7 +88,17 @@ def test_earth_sensor_reads_roll_and_pitch_not_yaw():
 
 
 def test_earth_sensor_noise_and_saturation():
-    roll, pitch = earth_sensor(1.0, 0.0, 0.0, 2.0, -1.0, 0.01, 0.5)
+    roll, pitch = earth_sensor(0.0, 0.0, 2.0, -1.0, 0.01, 0.5)
     assert (roll, pitch) == (0.02, -0.01)
-    roll, pitch = earth_sensor(0.8, -0.6, 0.0, 0.0, 0.0, 0.0, 0.5)
+    roll, pitch = earth_sensor(*nadir_angles(0.8, -0.6, 0.0), 0.0, 0.0, 0.0, 0.5)
     assert pitch == 0.5
+
+
+@settings(max_examples=100, deadline=None)
+@given(angle, roll_angle, angle)
+def test_fused_angles_match_their_definitions(yaw, roll, pitch):
+    q = quaternion_from_angles(np.array([yaw, roll, pitch]))
+    c = dcm_from_quaternion(q)
+    fused = attitude_and_nadir_angles(*q.tolist())
+    np.testing.assert_array_equal(fused[:3], angles_from_quaternion_components(*q.tolist()))
+    np.testing.assert_array_equal(fused[3:], nadir_angles(*c[:, 0].tolist()))
