@@ -181,7 +181,7 @@ class VecAgentWrapper(VecEnvWrapper):
     """
 
     def __init__(self, venv, spec: AgentSpec):
-        self.spec = spec
+        self.agent_spec = spec
         self._scale = spec.action_scale.astype(np.float32)
         self.history = HistoryBuffer(venv.num_envs, venv.observation_space.shape[0], spec)
         super().__init__(venv, observation_space=spec.observation_space(venv.observation_space),
@@ -238,7 +238,7 @@ class AgentWrapper(gym.Wrapper):
             spec = AgentSpec(**spec_fields)
         elif isinstance(spec, dict):
             spec = AgentSpec.from_dict(spec)
-        self.spec = spec
+        self.agent_spec = spec
         self._scale = spec.action_scale
         self.history = HistoryBuffer(1, env.observation_space.shape[0], spec)
         self.observation_space = spec.observation_space(env.observation_space)
@@ -253,7 +253,7 @@ class AgentWrapper(gym.Wrapper):
         a = _clip_action(action)
         env_action = (a * self._scale).astype(np.float32)
         total = 0.0
-        for k in range(self.spec.decision_period):
+        for k in range(self.agent_spec.decision_period):
             obs, reward, terminated, truncated, info = self.env.step(env_action)
             total += float(reward)
             if terminated or truncated:

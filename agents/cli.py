@@ -1,0 +1,82 @@
+"""``sat-attitude train`` (and the agents' other subcommands).
+
+Only argparse here: torch and Stable-Baselines3 are imported inside the
+command functions, so ``sat-attitude --help`` works without the agents
+extra and a missing dependency fails with the extra to install.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+
+__all__ = ["register", "main", "require_agents_extra"]
+
+_EXTRA_HINT = 'pip install "sat-attitude-env[agents]"'
+
+
+def require_agents_extra() -> None:
+    """Raise ``SystemExit`` naming the extra when torch or SB3 is missing."""
+    missing = []
+    for module in ("torch", "stable_baselines3", "sb3_contrib", "yaml"):
+        try:
+            __import__(module)
+        except ImportError:
+            missing.append(module)
+    if missing:
+        raise SystemExit(f"sat-attitude: the agents need {', '.join(missing)}; install them with\n"
+                         f"    {_EXTRA_HINT}")
+
+
+def _train(args) -> int:
+    require_agents_extra()
+    from .train import ChecksumError, RunDirError, TrainArgs, train
+
+    fields = {k: v for k, v in vars(args).items() if k not in ("func", "command")}
+    fields["command"] = "sat-attitude " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    try:
+        train(TrainArgs(**fields))
+    except (RunDirError, ChecksumError, ValueError) as e:
+        print(f"sat-attitude train: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def register(sub) -> None:
+    """Add the agents' subcommands to the ``sat-attitude`` parser."""
+    from sat_attitude_env import ENV_ID
+
+    p = sub.add_parser(
+        "train", help="train a PPO, SAC or RecurrentPPO agent (Stable-Baselines3)",
+        description="Train an agent; hyperparameters from agents/hyperparams/<algo>.yml "
+                    "(RL Zoo format). Needs the agents extra: " + _EXTRA_HINT,
+    )
+    p.add_argument("--algo", choices=("ppo", "sac", "recurrent_ppo"), default="ppo")
+    p.add_argument("--env", default=ENV_ID, help="environment id (default %(default)s)")
+    p.add_argument("--timesteps", type=int, default=None,
+                   help="total agent decisions over all envs (default: the file's n_timesteps)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--n-envs", type=int, default=None, help="parallel satellites (default: the file's)")
+    p.add_argument("--out", required=True, help="run directory")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument("--overwrite", action="store_true", help="replace another run in --out")
+    p.add_argument("--hyperparams", default=None, help="RL Zoo YAML file (default agents/hyperparams/<algo>.yml)")
+    p.add_argument("--checkpoint-freq", type=int, default=200_000, help="timesteps between checkpoints")
+    p.add_argument("--keep-checkpoints", type=int, default=2)
+    p.add_argument("--eval-freq", type=int, default=200_000, help="timesteps between evaluations (0: none)")
+    p.add_argument("--eval-episodes", type=int, default=4)
+    p.add_argument("--eval-orbits", type=float, default=1.0)
+    p.add_argument("--eval-seed", type=int, default=10_000)
+    p.add_argument("--no-progress-bar", dest="progress_bar", action="store_false")
+    p.add_argument("--torch-threads", type=int, default=1)
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--verbose", type=int, default=0)
+    p.add_argument("--stop-after", type=int, default=None, help=argparse.SUPPRESS)
+    p.set_defaults(func=_train)
+
+
+def main(argv=None) -> int:
+    from sat_attitude_env.cli import main as cli_main
+
+    return cli_main(argv)
