@@ -67,7 +67,8 @@ class PhysicsParams:
     inertia3: Number
     orbit_rate: float
     gravity_gradient: bool
-    gravity_gradient_gain: float
+    gravity_gradient_coefficients: tuple
+    inverse_inertia: tuple
     field_model: Optional[str]
     field_strength: float
     sin_inc: float
@@ -115,8 +116,12 @@ def params_from_config(
         inertia3=c,
         orbit_rate=omega,
         gravity_gradient=config.gravity_gradient,
-        # mu / a^3 = Omega^2 on a circular orbit.
-        gravity_gradient_gain=3.0 * omega * omega,
+        # 3 mu / a^3 times the inertia differences (mu / a^3 = Omega^2 on a
+        # circular orbit), folded once here rather than in every derivative.
+        gravity_gradient_coefficients=(
+            3.0 * omega * omega * (c - b), 3.0 * omega * omega * (a - c), 3.0 * omega * omega * (b - a)
+        ),
+        inverse_inertia=(1.0 / a, 1.0 / b, 1.0 / c),
         field_model=config.magnetic_field,
         field_strength=config.earth_magnetic_moment / config.orbit_radius**3,
         sin_inc=math.sin(inc),
@@ -207,7 +212,8 @@ def derivatives(q, w, h, wheel_torque, dipole, field, dist, p: PhysicsParams):
         t1, t2, t3 = t1 + m1, t2 + m2, t3 + m3
     if dist is not None:
         t1, t2, t3 = t1 + dist[0], t2 + dist[1], t3 + dist[2]
-    return dq, (t1 / a, t2 / b, t3 / c)
+    ia, ib, ic = p.inverse_inertia
+    return dq, (t1 * ia, t2 * ib, t3 * ic)
 
 
 def rk4_step(q, w, h, wheel_torque, dipole, t, p: PhysicsParams):

@@ -14,6 +14,8 @@ observation space whatever the noise draw.
 
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 
 from ._elementwise import clip
@@ -43,18 +45,25 @@ class NoiseBlocks:
     class, so their trajectories agree bit for bit.
     """
 
-    def __init__(self, n: int, channels: int, block: int = 256):
+    def __init__(self, n: int, channels: int, block: Optional[int] = None):
         self.channels = channels
-        self.block = block
-        self._buffer = np.zeros((n, block, max(channels, 1)))
+        # About 32 MB of buffer whatever n: long blocks amortise the
+        # per-draw call cost, which dominates for thousands of satellites.
+        self.block = block or int(min(4096, max(64, 2**22 // (n * max(channels, 1)))))
+        self._buffer = np.zeros((n, self.block, max(channels, 1)))
         self._position = np.zeros(n, dtype=np.intp)
         self._rows = np.arange(n)
         self._rngs: list = [None] * n
 
     def restart(self, index: int, rng: np.random.Generator) -> None:
-        """Discard satellite ``index``'s buffered draws and refill from ``rng``
-        (called at each reset, after the reset's other draws)."""
-        self._rngs[index] = rng
+        """Start a new noise stream for satellite ``index``, seeded by one draw
+        from ``rng`` (called at each reset, after the reset's other draws).
+
+        The stream has its own generator, so how many of its values were
+        buffered and discarded never shifts ``rng``; and numpy's normal
+        draws do not depend on how they are chunked, so the block length
+        (which depends on ``n``) does not change any value."""
+        self._rngs[index] = np.random.Generator(np.random.PCG64(int(rng.integers(2**63))))
         self._fill(index)
 
     def _fill(self, index: int) -> None:

@@ -28,12 +28,8 @@ def orbit_phase(t, p):
 def gravity_gradient_torque(r1, r2, r3, p):
     """``T_G = 3 Omega^2 r x (I r)``, N m, body axes; ``r`` the radial unit
     vector in body axes (first column of ``C_bo``)."""
-    k = p.gravity_gradient_gain
-    return (
-        k * (p.inertia3 - p.inertia2) * r2 * r3,
-        k * (p.inertia1 - p.inertia3) * r1 * r3,
-        k * (p.inertia2 - p.inertia1) * r1 * r2,
-    )
+    k1, k2, k3 = p.gravity_gradient_coefficients  # 3 Omega^2 (C-B, A-C, B-A)
+    return k1 * (r2 * r3), k2 * (r1 * r3), k3 * (r1 * r2)
 
 
 def magnetic_torque(m1, m2, m3, b1, b2, b3):

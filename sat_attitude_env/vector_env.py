@@ -229,10 +229,11 @@ class EarthPointingVectorEnv(VectorEnv):
         obs = np.empty((len(comps[0]), len(comps)), dtype=np.float32)
         for k, c in enumerate(comps):
             obs[:, k] = c
+        # Every component is already clipped to its sensor's range; only a
+        # non-finite state (about to terminate) needs a stand-in.
         finite = np.isfinite(obs).all(axis=1)
         if not finite.all():
             obs[~finite] = 0.0
-        np.clip(obs, self.single_observation_space.low, self.single_observation_space.high, out=obs)
         return obs, {key: np.stack(value, axis=1) if key != "attitude" else value
                      for key, value in truth.items()} | {"wheel_momentum": np.stack(h, axis=1)}
 
