@@ -1,0 +1,70 @@
+"""Environment torques and field models against hand values."""
+
+import math
+
+import numpy as np
+import pytest
+
+from sat_attitude_env import SatelliteConfig
+from sat_attitude_env.dynamics import environment_inputs, params_from_config
+from sat_attitude_env.field import field_orbit
+from sat_attitude_env.torques import (
+    disturbance_torque,
+    gravity_gradient_torque,
+    magnetic_torque,
+    orbit_phase,
+)
+
+P = params_from_config(SatelliteConfig())
+
+
+def test_dipole_field_at_the_ascending_node_and_its_strength():
+    k = 7.96e15 / SatelliteConfig().orbit_radius**3
+    assert k == pytest.approx(1.63e-5, rel=0.01)
+    b = field_orbit(0.0, 1.0, 0.0, P)
+    np.testing.assert_allclose(b, (0.0, k * math.sin(math.radians(60)), k * math.cos(math.radians(60))))
+    # A quarter orbit later, over the highest latitude, the field is radial-heavy.
+    b = field_orbit(0.0, 0.0, 1.0, P)
+    np.testing.assert_allclose(b, (-2 * k * math.sin(math.radians(60)), 0.0, k * math.cos(math.radians(60))),
+                               atol=1e-20)
+
+
+def test_tilted_dipole_without_tilt_is_the_dipole_and_with_tilt_is_not_orbit_periodic():
+    flat = params_from_config(SatelliteConfig(magnetic_field="tilted_dipole", dipole_tilt_deg=0.0))
+    t = np.linspace(0, 20000, 50)
+    cu, su = orbit_phase(t, P)
+    np.testing.assert_allclose(np.array(field_orbit(t, cu, su, flat)), np.array(field_orbit(t, cu, su, P)),
+                               atol=1e-20)
+    tilted = params_from_config(SatelliteConfig(magnetic_field="tilted_dipole"))
+    period = SatelliteConfig().orbit_period
+    b0 = np.array(field_orbit(100.0, *orbit_phase(100.0, P), tilted))
+    b1 = np.array(field_orbit(100.0 + period, *orbit_phase(100.0 + period, P), tilted))
+    assert np.abs(b1 - b0).max() > 1e-7
+    # Still a dipole's strength: between k and 2k.
+    k = flat.field_strength
+    norms = np.linalg.norm(np.array(field_orbit(t, cu, su, tilted)), axis=0)
+    assert np.all((norms >= k * 0.99) & (norms <= 2 * k * 1.01))
+
+
+def test_disturbance_is_the_papers_formula():
+    t = 1234.5
+    u = P.orbit_rate * t
+    expected = (np.array([-5, 4, -20]) + np.array([0, 7.07, 5]) * math.cos(u)
+                + np.array([-7.07, 0, -5]) * math.sin(u)) * 1e-6
+    np.testing.assert_allclose(disturbance_torque(math.cos(u), math.sin(u), P), expected, rtol=1e-12)
+    scaled = params_from_config(SatelliteConfig(disturbance_scale=3.0))
+    np.testing.assert_allclose(disturbance_torque(math.cos(u), math.sin(u), scaled), 3 * expected, rtol=1e-12)
+    off = params_from_config(SatelliteConfig(disturbance=False, magnetic_field=None))
+    assert environment_inputs(t, off) == (None, None)
+
+
+def test_gravity_gradient_and_magnetic_torque():
+    assert gravity_gradient_torque(1.0, 0.0, 0.0, P) == (0.0, 0.0, 0.0)
+    # Pitch error psi3 puts r = (cos, -sin, 0): with B < A the torque pushes pitch further (unstable).
+    psi3 = 1e-3
+    t = gravity_gradient_torque(math.cos(psi3), -math.sin(psi3), 0.0, P)
+    assert t[2] == pytest.approx(3 * P.orbit_rate**2 * (850 - 860) * -psi3, rel=1e-6)
+    assert t[2] > 0
+    np.testing.assert_allclose(magnetic_torque(1.0, 0.0, 0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    np.testing.assert_allclose(magnetic_torque(*np.random.default_rng(0).normal(size=6)),
+                               np.cross(*np.random.default_rng(0).normal(size=6).reshape(2, 3)))
