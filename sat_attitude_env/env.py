@@ -18,6 +18,9 @@ from .task import draw_episode, out_of_bounds, reward_terms, validate_options
 
 __all__ = ["EarthPointingEnv", "validate_action", "make_config"]
 
+_INFO_VECTORS = ("attitude", "body_rate", "wheel_momentum", "wheel_torque", "dipole",
+                 "magnetic_field", "disturbance_torque")
+
 
 def make_config(config: Optional[SatelliteConfig], fields: dict) -> SatelliteConfig:
     """The environment's config: ``config`` (default: the paper's satellite)
@@ -267,16 +270,11 @@ class EarthPointingEnv(gym.Env):
         return obs, truth
 
     def _info(self, truth, tau, m, terms, t):
-        info = {
-            "attitude": np.array(truth["attitude"]),
-            "body_rate": np.array(truth["body_rate"]),
-            "wheel_momentum": np.array(self._h),
-            "wheel_torque": np.array(tau),
-            "dipole": np.array(m),
-            "magnetic_field": np.array(truth["magnetic_field"]),
-            "disturbance_torque": np.array(truth["disturbance_torque"]),
-            "time": t,
-        }
+        # One array, seven row views: a single numpy call per step.
+        rows = np.array((truth["attitude"], truth["body_rate"], self._h, tau, m,
+                         truth["magnetic_field"], truth["disturbance_torque"]))
+        info = dict(zip(_INFO_VECTORS, rows))
+        info["time"] = t
         if terms is not None:
             info["reward_terms"] = {"attitude": terms[0], "wheel_effort": terms[1],
                                     "coil_effort": terms[2]}

@@ -72,6 +72,7 @@ class NoiseBlocks:
         self._position[index] = 0
         if index == 0:
             self._first_rows = self._buffer[0].tolist()
+            self._first_position = 0
 
     def draw(self, active=None) -> np.ndarray:
         """The next row of draws, shape ``(n, channels)``.
@@ -89,10 +90,13 @@ class NoiseBlocks:
         return rows
 
     def draw_first(self) -> list:
-        """The next row of satellite 0 as a list of floats: the same values
-        :meth:`draw` gives, without numpy's per-call cost (single satellite)."""
-        row = self._first_rows[self._position[0]]
-        self._position[0] += 1
-        if self._position[0] == self.block:
+        """The next row of satellite 0 as a list of floats, for a single
+        satellite (``n = 1``) drawn only through this method: the values
+        :meth:`draw` would give, without numpy's per-call cost."""
+        k = self._first_position
+        row = self._first_rows[k]
+        if k + 1 == self.block:
             self._fill(0)
+        else:
+            self._first_position = k + 1
         return row

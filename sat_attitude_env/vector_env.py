@@ -19,10 +19,6 @@ from .task import draw_episode, out_of_bounds, reward_terms, validate_options
 
 __all__ = ["EarthPointingVectorEnv"]
 
-_INFO_VECTORS = ("attitude", "body_rate", "wheel_momentum", "wheel_torque", "dipole",
-                 "magnetic_field", "disturbance_torque")
-
-
 class EarthPointingVectorEnv(VectorEnv):
     """``num_envs`` independent copies of
     :class:`~sat_attitude_env.env.EarthPointingEnv` in one batched simulation.
