@@ -170,12 +170,8 @@ class EarthPointingEnv(gym.Env):
         self.config = make_config(config, config_fields)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r}: must be None or 'rgb_array'")
-        for name, flag in (("full_state", full_state), ("observe_last_action", observe_last_action),
-                           ("observe_magnetometer", observe_magnetometer)):
-            if not isinstance(flag, bool):
-                raise ValueError(f"{name}={flag!r}: must be True or False")
         self.render_mode = render_mode
-        self.layout = ObservationLayout(full_state, observe_last_action, observe_magnetometer)
+        self.layout = ObservationLayout.from_flags(full_state, observe_last_action, observe_magnetometer)
         self.observation_names = self.layout.names()
         low, high = self.layout.bounds(self.config)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)

@@ -37,6 +37,15 @@ class ObservationLayout:
     last_action: bool = False
     magnetometer: bool = False
 
+    @classmethod
+    def from_flags(cls, full_state, observe_last_action, observe_magnetometer) -> "ObservationLayout":
+        """The layout from the environments' keyword arguments, checked."""
+        for name, flag in (("full_state", full_state), ("observe_last_action", observe_last_action),
+                           ("observe_magnetometer", observe_magnetometer)):
+            if not isinstance(flag, bool):
+                raise ValueError(f"{name}={flag!r}: must be True or False")
+        return cls(full_state, observe_last_action, observe_magnetometer)
+
     def names(self) -> tuple:
         names = ["roll_measured", "pitch_measured", "wheel_momentum_1", "wheel_momentum_2",
                  "wheel_momentum_3", "cos_orbit_phase", "sin_orbit_phase"]

@@ -62,16 +62,12 @@ class EarthPointingVectorEnv(VectorEnv):
             raise ValueError(f"autoreset_mode={autoreset_mode!r}: must be 'NextStep' or 'SameStep'") from None
         if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
             raise ValueError(f"autoreset_mode={autoreset_mode!r}: must be 'NextStep' or 'SameStep'")
-        for name, flag in (("full_state", full_state), ("observe_last_action", observe_last_action),
-                           ("observe_magnetometer", observe_magnetometer)):
-            if not isinstance(flag, bool):
-                raise ValueError(f"{name}={flag!r}: must be True or False")
         self.config = make_config(config, config_fields)
         self.num_envs = n = int(num_envs)
         self.autoreset_mode = mode
         self.metadata = {"autoreset_mode": mode, "render_modes": []}
         self.render_mode = None
-        self.layout = ObservationLayout(full_state, observe_last_action, observe_magnetometer)
+        self.layout = ObservationLayout.from_flags(full_state, observe_last_action, observe_magnetometer)
         self.observation_names = self.layout.names()
         low, high = self.layout.bounds(self.config)
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
