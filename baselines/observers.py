@@ -2,9 +2,10 @@
 
 * :class:`RateFilter`: angle and rate of one axis from the noisy earth
   sensor (PHYSICS.md §9 leaves this open).  A steady-state Kalman filter on
-  the axis' double integrator ``I psi_ddot = u`` driven by the *known*
+  the axis' double integrator ``I psi_ddot = u + d`` driven by the *known*
   torque ``u`` (control, stiffness, known coil torque), with the unknown
-  rest (disturbance, yaw coupling) as white acceleration noise.  Unlike a
+  rest ``d`` (disturbance, yaw coupling) a random-walk state, so that a
+  constant disturbance does not bias the rate.  Unlike a
   filtered derivative it has no phase lag on the commanded motion, which
   matters because the roll loop's damping is small (``zeta ~ 0.3``).
   ``docs/baselines.md`` gives the measurement behind the choice.
@@ -25,62 +26,108 @@ import math
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
-__all__ = ["RateFilter", "YawObserver", "pseudo_yaw_rate", "steady_state_yaw_rate",
-           "rate_filter_gain", "observer_gains"]
+__all__ = ["RATE_FILTERS", "RateFilter", "YawObserver", "pseudo_yaw_rate",
+           "steady_state_yaw_rate", "rate_filter_gain", "observer_gains"]
 
 
-def rate_filter_gain(bandwidth: float, dt: float) -> tuple:
-    """Steady-state Kalman gain ``(k_angle, k_rate)`` of the double integrator
-    sampled every ``dt`` s, for white acceleration noise of spectral density
-    ``q`` and white measurement noise of variance ``r``, with
-    ``(q dt / r)^(1/4) = bandwidth`` (rad/s): the continuous filter's poles
-    then sit at ``bandwidth`` with damping 0.707.  Only the ratio matters,
-    so the gain does not depend on the sensor's noise level."""
+def rate_filter_gain(bandwidth: float, dt: float, model: str = "kalman") -> tuple:
+    """Steady-state Kalman gain of one axis sampled every ``dt`` s.
+
+    ``model="kalman"`` (default): states (angle, rate, unknown
+    acceleration), the unknown acceleration a random walk (white jerk of
+    density ``q``); ``q dt / r = bandwidth^6`` puts the continuous filter's
+    poles at ``bandwidth`` rad/s (third-order Butterworth).  The unknown
+    acceleration state absorbs constant disturbance torques, so the rate
+    estimate is unbiased under them.
+    ``model="kalman2"``: (angle, rate) with white acceleration noise,
+    ``q dt / r = bandwidth^4``; a constant unmodelled torque biases its rate
+    by ``sqrt(2) * (T / I) / bandwidth``.
+    Only ``q / r`` matters, so the gain does not depend on the noise level.
+    Returns the gain as a tuple, one entry per state.
+    """
     if not (math.isfinite(bandwidth) and bandwidth > 0 and math.isfinite(dt) and dt > 0):
         raise ValueError(f"bandwidth={bandwidth!r} rad/s and dt={dt!r} s must be finite and > 0")
     r = 1.0
-    q = bandwidth**4 * r * dt
-    f = np.array([[1.0, dt], [0.0, 1.0]])
-    qd = q * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
-    h = np.array([[1.0, 0.0]])
+    if model == "kalman2":
+        q = bandwidth**4 * r * dt
+        f = np.array([[1.0, dt], [0.0, 1.0]])
+        qd = q * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
+    elif model == "kalman":
+        q = bandwidth**6 * r * dt
+        f = np.array([[1.0, dt, dt * dt / 2.0], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+        qd = q * np.array([[dt**5 / 20.0, dt**4 / 8.0, dt**3 / 6.0],
+                           [dt**4 / 8.0, dt**3 / 3.0, dt**2 / 2.0],
+                           [dt**3 / 6.0, dt**2 / 2.0, dt]])
+    else:
+        raise ValueError(f"model={model!r}: must be 'kalman' or 'kalman2'")
+    h = np.zeros((1, f.shape[0]))
+    h[0, 0] = 1.0
     p = solve_discrete_are(f.T, h.T, qd, np.array([[r]]))
     k = p @ h.T / (h @ p @ h.T + r)
-    return float(k[0, 0]), float(k[1, 0])
+    return tuple(float(x) for x in k[:, 0])
+
+
+#: Rate-filter models :class:`RateFilter` accepts.
+RATE_FILTERS = ("kalman", "kalman2", "derivative")
 
 
 class RateFilter:
     """Angle and rate of one axis for ``n`` satellites.
 
     ``update(measured, acceleration)`` predicts over one period with the
-    acceleration (rad/s^2) that acted during it, then corrects with the new
-    measured angle (rad).  The first update after :meth:`reset` starts from
-    the measurement with zero rate.
+    known acceleration (rad/s^2) that acted during it, then corrects with
+    the new measured angle (rad).  The first update after :meth:`reset`
+    starts from the measurement with zero rate.
+
+    Models (see :func:`rate_filter_gain`): ``"kalman"`` (default, with an
+    unknown-acceleration state), ``"kalman2"`` (without), ``"derivative"``
+    (no model: the angle low-passed and differentiated by the second-order
+    filter ``bandwidth^2 / (s^2 + sqrt(2) bandwidth s + bandwidth^2)``,
+    discretised by forward Euler; ignores ``acceleration``).
     """
 
-    def __init__(self, bandwidth: float, dt: float):
+    def __init__(self, bandwidth: float, dt: float, model: str = "kalman"):
+        if model not in RATE_FILTERS:
+            raise ValueError(f"rate filter model={model!r}: must be one of {RATE_FILTERS}")
         self.dt = float(dt)
         self.bandwidth = float(bandwidth)
-        self.k_angle, self.k_rate = rate_filter_gain(bandwidth, dt)
-        self.angle = self.rate = None
+        self.model = model
+        if model == "derivative":
+            rate_filter_gain(bandwidth, dt, "kalman2")  # validates the arguments
+            self.gain = None
+        else:
+            self.gain = rate_filter_gain(bandwidth, dt, model)
+        self.angle = self.rate = self.acceleration = None
         self._started = None
 
     def reset(self, n: int) -> None:
         self.angle = np.zeros(n)
         self.rate = np.zeros(n)
+        self.acceleration = np.zeros(n)
         self._started = False
 
     def update(self, measured: np.ndarray, acceleration: np.ndarray) -> None:
         if not self._started:
             self.angle = np.array(measured, dtype=float)
             self.rate = np.zeros_like(self.angle)
+            self.acceleration = np.zeros_like(self.angle)
             self._started = True
             return
         dt = self.dt
-        angle = self.angle + dt * self.rate + (0.5 * dt * dt) * acceleration
-        rate = self.rate + dt * acceleration
+        if self.model == "derivative":
+            w = self.bandwidth
+            accel = w * w * (measured - self.angle) - math.sqrt(2.0) * w * self.rate
+            self.angle = self.angle + dt * self.rate
+            self.rate = self.rate + dt * accel
+            return
+        total = acceleration + self.acceleration
+        angle = self.angle + dt * self.rate + (0.5 * dt * dt) * total
+        rate = self.rate + dt * total
         innovation = measured - angle
-        self.angle = angle + self.k_angle * innovation
-        self.rate = rate + self.k_rate * innovation
+        self.angle = angle + self.gain[0] * innovation
+        self.rate = rate + self.gain[1] * innovation
+        if self.model == "kalman":
+            self.acceleration = self.acceleration + self.gain[2] * innovation
 
 
 def pseudo_yaw_rate(roll, roll_control_torque, roll_known_torque, c2, a2):

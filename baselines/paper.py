@@ -33,7 +33,7 @@ from sat_attitude_env.field import field_orbit
 from sat_attitude_env.observation import ObservationLayout
 
 from .gains import Gains, check_config, paper_gains, raised_gains
-from .observers import RateFilter, YawObserver, pseudo_yaw_rate, steady_state_yaw_rate
+from .observers import RATE_FILTERS, RateFilter, YawObserver, pseudo_yaw_rate, steady_state_yaw_rate
 
 __all__ = ["PaperBaseline", "FullStateBaseline", "SteadyStateYawBaseline", "decoupling_torque",
            "validate_observation"]
@@ -105,6 +105,9 @@ class PaperBaseline:
             with the coils, ``m = k (dh x B) / |B|^2`` with
             ``k = 1 / gains.removal_time_constant``, saturated at
             ``max_dipole`` keeping its direction.
+        rate_filter: how roll/pitch (stage 1: and yaw) rates are obtained
+            from the earth sensor: ``"kalman2"`` (default), ``"kalman"`` or
+            ``"derivative"`` (:class:`~baselines.observers.RateFilter`).
         name: label in reports.
 
     ``act`` returns float32 actions in ``[-1, 1]``: wheel torques over
@@ -120,7 +123,7 @@ class PaperBaseline:
     def __init__(self, config=None, gains: Optional[Gains] = None, *,
                  observation_names: Optional[Sequence[str]] = None,
                  coil_feedforward: bool = True, momentum_removal: bool = True,
-                 name: Optional[str] = None):
+                 rate_filter: str = "kalman2", name: Optional[str] = None):
         self.config = cfg = check_config(config)
         if gains is None:
             gains = self._default_gains(cfg)
@@ -131,6 +134,9 @@ class PaperBaseline:
             if not isinstance(flag, bool):
                 raise ValueError(f"{label}={flag!r}: must be True or False")
         self.coil_feedforward = coil_feedforward
+        if rate_filter not in RATE_FILTERS:
+            raise ValueError(f"rate_filter={rate_filter!r}: must be one of {RATE_FILTERS}")
+        self.rate_filter = rate_filter
         self.momentum_removal = momentum_removal
         if name is not None:
             self.name = str(name)
@@ -161,9 +167,9 @@ class PaperBaseline:
             raise ValueError(f"num_envs={num_envs!r}: must be an integer >= 1")
         n = self._n = int(num_envs)
         g, dt = self.gains, self._dt
-        self._roll = RateFilter(g.rate_filter_bandwidth, dt)
-        self._pitch = RateFilter(g.rate_filter_bandwidth, dt)
-        self._yaw_filter = RateFilter(g.rate_filter_bandwidth, dt)
+        self._roll = RateFilter(g.rate_filter_bandwidth, dt, self.rate_filter)
+        self._pitch = RateFilter(g.rate_filter_bandwidth, dt, self.rate_filter)
+        self._yaw_filter = RateFilter(g.rate_filter_bandwidth, dt, self.rate_filter)
         for f in (self._roll, self._pitch, self._yaw_filter):
             f.reset(n)
         self._observer = YawObserver(self.config.inertia[0], g.observer_frequency,
