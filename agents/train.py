@@ -436,7 +436,8 @@ class Run:
         from .wrappers import AgentSpec, VecAgentWrapper, training_env_kwargs
 
         args = self.args
-        spec = AgentSpec.from_dict(self.hp["agent"])
+        # Scored on the environment's own reward: no training-only shaping.
+        spec = dataclasses.replace(AgentSpec.from_dict(self.hp["agent"]), reward_scales=())
         kwargs = training_env_kwargs(env_kwargs_for(args.env, {"episode_orbits": args.eval_orbits}), spec)
         env = VecAgentWrapper(SatVecEnv(args.eval_episodes, args.env, info_keys=("attitude",), **kwargs), spec)
         env.seed(args.eval_seed)

@@ -57,7 +57,8 @@ class SatVecEnv(VecEnv):
         info_keys: keys of the simulator's ``info`` (e.g. ``"attitude"``)
             copied into every per-environment info dict; empty by default
             because copying costs time every step.  For a finished episode
-            the values of its last step are given.
+            the values of its last step are given.  ``"effort_reward"`` is
+            the sum of the reward's wheel and coil effort terms.
         **env_kwargs: everything :class:`~sat_attitude_env.EarthPointingVectorEnv`
             takes (``SatelliteConfig`` fields, ``observe_last_action`` ...).
 
@@ -126,7 +127,7 @@ class SatVecEnv(VecEnv):
                 if success is not None:
                     infos[i]["is_success"] = bool(success[i])
                 for key in self.info_keys:
-                    infos[i][key] = np.copy(final_info[key][i])
+                    infos[i][key] = np.copy(self._info_value(final_info, key)[i])
         return obs, reward.astype(np.float32), dones, infos
 
     def close(self) -> None:
@@ -174,11 +175,20 @@ class SatVecEnv(VecEnv):
 
     # Internals
 
+    @staticmethod
+    def _info_value(info: dict, key: str):
+        if key == "effort_reward":
+            terms = info.get("reward_terms")
+            return None if terms is None else terms["wheel_effort"] + terms["coil_effort"]
+        return info[key]
+
     def _split_info(self, info: dict, dones) -> list:
         infos = [{} for _ in range(self.num_envs)]
         if self.info_keys:
             for key in self.info_keys:
-                values = info[key]
+                values = self._info_value(info, key)
+                if values is None:
+                    continue
                 for i in range(self.num_envs):
                     infos[i][key] = np.copy(values[i])
         if dones is not None:
@@ -257,7 +267,8 @@ def make_training_env(
 
     spec = AgentSpec.from_dict(agent or {})
     kwargs = training_env_kwargs(env_kwargs_for(env_id, env_kwargs), spec)
-    venv = SatVecEnv(n_envs, env_id, **kwargs)
+    info_keys = ("attitude", "effort_reward") if spec.reward_scales else ()
+    venv = SatVecEnv(n_envs, env_id, info_keys=info_keys, **kwargs)
     venv = VecAgentWrapper(venv, spec)
     if monitor:
         venv = VecMonitor(venv)

@@ -68,6 +68,12 @@ class AgentSpec:
             (fraction of ``max_wheel_torque``), in (0, 1].
         coil_scale: environment coil command per unit agent action
             (fraction of ``max_dipole``), in [0, 1]; 0 switches the coils off.
+        reward_scales: training-only reward shaping: when given, the
+            attitude term of the reward becomes the mean over these scales
+            ``s`` (rad) of ``1 / (1 + |psi|^2 / s^2)``, from the true
+            attitude in the simulator's info; the effort terms are kept.
+            Empty: the environment's reward.  Evaluation always scores the
+            environment's own reward and angles.
     """
 
     history: int = 1
@@ -75,6 +81,7 @@ class AgentSpec:
     decision_period: int = 1
     wheel_scale: float = 1.0
     coil_scale: float = 1.0
+    reward_scales: tuple = ()
 
     def __post_init__(self):
         for name in ("history", "decision_period"):
@@ -90,6 +97,10 @@ class AgentSpec:
             raise ValueError(f"AgentSpec.coil_scale={self.coil_scale!r}: must be in [0, 1]")
         object.__setattr__(self, "wheel_scale", float(self.wheel_scale))
         object.__setattr__(self, "coil_scale", float(self.coil_scale))
+        scales = tuple(float(x) for x in (self.reward_scales or ()))
+        if any(not np.isfinite(x) or x <= 0 for x in scales):
+            raise ValueError(f"AgentSpec.reward_scales={self.reward_scales!r}: must be positive angles, rad")
+        object.__setattr__(self, "reward_scales", scales)
 
     @classmethod
     def from_dict(cls, d: dict) -> "AgentSpec":
@@ -100,7 +111,16 @@ class AgentSpec:
         return cls(**d)
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        d = dataclasses.asdict(self)
+        d["reward_scales"] = list(self.reward_scales)
+        return d
+
+    def shaped_reward(self, attitude: np.ndarray, reward_terms_effort: np.ndarray) -> np.ndarray:
+        """The ``reward_scales`` reward from true ``attitude`` ``(n, 3)`` rad
+        and the environment's effort terms ``(n,)`` (see the attribute)."""
+        e2 = np.sum(np.square(attitude), axis=-1)[..., None]
+        scales = np.asarray(self.reward_scales)
+        return np.mean(1.0 / (1.0 + e2 / scales**2), axis=-1) + reward_terms_effort
 
     @property
     def action_scale(self) -> np.ndarray:
@@ -199,6 +219,8 @@ class VecAgentWrapper(VecEnvWrapper):
 
     def step_wait(self):
         obs, rewards, dones, infos = self.venv.step_wait()
+        if self.agent_spec.reward_scales:
+            rewards = self._shape(infos)
         finals = np.flatnonzero(dones)
         if finals.size:
             last = obs.copy()
@@ -211,6 +233,15 @@ class VecAgentWrapper(VecEnvWrapper):
         else:
             self.history.push(obs, self._actions)
         return self.history.stacked(), rewards, dones, infos
+
+    def _shape(self, infos) -> np.ndarray:
+        try:
+            attitude = np.array([info["attitude"] for info in infos])
+            effort = np.array([info["effort_reward"] for info in infos])
+        except KeyError:
+            raise ValueError("reward_scales needs the simulator's truth: build the SatVecEnv with "
+                             "info_keys=('attitude', 'effort_reward')") from None
+        return self.agent_spec.shaped_reward(attitude, effort).astype(np.float32)
 
     def get_state(self) -> dict:
         return {"obs": self.history.obs.copy(), "act": self.history.act.copy()}
@@ -255,6 +286,10 @@ class AgentWrapper(gym.Wrapper):
         total = 0.0
         for k in range(self.agent_spec.decision_period):
             obs, reward, terminated, truncated, info = self.env.step(env_action)
+            if self.agent_spec.reward_scales:
+                terms = info["reward_terms"]
+                reward = float(self.agent_spec.shaped_reward(
+                    np.asarray(info["attitude"]), terms["wheel_effort"] + terms["coil_effort"]))
             total += float(reward)
             if terminated or truncated:
                 break

@@ -25,7 +25,8 @@ from sat_attitude_env import ENV_ID, FULL_STATE_ENV_ID, EarthPointingEnv  # noqa
 
 torch.set_num_threads(1)
 
-SPEC = {"history": 3, "include_actions": True, "decision_period": 5, "wheel_scale": 0.01, "coil_scale": 0.05}
+SPEC = {"history": 3, "include_actions": True, "decision_period": 5, "wheel_scale": 0.01, "coil_scale": 0.05,
+        "reward_scales": [1e-3, 1e-2, 0.1]}
 ENV_KWARGS = {"episode_orbits": 0.02, "initial_attitude_range": 0.01}
 
 TINY = {
@@ -122,7 +123,7 @@ def test_vec_env_autoreset_truncation_and_termination():
 
 
 def test_vec_agent_wrapper_history_and_terminal_observation():
-    spec = AgentSpec(**SPEC)
+    spec = AgentSpec(**(SPEC | {"reward_scales": ()}))
     kwargs = training_env_kwargs(ENV_KWARGS, spec)
     venv = VecAgentWrapper(SatVecEnv(2, **kwargs), spec)
     assert venv.observation_space.shape == (3 * 7 + 3 * 6,)
@@ -273,3 +274,22 @@ def test_cli_train_and_help(tmp_path, capsys):
     assert main(["train", "--algo", "ppo", "--timesteps", "64", "--out", str(out),
                  "--hyperparams", tiny_hyperparams(tmp_path, "ppo")]) == 2
     assert "--overwrite" in capsys.readouterr().err
+
+
+def test_reward_shaping_same_in_vec_and_single_wrappers():
+    spec = AgentSpec(**(SPEC | {"reward_scales": (1e-3, 1e-2, 0.1), "decision_period": 1}))
+    venv = VecAgentWrapper(SatVecEnv(1, info_keys=("attitude", "effort_reward"), **ENV_KWARGS), spec)
+    single = AgentWrapper(EarthPointingEnv(**ENV_KWARGS), spec)
+    venv.seed(2)
+    venv.reset()
+    single.reset(seed=2)
+    a = np.full(6, 0.3, dtype=np.float32)
+    for _ in range(EarthPointingEnv(**ENV_KWARGS).config.episode_steps):
+        _, r_vec, dones, infos = venv.step(a[None])
+        _, r_single, term, trunc, info = single.step(a)
+        assert r_vec[0] == pytest.approx(r_single, rel=1e-6)
+        psi2 = float(np.sum(np.square(info["attitude"])))
+        expected = np.mean([1 / (1 + psi2 / s**2) for s in spec.reward_scales])
+        assert r_single == pytest.approx(expected + info["reward_terms"]["wheel_effort"]
+                                         + info["reward_terms"]["coil_effort"])
+    assert dones[0] and trunc

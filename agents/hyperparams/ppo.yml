@@ -10,13 +10,13 @@ sat_attitude_env/EarthPointing-v0: &ppo
   env_wrapper:
     - agents.wrappers.AgentWrapper:
         spec: {history: 16, include_actions: true, decision_period: 10,
-               wheel_scale: 0.01, coil_scale: 0.05}
+               wheel_scale: 0.01, coil_scale: 0.05,
+               reward_scales: [1.0e-3, 1.0e-2, 0.1]}
   env_kwargs:
     episode_orbits: 1.0
     initial_attitude_range: 0.01
     initial_rate_range: 2.0e-5
     initial_wheel_range: 1.0
-    reward_angle_scale: 2.0e-3
   n_steps: 256
   batch_size: 512
   n_epochs: 10
@@ -27,6 +27,6 @@ sat_attitude_env/EarthPointing-v0: &ppo
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-1.0)"
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-1.5)"
 
 sat_attitude_env/EarthPointingFullState-v0: *ppo

@@ -7,13 +7,13 @@ sat_attitude_env/EarthPointing-v0: &sac
   env_wrapper:
     - agents.wrappers.AgentWrapper:
         spec: {history: 16, include_actions: true, decision_period: 10,
-               wheel_scale: 0.01, coil_scale: 0.05}
+               wheel_scale: 0.01, coil_scale: 0.05,
+               reward_scales: [1.0e-3, 1.0e-2, 0.1]}
   env_kwargs:
     episode_orbits: 1.0
     initial_attitude_range: 0.01
     initial_rate_range: 2.0e-5
     initial_wheel_range: 1.0
-    reward_angle_scale: 2.0e-3
   buffer_size: 300000
   learning_starts: 5000
   batch_size: 256
@@ -23,6 +23,6 @@ sat_attitude_env/EarthPointing-v0: &sac
   tau: 0.005
   learning_rate: !!float 3e-4
   ent_coef: auto
-  policy_kwargs: "dict(net_arch=[256, 256], log_std_init=-1.0)"
+  policy_kwargs: "dict(net_arch=[256, 256], log_std_init=-1.5)"
 
 sat_attitude_env/EarthPointingFullState-v0: *sac
