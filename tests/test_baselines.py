@@ -1,0 +1,251 @@
+"""Tests of the paper's baselines (baselines/) and the evaluation harness.
+
+Closed-loop runs are short (about one orbit); the long runs are in
+``sat-attitude reproduce-paper`` (docs/baselines.md)."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from baselines.evaluate import evaluate, evaluate_many, markdown_table, scenario, summarize
+from baselines.gains import Gains, check_config, design_gains, paper_gains, raised_gains
+from baselines.observers import RateFilter, YawObserver, rate_filter_gain
+from baselines.paper import (FullStateBaseline, PaperBaseline, SteadyStateYawBaseline,
+                             decoupling_torque)
+from baselines.policy import Policy
+from baselines.reproduce import stage_policies
+from sat_attitude_env.config import SatelliteConfig
+from sat_attitude_env.linear import linear_model
+from sat_attitude_env.observation import ObservationLayout
+
+CFG = SatelliteConfig()
+
+
+def linear_run(policy, x0, steps, config=CFG):
+    """Closed loop of ``policy`` on the linear model of PHYSICS.md §4 at the
+    nominal wheel momenta, noise- and disturbance-free, zero-order hold at
+    the control period.  Coil dipoles act through the orbit-frame field.
+    Returns states (steps+1, 6) and the policy's diagnostics per step."""
+    from sat_attitude_env.dynamics import params_from_config
+    from sat_attitude_env.field import field_orbit
+
+    lm = linear_model(config)
+    dt = config.control_period
+    big = np.zeros((9, 9))
+    big[:6, :6] = lm.a
+    big[:6, 6:] = np.eye(6)[:, 3:6] * 0 + lm.b_torque
+    phi = expm(big * dt)
+    f, g = phi[:6, :6], phi[:6, 6:]
+    p = params_from_config(config)
+    h = np.array(config.nominal_wheel_momentum)
+    x = np.array(x0, dtype=float)
+    xs, diags = [x.copy()], []
+    policy.reset(num_envs=1)
+    for k in range(steps):
+        t = k * dt
+        u = config.orbit_rate * t
+        obs = np.array([x[1], x[2], h[0], h[1], h[2], math.cos(u), math.sin(u)])
+        a = policy.act(obs)
+        diags.append({key: float(v[0]) for key, v in policy.diagnostics().items()})
+        hdot = a[:3].astype(float) * config.max_wheel_torque
+        m = a[3:].astype(float) * config.max_dipole
+        b = np.array(field_orbit(t, math.cos(u), math.sin(u), p))
+        torque = np.cross(m, b) - hdot
+        x = f @ x + g @ torque
+        xs.append(x.copy())
+    return np.array(xs), diags
+
+
+QUIET = CFG.replace(earth_sensor_sigma=0.0, disturbance=False)
+
+
+def test_policies_implement_the_protocol():
+    for p in (PaperBaseline(), FullStateBaseline(), SteadyStateYawBaseline(),
+              SteadyStateYawBaseline(raised=True)):
+        assert isinstance(p, Policy)
+
+
+def test_paper_preset_and_designed_gains():
+    g = paper_gains()
+    assert (g.k_p1, g.k_d1, g.k_p2, g.k_d2, g.k_p3) == (0.00049, 4.22, 0.0101, 2.27, 0.0094)
+    assert g.k_i2 > 0 and g.k_i3 > 0 and g.k_d3 > 0
+    # PHYSICS.md §8: yaw w_n ~ 3.5e-3, zeta ~ 0.7; roll w_n ~ 4.7e-3, zeta ~ 0.3.
+    from sat_attitude_env.linear import linear_coefficients
+    k = linear_coefficients(CFG)
+    a, b, _ = CFG.inertia
+    w1 = math.sqrt((k["b1"] + g.k_p1) / a)
+    w2 = math.sqrt((k["c2"] + g.k_p2) / b)
+    assert w1 == pytest.approx(3.5e-3, rel=0.03) and g.k_d1 / (2 * a * w1) == pytest.approx(0.7, rel=0.03)
+    assert w2 == pytest.approx(4.7e-3, rel=0.03) and g.k_d2 / (2 * b * w2) == pytest.approx(0.28, rel=0.05)
+    r = raised_gains(g, 1.9)
+    assert r.k_p2 == pytest.approx(1.9 * g.k_p2) and r.k_p1 == g.k_p1
+
+
+@pytest.mark.parametrize("frequency,damping", [(3e-3, 0.7), (6e-3, 0.5)])
+def test_design_gains_places_the_poles(frequency, damping):
+    other = SatelliteConfig(inertia=(400.0, 380.0, 120.0), bias_momentum=8.0, orbit_period=5700.0,
+                            inclination_deg=97.0)
+    g = design_gains(other, yaw_frequency=frequency, yaw_damping=damping, roll_frequency=frequency,
+                     roll_damping=damping, pitch_frequency=frequency, pitch_damping=damping)
+    from sat_attitude_env.linear import linear_coefficients
+    k = linear_coefficients(other)
+    a, b, c = other.inertia
+    roots = np.roots([b, g.k_d2, k["c2"] + g.k_p2, g.k_i2])
+    wanted = np.sort_complex(np.roots(np.polymul([1, 2 * damping * frequency, frequency**2],
+                                                 [1, 0.1 * frequency])))
+    np.testing.assert_allclose(np.sort_complex(roots), wanted, rtol=1e-6)
+    assert np.roots([a, g.k_d1, k["b1"] + g.k_p1]).real.max() < 0
+    assert np.roots([c, g.k_d3, k["c3"] + g.k_p3, g.k_i3]).real.max() < 0
+
+
+def test_one_way_decoupling_in_the_linear_model():
+    # With transverse wheel momenta, the decoupling torque (true rates) makes
+    # the yaw row free of roll and pitch while roll/pitch still see yaw.
+    h = (0.3, -0.2, 11.5)
+    lm = linear_model(CFG, wheel_momentum=h)
+    # h_dot_d is affine in the state: columns by finite differences.
+    def hd(x):
+        return np.array(decoupling_torque(x[1], x[4], x[5], h, CFG.inertia, CFG.orbit_rate))
+    zero = hd(np.zeros(6))
+    d = np.stack([hd(np.eye(6)[i]) - zero for i in range(6)], axis=1)
+    closed = lm.a + lm.b_wheel @ d
+    offset = lm.offset + lm.b_wheel @ zero
+    np.testing.assert_allclose(closed[3, [1, 2, 4, 5]], 0.0, atol=1e-15)
+    assert offset[3] == pytest.approx(0.0, abs=1e-15) and offset[4] == pytest.approx(0.0, abs=1e-15)
+    # Yaw still moves roll (a2 psi1_dot) and pitch (a3 psi1_dot + b3 psi1).
+    assert abs(closed[4, 3]) > 1e-3 and abs(closed[5, 3]) > 1e-4 and abs(closed[5, 0]) > 1e-7
+    # Yaw keeps its own stiffness b1 only.
+    np.testing.assert_allclose(closed[3, [0, 3]], lm.a[3, [0, 3]])
+
+
+def test_pseudo_measurement_equals_true_yaw_rate_in_a_quiet_linear_run():
+    # Noise- and disturbance-free, the pseudo-measurement (eq. 28) is the
+    # true yaw rate plus the term it drops, B psi2_ddot / a2.  Tolerance: 3 %
+    # of the peak yaw rate after the rate filter has settled (300 s); the
+    # residual is the rate filter's error and the sampling.
+    from sat_attitude_env.linear import linear_coefficients
+    k = linear_coefficients(QUIET)
+    xs, diags = linear_run(PaperBaseline(QUIET), [math.radians(0.5), 1e-3, -1e-3, 0, 0, 0], 4000, QUIET)
+    true_rate = xs[:-1, 3]
+    pseudo = np.array([d["yaw_rate_measurement"] for d in diags])
+    dropped = QUIET.inertia[1] * np.gradient(xs[:, 4])[:-1] / k["a2"]
+    window = slice(300, None)
+    peak = np.abs(true_rate[window]).max()
+    assert np.abs(pseudo - true_rate - dropped)[window].max() < 0.03 * peak
+
+
+def test_observer_converges_from_half_a_degree():
+    xs, diags = linear_run(PaperBaseline(QUIET), [math.radians(0.5), 0, 0, 0, 0, 0], 4000, QUIET)
+    err = np.array([d["yaw_estimate"] for d in diags]) - xs[:-1, 0]
+    assert abs(err[0]) == pytest.approx(math.radians(0.5), rel=1e-6)
+    assert np.abs(err[-500:]).max() < 0.02 * math.radians(0.5)
+    # The attitude itself settles more slowly (integral poles ~5e-4 rad/s).
+    assert np.abs(xs[-500:, :3]).max() < 0.15 * math.radians(0.5)
+
+
+def test_yaw_observer_error_poles():
+    obs = YawObserver(860.0, 7e-3, 0.7, 1.0)
+    obs.reset(1)
+    # Error dynamics s^2 + g2 s + (1 - g1) b1/A with b1 = 0.0103.
+    from baselines.observers import observer_gains
+    g1, g2 = observer_gains(0.0103, 860.0, 7e-3, 0.7)
+    assert (1 - g1) * 0.0103 / 860.0 == pytest.approx(49e-6) and g2 == pytest.approx(9.8e-3)
+
+
+def test_rate_filter_tracks_a_ramp_and_rejects_noise():
+    for model in ("kalman", "kalman2", "derivative"):
+        f = RateFilter(0.03, 1.0, model)
+        f.reset(2)
+        rng = np.random.default_rng(0)
+        for k in range(2000):
+            f.update(np.array([1e-5 * k, 1e-5 * k]) + 1e-4 * rng.standard_normal(2), np.zeros(2))
+        assert np.abs(f.rate - 1e-5).max() < 3e-6, model
+    assert rate_filter_gain(0.03, 1.0, "kalman2")[0] == pytest.approx(math.sqrt(2) * 0.03, rel=0.05)
+
+
+def test_batched_equals_unbatched_and_reset_clears_state():
+    rng = np.random.default_rng(1)
+    seq = [np.r_[rng.normal(0, 1e-3, 2), 0.01, -0.01, 12.0, 1.0, 0.0] for _ in range(50)]
+    a = PaperBaseline()
+    first = [a.act(o) for o in seq]
+    assert first[0].shape == (6,) and first[0].dtype == np.float32
+    b = PaperBaseline()
+    b.reset(num_envs=3)
+    batched = [b.act(np.stack([o, o, o])) for o in seq]
+    np.testing.assert_array_equal(np.stack(first), np.stack([x[1] for x in batched]))
+    a.reset()
+    again = [a.act(o) for o in seq]
+    np.testing.assert_array_equal(np.stack(first), np.stack(again))
+    with pytest.raises(ValueError, match="reset"):
+        a.act(np.stack([seq[0], seq[0]]))
+
+
+def test_stages_2_to_4_never_read_measured_yaw():
+    names = ObservationLayout(full_state=True).names()
+    for cls, kw in ((PaperBaseline, {}), (SteadyStateYawBaseline, {}), (SteadyStateYawBaseline, {"raised": True})):
+        p, q = cls(observation_names=names, **kw), cls(observation_names=names, **kw)
+        rng = np.random.default_rng(2)
+        for _ in range(20):
+            o = np.r_[rng.normal(0, 1e-3, 2), 0.01, -0.01, 12.0, 1.0, 0.0, 0.0]
+            o2 = o.copy()
+            o2[7] = rng.normal(0, 0.1)
+            np.testing.assert_array_equal(p.act(o), q.act(o2))
+
+
+def test_bad_configs_and_observations_raise():
+    with pytest.raises(ValueError, match="b1"):
+        PaperBaseline(SatelliteConfig(bias_momentum=0.0))
+    with pytest.raises(ValueError, match="magnetic_field"):
+        PaperBaseline(SatelliteConfig(magnetic_field=None))
+    with pytest.raises(ValueError, match="SatelliteConfig"):
+        check_config({"inertia": (1, 1, 1)})
+    with pytest.raises(ValueError, match="gains"):
+        PaperBaseline(gains={"k_p1": 1.0})
+    with pytest.raises(ValueError, match="k_d2"):
+        paper_gains().replace(k_d2=-1.0)
+    with pytest.raises(ValueError, match="rate_filter"):
+        PaperBaseline(rate_filter="magic")
+    with pytest.raises(ValueError, match="observation_names"):
+        FullStateBaseline(observation_names=ObservationLayout().names())
+    with pytest.raises(ValueError, match="num_envs"):
+        PaperBaseline().reset(num_envs=0)
+    p = PaperBaseline()
+    with pytest.raises(ValueError, match="shape"):
+        p.act(np.zeros(6))
+    with pytest.raises(ValueError, match="shape"):
+        p.act(np.zeros((2, 3, 7)))
+    bad = np.zeros(7)
+    bad[1] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        p.act(bad)
+    with pytest.raises(ValueError, match="scenario"):
+        scenario("nope")
+
+
+def test_closed_loop_every_stage_on_one_shared_simulation():
+    stages = stage_policies()
+    results = evaluate_many([p for _, p in stages], "paper", seeds=[0], orbits=1.0,
+                            full_state=True, transient_orbits=0.5, record_every=100)
+    for (stage, _), rows in zip(stages, results):
+        r = rows[0]
+        assert not r.terminated and r.steps == SatelliteConfig(episode_orbits=1.0).episode_steps
+        assert max(r.max_abs_rad.values()) < 4e-3, (stage, r.max_abs_rad)
+        assert r.yaw_estimate_rms_deg < 0.2
+        assert r.trace["attitude"].shape[1] == 3
+    table = markdown_table([summarize(r) for r in results])
+    assert table.count("\n") >= 5
+
+
+def test_design_gains_baseline_on_another_satellite_with_inertia_error():
+    env_id, fields = scenario("other_satellite", orbits=1.0)
+    true = SatelliteConfig.from_kwargs(**fields)
+    nominal = true.replace(inertia=tuple(1.1 * x for x in true.inertia))
+    policy = PaperBaseline(nominal, design_gains(nominal), name="designed, inertia +10 %")
+    rows = evaluate(policy, "other_satellite", seeds=[0, 1], orbits=1.0, transient_orbits=0.5)
+    for r in rows:
+        # Stable and bounded; pitch carries T_D3 / K_P3 ~ 4e-3 rad until the
+        # slow integral pole has acted (this satellite's C is small).
+        assert not r.terminated
+        assert max(r.max_abs_rad.values()) < 1e-2
