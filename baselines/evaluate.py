@@ -17,6 +17,7 @@ and the return cover the whole episode.
 from __future__ import annotations
 
 import json
+import sys
 import math
 import time
 from dataclasses import dataclass, field
@@ -255,7 +256,7 @@ def evaluate_many(policies: Sequence, scenario_name: str = "paper",
         active &= ~(term | trunc)
         if progress and (step + 1) % per_orbit == 0:
             print(f"  orbit {(step + 1) // per_orbit}: {time.perf_counter() - start:.0f} s wall,"
-                  f" {int(active.sum())} running", flush=True)
+                  f" {int(active.sum())} running", file=sys.stderr, flush=True)
         if not active.any():
             break
     env.close()
