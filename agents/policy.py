@@ -59,7 +59,8 @@ class AgentPolicy:
     ``act(obs)`` takes environment observations ``(n, env_obs_dim)`` every
     control period and returns environment actions ``(n, 6)`` in
     ``[-1, 1]``: a new agent decision every ``spec.decision_period`` calls,
-    held in between.
+    held in between; for a residual agent (``spec.residual``) added to the
+    base controller's action, which runs every call.
     """
 
     def __init__(self, model, spec: AgentSpec, env_id: str, env_obs_dim: int,
@@ -76,6 +77,11 @@ class AgentPolicy:
         self._std = None if obs_var is None else np.sqrt(np.asarray(obs_var, dtype=np.float64) + epsilon)
         self._clip = float(clip_obs)
         self._scale = spec.action_scale.astype(np.float32)
+        self._base = None
+        if spec.residual:
+            from .residual import make_base_controller
+
+            self._base = make_base_controller(spec.residual)
         self.reset()
 
     def reset(self, seed: Optional[int] = None, num_envs: int = 1) -> None:
@@ -84,6 +90,8 @@ class AgentPolicy:
         self._calls = 0
         self._agent_action = np.zeros((self.num_envs, ACTION_DIM), dtype=np.float32)
         self._lstm = None
+        if self._base is not None:
+            self._base.reset(seed=seed, num_envs=self.num_envs)
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         obs = np.asarray(observation, dtype=np.float32)
@@ -117,10 +125,13 @@ class AgentPolicy:
                                          -1.0, 1.0)
         self._calls += 1
         out = self._agent_action * self._scale
+        if self._base is not None:
+            out = np.clip(np.asarray(self._base.act(obs), dtype=np.float32) + out, -1.0, 1.0)
         return out[0] if single else out
 
     def diagnostics(self) -> dict:
-        return {}
+        """The base controller's estimates for a residual agent; else empty."""
+        return self._base.diagnostics() if self._base is not None else {}
 
 
 def pretrained_names() -> list:

@@ -432,14 +432,15 @@ class Run:
         decision period; logs return, max |angle| per axis and terminations."""
         from stable_baselines3.common.vec_env import VecNormalize
 
-        from .vec_env import SatVecEnv, env_kwargs_for
-        from .wrappers import AgentSpec, VecAgentWrapper, training_env_kwargs
+        from .vec_env import agent_sat_vec_env
+        from .wrappers import AgentSpec, VecAgentWrapper
 
         args = self.args
         # Scored on the environment's own reward: no training-only shaping.
         spec = dataclasses.replace(AgentSpec.from_dict(self.hp["agent"]), reward_scales=())
-        kwargs = training_env_kwargs(env_kwargs_for(args.env, {"episode_orbits": args.eval_orbits}), spec)
-        env = VecAgentWrapper(SatVecEnv(args.eval_episodes, args.env, info_keys=("attitude",), **kwargs), spec)
+        env = VecAgentWrapper(agent_sat_vec_env(args.eval_episodes, args.env,
+                                                {"episode_orbits": args.eval_orbits}, spec,
+                                                info_keys=("attitude",)), spec)
         env.seed(args.eval_seed)
         obs = env.reset()
         norm = _find(model.get_env(), VecNormalize)

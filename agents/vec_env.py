@@ -25,7 +25,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 from sat_attitude_env import ENV_ID, EarthPointingVectorEnv
 
-__all__ = ["SatVecEnv", "env_kwargs_for", "make_training_env", "vec_env_state", "set_vec_env_state"]
+__all__ = ["SatVecEnv", "env_kwargs_for", "make_training_env", "agent_sat_vec_env", "vec_env_state", "set_vec_env_state"]
 
 #: Seeds drawn for automatic re-seeding live below this bound (2**31 - 1).
 _SEED_SPACE = 2**31 - 1
@@ -62,6 +62,13 @@ class SatVecEnv(VecEnv):
         **env_kwargs: everything :class:`~sat_attitude_env.EarthPointingVectorEnv`
             takes (``SatelliteConfig`` fields, ``observe_last_action`` ...).
 
+    With ``residual`` (a name of :data:`agents.residual.BASE_CONTROLLERS`)
+    the actions are corrections: every step runs ``hold`` 1-s periods in
+    which the base controller acts on the raw observation and the held
+    correction is added.  The reward, flags and info are those of the last
+    period (or of the period that ended the episode; the new episode then
+    runs the rest of the hold on the base controller alone).
+
     Seeding follows SB3: :meth:`seed` stores ``seed + i`` for
     sub-environment ``i``, used by the next :meth:`reset` only.  A reset
     without stored seeds continues deterministically: new seeds are drawn
@@ -70,7 +77,7 @@ class SatVecEnv(VecEnv):
     """
 
     def __init__(self, num_envs: int = 8, env_id: str = ENV_ID, info_keys: Iterable[str] = (),
-                 **env_kwargs: Any):
+                 residual: str = "", hold: int = 1, **env_kwargs: Any):
         kwargs = env_kwargs_for(env_id, env_kwargs)
         kwargs.pop("autoreset_mode", None)
         self.env_id = env_id
@@ -80,6 +87,16 @@ class SatVecEnv(VecEnv):
         self.render_mode = None
         self._reseed_rng: Optional[np.random.Generator] = None
         self._actions: Optional[np.ndarray] = None
+        self.residual, self.hold = residual, int(hold)
+        if residual:
+            from .residual import RowResetController, make_base_controller
+
+            make_base_controller(residual)  # validates the name
+            self._base = RowResetController(lambda: make_base_controller(residual), num_envs)
+            self._restart = np.ones(num_envs, dtype=bool)
+            self._obs = None
+        elif self.hold != 1:
+            raise ValueError("hold > 1 is for residual agents; otherwise set the control period")
         super().__init__(num_envs, self.sim.single_observation_space, self.sim.single_action_space)
 
     @property
@@ -102,6 +119,9 @@ class SatVecEnv(VecEnv):
             self._reseed_rng = np.random.default_rng(seeds[0])
         options = self._options[0] if self._options and self._options[0] else None
         obs, info = self.sim.reset(seed=seeds, options=options)
+        if self.residual:
+            self._obs = obs
+            self._restart[:] = True
         self.reset_infos = self._split_info(info, None)
         self._reset_seeds()
         self._reset_options()
@@ -113,6 +133,8 @@ class SatVecEnv(VecEnv):
     def step_wait(self):
         if self._actions is None:
             raise RuntimeError("step_async() must come before step_wait()")
+        if self.residual:
+            return self._step_residual()
         obs, reward, terminated, truncated, info = self.sim.step(self._actions)
         self._actions = None
         dones = terminated | truncated
@@ -129,6 +151,48 @@ class SatVecEnv(VecEnv):
                 for key in self.info_keys:
                     infos[i][key] = np.copy(self._info_value(final_info, key)[i])
         return obs, reward.astype(np.float32), dones, infos
+
+    def _step_residual(self):
+        n = self.num_envs
+        correction, self._actions = self._actions, None
+        ended = np.zeros(n, dtype=bool)
+        reward = np.zeros(n)
+        terminated = np.zeros(n, dtype=bool)
+        success = np.zeros(n, dtype=bool)
+        final_obs = [None] * n
+        values = {}
+        for _ in range(self.hold):
+            base = self._base.act(self._obs, self._restart)
+            self._restart[:] = False
+            action = np.clip(base + np.where(ended[:, None], 0.0, correction), -1.0, 1.0)
+            obs, r, term, trunc, info = self.sim.step(action)
+            done = term | trunc
+            live = ~ended
+            reward = np.where(live, r, reward)
+            for key in self.info_keys:
+                v = self._info_value(info, key)
+                if key in ("attitude",) and done.any():
+                    v = v.copy()
+                    fv = self._info_value(info["final_info"], key)
+                    v[done] = fv[done]
+                values[key] = v if key not in values else np.where(
+                    live.reshape((n,) + (1,) * (np.ndim(v) - 1)), v, values[key])
+            for i in np.flatnonzero(done & live):
+                final_obs[i] = info["final_obs"][i]
+                terminated[i] = term[i]
+                success[i] = bool(info["final_info"].get("is_success", np.zeros(n, bool))[i])
+            ended |= done
+            self._restart |= done
+            self._obs = obs
+        infos = [{"TimeLimit.truncated": False} for _ in range(n)]
+        for key, v in values.items():
+            for i in range(n):
+                infos[i][key] = np.copy(v[i])
+        for i in np.flatnonzero(ended):
+            infos[i]["terminal_observation"] = final_obs[i]
+            infos[i]["TimeLimit.truncated"] = not terminated[i]
+            infos[i]["is_success"] = bool(success[i])
+        return self._obs.copy(), reward.astype(np.float32), ended, infos
 
     def close(self) -> None:
         self.sim.close()
@@ -163,7 +227,10 @@ class SatVecEnv(VecEnv):
 
     def get_state(self) -> dict:
         """Everything needed to continue bit for bit (see :func:`vec_env_state`)."""
-        return {"sim": self.sim, "reseed_rng": self._reseed_rng}
+        state = {"sim": self.sim, "reseed_rng": self._reseed_rng}
+        if self.residual:
+            state |= {"base": self._base.controller, "restart": self._restart.copy(), "obs": self._obs}
+        return state
 
     def set_state(self, state: dict) -> None:
         sim = state["sim"]
@@ -172,6 +239,10 @@ class SatVecEnv(VecEnv):
                              f"(num_envs {sim.num_envs} vs {self.num_envs}, or another config)")
         self.sim = sim
         self._reseed_rng = state["reseed_rng"]
+        if self.residual:
+            self._base.controller = state["base"]
+            self._restart = state["restart"].copy()
+            self._obs = state["obs"]
 
     # Internals
 
@@ -242,6 +313,20 @@ def set_vec_env_state(venv, state: dict) -> None:
                 setattr(layer, key, value)
 
 
+def agent_sat_vec_env(n_envs: int, env_id: str, env_kwargs: Optional[dict], spec,
+                      info_keys: Iterable[str] = ()) -> SatVecEnv:
+    """The :class:`SatVecEnv` an agent with ``spec`` steps: the decision
+    period as the simulator's control period, or, for a residual agent,
+    held over 1-s periods of the base controller."""
+    from .wrappers import training_env_kwargs
+
+    kwargs = training_env_kwargs(env_kwargs_for(env_id, env_kwargs), spec)
+    if spec.residual:
+        return SatVecEnv(n_envs, env_id, info_keys=info_keys, residual=spec.residual,
+                         hold=spec.decision_period, **kwargs)
+    return SatVecEnv(n_envs, env_id, info_keys=info_keys, **kwargs)
+
+
 def make_training_env(
     env_id: str = ENV_ID,
     n_envs: int = 8,
@@ -263,13 +348,11 @@ def make_training_env(
     ``agent`` holds the agent settings of :class:`agents.wrappers.AgentSpec`
     (as a dict).  Returns the outermost VecEnv.
     """
-    from .wrappers import AgentSpec, VecAgentWrapper, training_env_kwargs
+    from .wrappers import AgentSpec, VecAgentWrapper
 
     spec = AgentSpec.from_dict(agent or {})
-    kwargs = training_env_kwargs(env_kwargs_for(env_id, env_kwargs), spec)
     info_keys = ("attitude", "effort_reward") if spec.reward_scales else ()
-    venv = SatVecEnv(n_envs, env_id, info_keys=info_keys, **kwargs)
-    venv = VecAgentWrapper(venv, spec)
+    venv = VecAgentWrapper(agent_sat_vec_env(n_envs, env_id, env_kwargs, spec, info_keys), spec)
     if monitor:
         venv = VecMonitor(venv)
     if normalize is not None:

@@ -74,6 +74,9 @@ class AgentSpec:
             attitude in the simulator's info; the effort terms are kept.
             Empty: the environment's reward.  Evaluation always scores the
             environment's own reward and angles.
+        residual: name of a base controller (``"paper"``, see
+            :mod:`agents.residual`) whose action the agent's is added to,
+            or empty for a standalone agent.
     """
 
     history: int = 1
@@ -82,6 +85,7 @@ class AgentSpec:
     wheel_scale: float = 1.0
     coil_scale: float = 1.0
     reward_scales: tuple = ()
+    residual: str = ""
 
     def __post_init__(self):
         for name in ("history", "decision_period"):
@@ -101,6 +105,11 @@ class AgentSpec:
         if any(not np.isfinite(x) or x <= 0 for x in scales):
             raise ValueError(f"AgentSpec.reward_scales={self.reward_scales!r}: must be positive angles, rad")
         object.__setattr__(self, "reward_scales", scales)
+        if self.residual:
+            from .residual import BASE_CONTROLLERS
+
+            if self.residual not in BASE_CONTROLLERS:
+                raise ValueError(f"AgentSpec.residual={self.residual!r}: must be '' or one of {BASE_CONTROLLERS}")
 
     @classmethod
     def from_dict(cls, d: dict) -> "AgentSpec":
@@ -141,9 +150,10 @@ class AgentSpec:
 def training_env_kwargs(env_kwargs: dict, spec: AgentSpec) -> dict:
     """Environment keyword arguments for training an agent with ``spec``:
     the decision period becomes the simulator's zero-order-hold period
-    (``control_period`` and ``substeps`` multiplied by it)."""
+    (``control_period`` and ``substeps`` multiplied by it).  A residual
+    agent's base controller runs at the environment's own period instead."""
     out = dict(env_kwargs)
-    if spec.decision_period > 1:
+    if spec.decision_period > 1 and not spec.residual:
         from sat_attitude_env import SatelliteConfig
 
         base = SatelliteConfig()
@@ -256,7 +266,8 @@ class AgentWrapper(gym.Wrapper):
     control period: each action is scaled and held for
     ``spec.decision_period`` steps; the reward is the mean over those steps;
     the observation is the stacked history taken at decision instants.  The
-    episode ends on the first sub-step that ends it.
+    episode ends on the first sub-step that ends it.  A residual agent's base
+    controller acts every step and the held correction is added.
 
     Usable as the RL Zoo's ``env_wrapper`` (``agents.wrappers.AgentWrapper``
     with keyword ``spec: {history: 8, ...}``) and to run a trained agent on
@@ -274,9 +285,17 @@ class AgentWrapper(gym.Wrapper):
         self.history = HistoryBuffer(1, env.observation_space.shape[0], spec)
         self.observation_space = spec.observation_space(env.observation_space)
         self.action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), dtype=np.float32)
+        self._base = self._obs = None
+        if spec.residual:
+            from .residual import make_base_controller
+
+            self._base = make_base_controller(spec.residual)
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
+        if self._base is not None:
+            self._base.reset(num_envs=1)
+            self._obs = obs
         self.history.reset(obs[None])
         return self.history.stacked()[0], info
 
@@ -285,7 +304,12 @@ class AgentWrapper(gym.Wrapper):
         env_action = (a * self._scale).astype(np.float32)
         total = 0.0
         for k in range(self.agent_spec.decision_period):
-            obs, reward, terminated, truncated, info = self.env.step(env_action)
+            if self._base is not None:
+                base = np.asarray(self._base.act(self._obs), dtype=np.float32)
+                obs, reward, terminated, truncated, info = self.env.step(np.clip(base + env_action, -1, 1))
+                self._obs = obs
+            else:
+                obs, reward, terminated, truncated, info = self.env.step(env_action)
             if self.agent_spec.reward_scales:
                 terms = info["reward_terms"]
                 reward = float(self.agent_spec.shaped_reward(

@@ -293,3 +293,52 @@ def test_reward_shaping_same_in_vec_and_single_wrappers():
         assert r_single == pytest.approx(expected + info["reward_terms"]["wheel_effort"]
                                          + info["reward_terms"]["coil_effort"])
     assert dones[0] and trunc
+
+
+def test_row_reset_controller_matches_a_fresh_controller():
+    pytest.importorskip("baselines.paper")
+    from agents.residual import RowResetController, make_base_controller
+    from sat_attitude_env import EarthPointingVectorEnv
+
+    env = EarthPointingVectorEnv(3, autoreset_mode="SameStep")
+    obs, _ = env.reset(seed=0)
+    batched = RowResetController(lambda: make_base_controller("paper"), 3)
+    restart, fresh = np.ones(3, dtype=bool), None
+    for t in range(120):
+        if t == 60:
+            restart = np.array([False, True, False])
+            fresh = make_base_controller("paper")
+            fresh.reset(num_envs=1)
+        action = batched.act(obs, restart)
+        if fresh is not None:
+            np.testing.assert_allclose(action[1], fresh.act(obs[1:2])[0], rtol=0, atol=1e-7)
+        restart = np.zeros(3, dtype=bool)
+        obs, *_ = env.step(action.astype(np.float32))
+
+
+def test_residual_agent_trains_and_replays(tmp_path):
+    pytest.importorskip("baselines.paper")
+    import yaml
+
+    from agents.vec_env import make_training_env
+
+    spec = SPEC | {"residual": "paper"}
+    venv = make_training_env(ENV_ID, 2, ENV_KWARGS, spec, None, seed=4)
+    obs = venv.reset()
+    zero = np.zeros((2, 6), dtype=np.float32)
+    steps = 0
+    while True:  # a zero correction is the paper's controller: no termination
+        obs, _, dones, infos = venv.step(zero)
+        steps += 1
+        if dones.any():
+            break
+    assert all(info["TimeLimit.truncated"] for info in infos)
+    assert steps == -(-EarthPointingEnv(**ENV_KWARGS).config.episode_steps // SPEC["decision_period"])
+
+    hp = yaml.safe_load(open(tiny_hyperparams(tmp_path, "ppo")))
+    hp[ENV_ID]["env_wrapper"] = [{"agents.wrappers.AgentWrapper": {"spec": spec}}]
+    path = tmp_path / "residual.yml"
+    path.write_text(yaml.safe_dump(hp))
+    train(tiny_args(tmp_path, "ppo", hyperparams=str(path), timesteps=128, eval_freq=64))
+    policy = load_policy(tmp_path / "run")
+    assert policy.spec.residual == "paper" and "yaw_estimate" in policy.diagnostics()

@@ -1,0 +1,88 @@
+"""Residual agents: a learned correction on top of a classical controller.
+
+The base controller (``"paper"``: :class:`baselines.paper.PaperBaseline`,
+the paper's stage 2 on the nominal satellite) runs every 1-s control period
+on the raw observation; the agent adds its held, scaled action every
+``decision_period`` periods.  The sum is clipped to ``[-1, 1]``.
+
+Training steps many satellites in one batch and restarts each when its own
+episode ends, so the base controller must restart single rows of its
+batched state: :class:`RowResetController` does that for any batched
+:class:`~baselines.policy.Policy` whose state is numpy arrays with one row
+per satellite (plain attributes, tuples of them, or nested objects), by
+running a fresh instance on the restarted rows and copying its state in.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+__all__ = ["BASE_CONTROLLERS", "make_base_controller", "RowResetController"]
+
+BASE_CONTROLLERS = ("paper",)
+
+
+def make_base_controller(name: str):
+    """A fresh base controller by name (see :data:`BASE_CONTROLLERS`)."""
+    if name == "paper":
+        from baselines.paper import PaperBaseline
+
+        return PaperBaseline()
+    raise ValueError(f"residual base controller {name!r}: must be one of {BASE_CONTROLLERS}")
+
+
+def _merge_rows(target, source, rows: np.ndarray, n: int, depth: int = 0):
+    """Copy ``source``'s state into rows ``rows`` of ``target``'s (``n`` rows)."""
+    if depth > 4:
+        return target
+    if isinstance(target, np.ndarray):
+        if (target.ndim >= 1 and target.shape[0] == n and isinstance(source, np.ndarray)
+                and source.shape == (rows.size,) + target.shape[1:]):
+            out = target.copy()
+            out[rows] = source
+            return out
+        return target
+    if isinstance(target, tuple) and isinstance(source, tuple) and len(target) == len(source):
+        merged = tuple(_merge_rows(t, s, rows, n, depth + 1) for t, s in zip(target, source))
+        return target if all(m is t for m, t in zip(merged, target)) else merged
+    if hasattr(target, "__dict__") and type(target) is type(source) and not isinstance(target, type):
+        for key, value in list(vars(target).items()):
+            if key in vars(source):
+                merged = _merge_rows(value, vars(source)[key], rows, n, depth + 1)
+                if merged is not value:
+                    setattr(target, key, merged)
+        return target
+    return target
+
+
+class RowResetController:
+    """A batched controller whose rows can restart independently.
+
+    ``act(obs, restart)``: actions ``(n, 6)`` for observations ``(n, d)``;
+    rows where the boolean ``restart`` is true begin a new episode at this
+    observation (as a freshly reset controller would).
+    """
+
+    def __init__(self, factory: Callable[[], object], num_envs: int):
+        self.factory = factory
+        self.num_envs = int(num_envs)
+        self.controller = None
+
+    def act(self, obs: np.ndarray, restart: np.ndarray) -> np.ndarray:
+        n = self.num_envs
+        restart = np.asarray(restart, dtype=bool)
+        if self.controller is None or restart.all():
+            self.controller = self.factory()
+            self.controller.reset(num_envs=n)
+            return np.asarray(self.controller.act(obs), dtype=np.float64)
+        if not restart.any():
+            return np.asarray(self.controller.act(obs), dtype=np.float64)
+        rows = np.flatnonzero(restart)
+        action = np.asarray(self.controller.act(obs), dtype=np.float64)
+        fresh = self.factory()
+        fresh.reset(num_envs=rows.size)
+        action[rows] = fresh.act(obs[rows])
+        _merge_rows(self.controller, fresh, rows, n)
+        return action
