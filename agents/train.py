@@ -429,7 +429,8 @@ class Run:
     def evaluate(self, model, logger) -> dict:
         """Deterministic episodes on the environment's default configuration
         (the benchmark's physics, noise and disturbances) at the agent's
-        decision period; logs return, max |angle| per axis and terminations."""
+        decision period; logs return, max |angle| per axis after the
+        environment's ``settle_time`` (2000 s) and terminations."""
         from stable_baselines3.common.vec_env import VecNormalize
 
         from .vec_env import agent_sat_vec_env
@@ -440,7 +441,10 @@ class Run:
         spec = dataclasses.replace(AgentSpec.from_dict(self.hp["agent"]), reward_scales=())
         env = VecAgentWrapper(agent_sat_vec_env(args.eval_episodes, args.env,
                                                 {"episode_orbits": args.eval_orbits}, spec,
-                                                info_keys=("attitude",)), spec)
+                                                info_keys=("attitude", "time")), spec)
+        from sat_attitude_env import SatelliteConfig
+
+        settle = SatelliteConfig().settle_time
         env.seed(args.eval_seed)
         obs = env.reset()
         norm = _find(model.get_env(), VecNormalize)
@@ -458,7 +462,8 @@ class Run:
             live = ~done_mask
             returns[live] += reward[live]
             for i in np.flatnonzero(live):
-                worst[i] = np.maximum(worst[i], np.abs(infos[i]["attitude"]))
+                if infos[i]["time"] > settle:
+                    worst[i] = np.maximum(worst[i], np.abs(infos[i]["attitude"]))
                 if dones[i]:
                     terminated[i] = not infos[i]["TimeLimit.truncated"]
             done_mask |= dones
