@@ -158,7 +158,10 @@ def _resolve(source, which: str):
     if not (path / "model.zip").is_file():
         raise AgentLoadError(f"{path} holds no model.zip (a run directory has {which}/model.zip "
                              "once training has finished)")
-    manifest = path / "run.json" if (path / "run.json").is_file() else path.parent / "run.json"
+    # run.json sits beside model.zip (shipped), or in the run directory above
+    # final/, best/ or checkpoints/step_<N>/.
+    candidates = [path / "run.json", path.parent / "run.json", path.parent.parent / "run.json"]
+    manifest = next((c for c in candidates if c.is_file()), candidates[0])
     return path, manifest, path, ""
 
 

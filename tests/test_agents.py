@@ -184,7 +184,7 @@ def test_learn_save_load_round_trip(tmp_path, algo):
     # Actions are held for decision_period calls and scaled to the environment's units.
     np.testing.assert_array_equal(actions[0], actions[4])
     assert np.abs(np.stack(actions)[..., :3]).max() <= 0.01 + 1e-7
-    # A second load gives identical deterministic actions.
+    # A second load, and a load from the checkpoint, give identical deterministic actions.
     again = load_policy(run)
     again.reset(num_envs=2)
     for a in actions:
@@ -342,3 +342,23 @@ def test_residual_agent_trains_and_replays(tmp_path):
     train(tiny_args(tmp_path, "ppo", hyperparams=str(path), timesteps=128, eval_freq=64))
     policy = load_policy(tmp_path / "run")
     assert policy.spec.residual == "paper" and "yaw_estimate" in policy.diagnostics()
+
+
+def test_ship_to_pretrained_and_load_by_name(tmp_path, monkeypatch):
+    import agents.policy as agent_policy
+    from agents.ship import ship
+
+    train(tiny_args(tmp_path, "ppo", timesteps=256, eval_freq=0))
+    pretrained = tmp_path / "pretrained"
+    monkeypatch.setattr(agent_policy, "PRETRAINED_DIR", pretrained)
+    ship(tmp_path / "run", "tiny", pretrained=pretrained)
+    sums = (pretrained / "SHA256SUMS").read_text()
+    assert "tiny/model.zip" in sums and "tiny/run.json" in sums
+    policy = load_policy("tiny")
+    assert policy.name == "ppo"
+    latest = (tmp_path / "run" / "checkpoints" / "latest.txt").read_text().strip()
+    load_policy(tmp_path / "run" / "checkpoints" / latest)
+    with open(pretrained / "tiny" / "run.json", "a") as f:
+        f.write(" ")
+    with pytest.raises(AgentLoadError, match="run.json does not match"):
+        load_policy("tiny")
