@@ -1,4 +1,5 @@
 # RecurrentPPO (sb3-contrib), RL Zoo format; see ppo.yml and agents/README.md.
+# Training episodes of 3 orbits: the 1-orbit PPO agent diverged slowly over the benchmark day.
 # The LSTM carries the memory, so the agent sees only the current observation and its last action.
 sat_attitude_env/EarthPointing-v0: &rppo
   n_envs: 16
@@ -11,7 +12,7 @@ sat_attitude_env/EarthPointing-v0: &rppo
                wheel_scale: 0.01, coil_scale: 0.05,
                reward_scales: [1.0e-3, 1.0e-2, 0.1]}
   env_kwargs:
-    episode_orbits: 1.0
+    episode_orbits: 3.0
     initial_attitude_range: 0.01
     initial_rate_range: 2.0e-5
     initial_wheel_range: 1.0

@@ -1,4 +1,5 @@
 # SAC, RL Zoo format; see ppo.yml and agents/README.md.
+# Training episodes of 3 orbits: the 1-orbit PPO agent diverged slowly over the benchmark day.
 sat_attitude_env/EarthPointing-v0: &sac
   n_envs: 4
   n_timesteps: !!float 5e5
@@ -10,7 +11,7 @@ sat_attitude_env/EarthPointing-v0: &sac
                wheel_scale: 0.01, coil_scale: 0.05,
                reward_scales: [1.0e-3, 1.0e-2, 0.1]}
   env_kwargs:
-    episode_orbits: 1.0
+    episode_orbits: 3.0
     initial_attitude_range: 0.01
     initial_rate_range: 2.0e-5
     initial_wheel_range: 1.0
