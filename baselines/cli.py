@@ -77,3 +77,7 @@ def register(sub) -> None:
     rp.add_argument("--figures", metavar="DIR", help="write PNG figures (paper Figs. 4-7 analogues)")
     rp.add_argument("--progress", action="store_true", help="print a line per orbit")
     rp.set_defaults(func=_reproduce)
+
+    from .benchmark import register as register_benchmark
+
+    register_benchmark(sub)
