@@ -10,7 +10,8 @@ and every agent shipped under ``agents/pretrained/`` (or retrained with
 draws and disturbances per seed.  Only stage 1 reads the measured yaw; every
 other row gets exactly the ``EarthPointing-v0`` observation.
 
-Scenarios run in parallel worker processes (one torch thread each).
+Scenarios run in parallel worker processes (one torch thread each), or as
+Ray tasks with ``--ray-address``.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ from __future__ import annotations
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from typing import Optional, Sequence
 
 import numpy as np
@@ -26,6 +26,7 @@ import numpy as np
 from sat_attitude_env.observation import ObservationLayout
 
 from .evaluate import SCENARIOS, evaluate_many, to_json
+from .grid import run_grid
 from .reproduce import stage_policies
 
 __all__ = ["BENCHMARK_SCENARIOS", "benchmark", "benchmark_table", "load_agents", "save_history_figure"]
@@ -142,20 +143,18 @@ def _row(scenario: str, stage, controller: str, results) -> dict:
 def benchmark(scenarios: Sequence[str] = BENCHMARK_SCENARIOS, seeds: Sequence[int] = range(5),
               orbits: Optional[float] = None, agent_names: Optional[Sequence[str]] = None,
               train_timesteps: int = 0, train_dir: Optional[str] = None, workers: Optional[int] = None,
-              record_every: int = 30, transient_orbits: float = 1.0) -> list:
-    """Every row on every scenario; returns JSON rows (see :func:`_row`)."""
+              record_every: int = 30, transient_orbits: float = 1.0,
+              ray_address: Optional[str] = None) -> list:
+    """Every row on every scenario; returns JSON rows (see :func:`_row`).
+
+    Scenarios are independent jobs: local processes (``workers``, default
+    one per scenario up to the CPU count) or Ray tasks (``ray_address``)."""
     for s in scenarios:
         if s not in SCENARIOS:
             raise ValueError(f"unknown scenario {s!r}; known: {sorted(SCENARIOS)}")
     jobs = [(s, list(seeds), orbits, agent_names, train_timesteps, train_dir, record_every, transient_orbits)
             for s in scenarios]
-    workers = min(len(jobs), os.cpu_count() or 1) if workers is None else workers
-    if workers <= 1 or len(jobs) == 1:
-        return [row for job in jobs for row in _run_scenario(job)]
-    import multiprocessing
-
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        return [row for rows in pool.map(_run_scenario, jobs) for row in rows]
+    return [row for rows in run_grid(_run_scenario, jobs, workers, ray_address) for row in rows]
 
 
 def _pm(mean, std, fmt="{:.3g}"):
@@ -227,7 +226,7 @@ def run_cli(args) -> int:
     rows = benchmark(args.scenario, range(args.seeds), args.orbits,
                      None if args.agents is None else [a for a in args.agents.split(",") if a],
                      args.train_timesteps if args.train else 0, args.train_dir, args.workers,
-                     transient_orbits=args.transient_orbits)
+                     transient_orbits=args.transient_orbits, ray_address=args.ray_address)
     print(benchmark_table(rows))
     print(f"wall clock: {time.perf_counter() - start:.0f} s", file=sys.stderr)
     if args.json:
@@ -254,6 +253,9 @@ def register(sub) -> None:
                                                               "at most the CPU count)")
     p.add_argument("--transient-orbits", type=float, default=1.0,
                    help="initial window excluded from the angle metrics (default 1 orbit)")
+    p.add_argument("--ray-address", default=None,
+                   help="run the scenarios as Ray tasks on this cluster ('auto', 'ray://host:port', "
+                        "or 'local'); needs the distributed extra")
     p.add_argument("--json", metavar="PATH", help="write the rows as JSON")
     p.add_argument("--figure", metavar="PATH", help="write a PNG of the controllers' angle histories")
     p.set_defaults(func=run_cli)
