@@ -106,7 +106,10 @@ class EarthPointingVectorEnv(VectorEnv):
             seeds = list(seed)
             if len(seeds) != n:
                 raise ValueError(f"seed list has {len(seeds)} entries, expected num_envs={n}")
-        self._rngs = [seeding.np_random(s)[0] for s in seeds]
+        # As gymnasium.Env.reset: a None seed keeps a sub-environment's
+        # generator going (fresh entropy only for the very first reset).
+        self._rngs = [seeding.np_random(s)[0] if s is not None or rng is None else rng
+                      for s, rng in zip(seeds, self._rngs)]
         zeros = np.zeros(n)
         self._q = tuple(zeros.copy() for _ in range(4))
         self._w = tuple(zeros.copy() for _ in range(3))

@@ -315,6 +315,22 @@ def test_vector_env_matches_single_envs(mode, kwargs):
     assert ends >= 4
 
 
+def test_vector_env_unseeded_reset_continues_like_single_envs():
+    n = 3
+    venv = EarthPointingVectorEnv(num_envs=n)
+    singles = [EarthPointingEnv() for _ in range(n)]
+    venv.reset(seed=7)
+    for i, env in enumerate(singles):
+        env.reset(seed=7 + i)
+    for _ in range(3):
+        vobs, _ = venv.reset()
+        np.testing.assert_array_equal(vobs, np.stack([env.reset()[0] for env in singles]))
+    fresh = EarthPointingVectorEnv(num_envs=n)
+    a, _ = fresh.reset()
+    b, _ = EarthPointingVectorEnv(num_envs=n).reset()
+    assert not np.array_equal(a, b)  # first unseeded reset: OS entropy
+
+
 def test_vector_env_bad_input():
     venv = EarthPointingVectorEnv(num_envs=2)
     venv.reset(seed=0)
