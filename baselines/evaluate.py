@@ -312,7 +312,7 @@ def markdown_table(summaries: Sequence[dict]) -> str:
     head = ("| policy | scenario | seeds | orbits | max yaw | max roll | max pitch | rms yaw | rms roll "
             "| rms pitch | yaw est. rms (deg) | wheel effort (N m s) | coil effort (A m² s) "
             "| peak wheel dh (N m s) | return | terminated |")
-    lines = [head, "|" + "---|" * head.count("|")[:-1] if False else "|" + "---|" * (head.count("|") - 1)]
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for s in summaries:
         m, r = s["max_abs_rad"], s["rms_rad"]
         lines.append(

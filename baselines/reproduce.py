@@ -12,12 +12,9 @@ not depend on it).
 from __future__ import annotations
 
 import os
-import time
-from typing import Optional
 
 import numpy as np
 
-from sat_attitude_env.config import ONE_DAY
 
 from .evaluate import ONE_DAY_ORBITS, evaluate_many, summarize
 from .paper import FullStateBaseline, PaperBaseline, SteadyStateYawBaseline

@@ -47,8 +47,8 @@ def single_env_rate(env_id: str, steps: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def vector_rate(n: int, steps: int) -> float:
-    env = gym.make_vec(sat_attitude_env.ENV_ID, num_envs=n, vectorization_mode="vector_entry_point")
+def vector_steps_per_s(env, n: int, steps: int) -> float:
+    """Env-steps/s of a batched ``env`` of ``n`` satellites, zero actions."""
     env.reset(seed=0)
     action = np.zeros((n, 6), dtype=np.float32)
     env.step(action)
@@ -58,14 +58,14 @@ def vector_rate(n: int, steps: int) -> float:
     return n * steps / (time.perf_counter() - start)
 
 
+def vector_rate(n: int, steps: int) -> float:
+    env = gym.make_vec(sat_attitude_env.ENV_ID, num_envs=n, vectorization_mode="vector_entry_point")
+    return vector_steps_per_s(env, n, steps)
+
+
 def sync_rate(n: int, steps: int) -> float:
     env = gym.make_vec(sat_attitude_env.ENV_ID, num_envs=n, vectorization_mode="sync")
-    env.reset(seed=0)
-    action = np.zeros((n, 6), dtype=np.float32)
-    start = time.perf_counter()
-    for _ in range(steps):
-        env.step(action)
-    return n * steps / (time.perf_counter() - start)
+    return vector_steps_per_s(env, n, steps)
 
 
 def best(fn, *args, repeats: int) -> float:

@@ -23,19 +23,14 @@ import json
 import tempfile
 import time
 
-import numpy as np
 
 
 def raw_env_steps_per_s(n_envs: int, steps: int) -> float:
     from sat_attitude_env import EarthPointingVectorEnv
 
-    env = EarthPointingVectorEnv(n_envs, autoreset_mode="SameStep")
-    env.reset(seed=0)
-    action = np.zeros((n_envs, 6), dtype=np.float32)
-    start = time.perf_counter()
-    for _ in range(steps):
-        env.step(action)
-    return n_envs * steps / (time.perf_counter() - start)
+    from env_throughput import vector_steps_per_s
+
+    return vector_steps_per_s(EarthPointingVectorEnv(n_envs, autoreset_mode="SameStep"), n_envs, steps)
 
 
 def ppo_decisions_per_s(n_envs: int, timesteps: int) -> tuple:

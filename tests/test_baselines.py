@@ -10,7 +10,7 @@ import pytest
 from scipy.linalg import expm
 
 from baselines.evaluate import evaluate, evaluate_many, markdown_table, scenario, summarize
-from baselines.gains import Gains, check_config, design_gains, paper_gains, raised_gains
+from baselines.gains import check_config, design_gains, paper_gains, raised_gains
 from baselines.observers import RateFilter, YawObserver, rate_filter_gain
 from baselines.paper import (FullStateBaseline, PaperBaseline, SteadyStateYawBaseline,
                              decoupling_torque)
