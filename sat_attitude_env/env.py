@@ -218,9 +218,9 @@ class EarthPointingEnv(gym.Env):
         self._steps += 1
         t = self.time
         self._last_action = a
-        obs, truth = self._observe(t)
-        yaw, roll, pitch = truth["attitude"]
         finite = is_finite_state(self._q, self._w, self._h)
+        obs, truth = self._observe(t, finite)
+        yaw, roll, pitch = truth["attitude"]
         terminated = (not finite) or out_of_bounds(yaw, roll, pitch, cfg.attitude_limit)
         truncated = (not terminated) and self._steps >= cfg.episode_steps
         terms = reward_terms(yaw, roll, pitch, a, cfg) if finite else (0.0, 0.0, 0.0)
@@ -235,7 +235,7 @@ class EarthPointingEnv(gym.Env):
             info["is_success"] = bool(
                 not terminated and self._worst_after_settle <= cfg.success_tolerance
             )
-        return obs, float(sum(terms)), bool(terminated), bool(truncated), info
+        return obs, terms[0] + terms[1] + terms[2], bool(terminated), bool(truncated), info
 
     def render(self):
         if self.render_mode is None:
@@ -252,12 +252,12 @@ class EarthPointingEnv(gym.Env):
         """Simulation time since the ascending node, s."""
         return self._episode.time + self._steps * self.config.control_period
 
-    def _observe(self, t):
+    def _observe(self, t, finite=True):
         ep = self._episode
         noise = self._noise.draw_first()
         obs, truth = measure(self._q, self._w, self._h, t, ep.params, noise,
                              ep.sensor_sigma, self._last_action, self.layout, self.config)
-        if not is_finite_state(self._q, self._w, self._h):
+        if not finite:
             obs = [0.0] * len(obs)
         # Every component is already clipped to its sensor's range.
         obs = np.array(obs, dtype=np.float32)
