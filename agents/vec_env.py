@@ -72,8 +72,9 @@ class SatVecEnv(VecEnv):
     Seeding follows SB3: :meth:`seed` stores ``seed + i`` for
     sub-environment ``i``, used by the next :meth:`reset` only.  A reset
     without stored seeds continues deterministically: new seeds are drawn
-    from a generator seeded by the last explicit seed (the simulator itself
-    would draw fresh OS entropy for ``seed=None``).
+    from a generator seeded by the last explicit seed, and that generator
+    is part of the checkpointed state, so a resumed run re-seeds exactly as
+    an uninterrupted one.
     """
 
     def __init__(self, num_envs: int = 8, env_id: str = ENV_ID, info_keys: Iterable[str] = (),
