@@ -8,10 +8,11 @@ extra and a missing dependency fails with the extra to install.
 from __future__ import annotations
 
 import argparse
+import os
 import shlex
 import sys
 
-__all__ = ["register", "main", "require_agents_extra"]
+__all__ = ["register", "main", "require_agents_extra", "train_job"]
 
 _EXTRA_HINT = 'pip install "sat-attitude-env[agents]"'
 
@@ -29,14 +30,32 @@ def require_agents_extra() -> None:
                          f"    {_EXTRA_HINT}")
 
 
+def train_job(fields: dict) -> str:
+    """One training run from :class:`~agents.train.TrainArgs` fields (a grid
+    job: picklable, module level); returns its run directory."""
+    from .train import TrainArgs, train
+
+    train(TrainArgs(**fields))
+    return fields["out"]
+
+
 def _train(args) -> int:
     require_agents_extra()
-    from .train import ChecksumError, RunDirError, TrainArgs, train
+    from .train import ChecksumError, RunDirError
 
+    grid = {k: vars(args).pop(k) for k in ("seeds", "workers", "ray_address")}
     fields = {k: v for k, v in vars(args).items() if k not in ("func", "command")}
     fields["command"] = "sat-attitude " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     try:
-        train(TrainArgs(**fields))
+        if grid["seeds"]:
+            from baselines.grid import run_grid
+
+            jobs = [dict(fields, seed=s, out=os.path.join(fields["out"], f"seed_{s}"), progress_bar=False)
+                    for s in grid["seeds"]]
+            for out in run_grid(train_job, jobs, grid["workers"], grid["ray_address"]):
+                print(out)
+        else:
+            train_job(fields)
     except (RunDirError, ChecksumError, ValueError) as e:
         print(f"sat-attitude train: {e}", file=sys.stderr)
         return 2
@@ -72,6 +91,14 @@ def register(sub) -> None:
     p.add_argument("--torch-threads", type=int, default=1)
     p.add_argument("--device", default="cpu")
     p.add_argument("--verbose", type=int, default=0)
+    p.add_argument("--seeds", type=int, nargs="+", default=None,
+                   help="a multi-seed grid: one run per seed in OUT/seed_<S> (replaces --seed), "
+                        "in parallel local processes, one torch thread each")
+    p.add_argument("--workers", type=int, default=None,
+                   help="grid processes (default: one per seed, at most the CPU count)")
+    p.add_argument("--ray-address", default=None,
+                   help="run the grid's runs as Ray tasks on this cluster ('auto', 'ray://host:port', "
+                        "'local'); needs the distributed extra")
     p.add_argument("--stop-after", type=int, default=None, help=argparse.SUPPRESS)
     p.set_defaults(func=_train)
 

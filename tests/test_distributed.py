@@ -72,3 +72,45 @@ def test_rllib_env_through_rays_registry_inside_a_task(ray_local):
     obs = ray_local.get(build.remote(sat_attitude_env.FULL_STATE_ENV_ID))
     expected, _ = make_rllib_env({"env_id": sat_attitude_env.FULL_STATE_ENV_ID, "episode_orbits": 0.01}).reset(seed=3)
     np.testing.assert_array_equal(obs, expected)
+
+
+def _tiny_train_args(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    import yaml
+
+    entry = {"n_envs": 2, "n_timesteps": 64, "policy": "MlpPolicy", "normalize": "{'norm_obs': True}",
+             "env_kwargs": {"episode_orbits": 0.01}, "n_steps": 32, "batch_size": 32, "n_epochs": 1,
+             "policy_kwargs": "dict(net_arch=[8])"}
+    path = tmp_path / "ppo.yml"
+    path.write_text(yaml.safe_dump({sat_attitude_env.ENV_ID: entry}))
+    return ["train", "--algo", "ppo", "--timesteps", "64", "--eval-freq", "0", "--no-progress-bar",
+            "--hyperparams", str(path)]
+
+
+def _final_params(run_dir):
+    import torch
+    from stable_baselines3 import PPO
+
+    model = PPO.load(run_dir / "final" / "model.zip", device="cpu")
+    return torch.nn.utils.parameters_to_vector(model.policy.parameters()).detach().numpy()
+
+
+def test_multi_seed_training_grid_in_local_processes(tmp_path):
+    from sat_attitude_env.cli import main
+
+    args = _tiny_train_args(tmp_path)
+    assert main(args + ["--out", str(tmp_path / "grid"), "--seeds", "3", "4", "--workers", "2"]) == 0
+    a, b = _final_params(tmp_path / "grid" / "seed_3"), _final_params(tmp_path / "grid" / "seed_4")
+    assert not np.array_equal(a, b)
+    # The grid's run equals the same seed trained alone.
+    assert main(args + ["--out", str(tmp_path / "alone"), "--seed", "3"]) == 0
+    np.testing.assert_array_equal(a, _final_params(tmp_path / "alone"))
+
+
+def test_multi_seed_training_grid_on_ray(tmp_path, ray_local):
+    from sat_attitude_env.cli import main
+
+    args = _tiny_train_args(tmp_path)
+    assert main(args + ["--out", str(tmp_path / "grid"), "--seeds", "5", "6", "--ray-address", "local"]) == 0
+    for s in (5, 6):
+        assert (tmp_path / "grid" / f"seed_{s}" / "final" / "model.zip").is_file()
