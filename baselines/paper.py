@@ -137,7 +137,8 @@ class PaperBaseline:
         if rate_filter not in RATE_FILTERS:
             raise ValueError(f"rate_filter={rate_filter!r}: must be one of {RATE_FILTERS}")
         self.rate_filter = rate_filter
-        self.momentum_removal = momentum_removal
+        # Without an onboard field model there is no field to push against.
+        self.momentum_removal = bool(momentum_removal) and self.config.magnetic_field is not None
         if name is not None:
             self.name = str(name)
         needed = _NEEDED + (("yaw_measured",) if self._yaw_source == "measured" else ())

@@ -264,7 +264,7 @@ class SatelliteConfig:
                        "must be 'dipole', 'tilted_dipole' or None")
         for name in ("disturbance_a0", "disturbance_a1", "disturbance_a2"):
             s(name, _vector3(name, getattr(self, name)))
-        for name in ("disturbance_scale", "earth_magnetic_moment", "earth_sensor_sigma",
+        for name in ("disturbance_scale", "earth_sensor_sigma",
                      "tachometer_sigma", "magnetometer_sigma", "max_dipole",
                      "wheel_effort_weight", "coil_effort_weight", "settle_time",
                      "initial_attitude_range", "initial_rate_range", "initial_wheel_range"):
@@ -273,7 +273,7 @@ class SatelliteConfig:
         if not 0.0 <= tilt <= 180.0:
             raise _bad("dipole_tilt_deg", self.dipole_tilt_deg, "must be in [0, 180]")
         s("dipole_tilt_deg", tilt)
-        for name in ("max_wheel_torque", "max_wheel_momentum", "control_period",
+        for name in ("max_wheel_torque", "max_wheel_momentum", "control_period", "earth_magnetic_moment",
                      "episode_orbits", "reward_angle_scale", "success_tolerance"):
             s(name, _positive(name, getattr(self, name)))
         for name in ("attitude_limit", "earth_sensor_range"):
@@ -284,8 +284,12 @@ class SatelliteConfig:
         if self.initial_attitude_range >= self.attitude_limit:
             raise _bad("initial_attitude_range", self.initial_attitude_range,
                        f"must be below attitude_limit={self.attitude_limit}")
-        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
+        if isinstance(self.substeps, bool) or not isinstance(self.substeps, numbers.Integral) or self.substeps < 1:
             raise _bad("substeps", self.substeps, "must be an integer >= 1")
+        s("substeps", int(self.substeps))
+        if self.initial_wheel_range >= self.max_wheel_momentum:
+            raise _bad("initial_wheel_range", self.initial_wheel_range,
+                       f"must be below max_wheel_momentum={self.max_wheel_momentum}")
         if self.randomization is not None and not isinstance(self.randomization, DomainRandomization):
             if isinstance(self.randomization, dict):
                 s("randomization", DomainRandomization(**self.randomization))

@@ -104,7 +104,8 @@ class EarthPointingEnv(gym.Env):
     with ``psi`` the *true* (yaw, roll, pitch) after the step,
     ``s = reward_angle_scale`` (1e-3 rad), ``a`` the clipped action and the
     weights ``wheel_effort_weight`` and ``coil_effort_weight`` (0.01 each).
-    Each step's reward lies in ``[-0.02, 1]``; the terms are in
+    Each step's reward lies in ``[-(w_wheel + w_coil), 1]`` (``[-0.02, 1]`` by
+    default); the terms are in
     ``info["reward_terms"]``.
 
     ## Starting State
@@ -124,7 +125,7 @@ class EarthPointingEnv(gym.Env):
     Truncated after ``episode_orbits`` orbits (default 1, 6959 steps).  On the
     last step ``info["is_success"]`` is True when no termination happened
     and every true angle stayed within ``success_tolerance`` (2e-3 rad) after
-    the first ``settle_time`` (2000 s).
+    the episode's first ``settle_time`` (2000 s).
 
     ## Info
 
@@ -224,7 +225,7 @@ class EarthPointingEnv(gym.Env):
         terminated = (not finite) or out_of_bounds(yaw, roll, pitch, cfg.attitude_limit)
         truncated = (not terminated) and self._steps >= cfg.episode_steps
         terms = reward_terms(yaw, roll, pitch, a, cfg) if finite else (0.0, 0.0, 0.0)
-        if t > cfg.settle_time:
+        if self._steps * cfg.control_period > cfg.settle_time:
             worst = max(abs(yaw), abs(roll), abs(pitch))
             if not worst <= self._worst_after_settle:
                 self._worst_after_settle = worst

@@ -70,7 +70,7 @@ class NoiseBlocks:
         if self.channels:
             self._rngs[index].standard_normal((self.block, self.channels), out=self._buffer[index])
         self._position[index] = 0
-        if index == 0:
+        if index == 0 and len(self._rngs) == 1:
             self._first_rows = self._buffer[0].tolist()
             self._first_position = 0
 

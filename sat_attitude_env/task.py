@@ -81,6 +81,14 @@ def validate_options(options, config: SatelliteConfig) -> dict:
             f"reset option 'attitude'={options['attitude']!r} exceeds attitude_limit="
             f"{config.attitude_limit} rad: the episode would end at once"
         )
+    if "wheel_momentum" in options:
+        excess = [abs(h - n) for h, n in zip(out["wheel_momentum"], config.nominal_wheel_momentum)]
+        if max(excess) > config.max_wheel_momentum:
+            raise ValueError(
+                f"reset option 'wheel_momentum'={options['wheel_momentum']!r} is more than "
+                f"max_wheel_momentum={config.max_wheel_momentum} N m s from the nominal "
+                f"{config.nominal_wheel_momentum}"
+            )
     if "time" in options:
         t = options["time"]
         if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)) or not math.isfinite(t):

@@ -158,7 +158,7 @@ class EarthPointingVectorEnv(VectorEnv):
             truncated &= stepped
             terms = tuple(np.where(stepped, x, 0.0) for x in terms)
         reward = terms[0] + terms[1] + terms[2]
-        settled = (self._time() > cfg.settle_time) & finite
+        settled = (self._steps * cfg.control_period > cfg.settle_time) & finite
         worst = np.maximum(np.maximum(np.abs(yaw), np.abs(roll)), np.abs(pitch))
         self._worst = np.where(settled, np.maximum(self._worst, worst), self._worst)
         ended = terminated | truncated

@@ -40,6 +40,20 @@ BAD = [
     ("disturbance_scale", -1.0),
     ("initial_attitude_range", 1.0),
     ("randomization", "on"),
+    ("tachometer_sigma", -1.0),
+    ("magnetometer_sigma", math.inf),
+    ("reward_angle_scale", 0.0),
+    ("success_tolerance", -1e-3),
+    ("settle_time", -1.0),
+    ("earth_sensor_range", 2.0),
+    ("dipole_tilt_deg", 190.0),
+    ("disturbance_a1", (0.0, math.nan, 0.0)),
+    ("disturbance_a2", "abc"),
+    ("earth_magnetic_moment", 0.0),
+    ("wheel_effort_weight", -0.1),
+    ("coil_effort_weight", math.nan),
+    ("initial_rate_range", -1e-5),
+    ("initial_wheel_range", 5.0),  # beyond max_wheel_momentum
 ]
 
 
@@ -78,6 +92,10 @@ def test_lists_and_numpy_values_are_normalised():
     assert c.inertia == (100.0, 90.0, 50.0) and isinstance(c.inertia[1], float)
     assert c.bias_momentum == 5.0
     assert hash(c) == hash(SatelliteConfig(inertia=(100.0, 90.0, 50.0), bias_momentum=5.0))
+
+
+def test_numpy_integer_substeps_accepted():
+    assert SatelliteConfig(substeps=np.int64(2)).substeps == 2
 
 
 def test_frozen():

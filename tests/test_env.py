@@ -115,6 +115,7 @@ def test_reset_options_set_the_state_exactly():
     {"attitude": (1.0, 0.0, 0.0)},
     {"body_rate": "fast"},
     {"time": np.inf},
+    {"wheel_momentum": (100.0, 0.0, 12.0)},
     "attitude",
 ])
 def test_bad_reset_options_raise_and_keep_state(options):
@@ -209,6 +210,22 @@ def test_termination_and_success():
         if te or tr:
             break
     assert tr and info["is_success"] is True
+
+
+def test_settle_window_counts_from_the_episode_start():
+    # Torque-free pitch drift from 3e-3 rad through zero: above the 2e-3 rad
+    # tolerance only before settle_time.  A late start time must not make
+    # the early part count.
+    env = EarthPointingEnv(gravity_gradient=False, disturbance=False, magnetic_field=None,
+                           earth_sensor_sigma=0.0, episode_orbits=0.2, settle_time=1000.0)
+    env.reset(seed=0, options={"time": 1e5, "attitude": (0.0, 0.0, 3e-3), "body_rate": (0.0, 0.0, -3e-6),
+                               "wheel_momentum": (0.0, 0.0, 12.0)})
+    while True:
+        _, _, te, tr, info = env.step(np.zeros(6))
+        if te or tr:
+            break
+    assert tr and info["is_success"] is True
+    assert 1e-3 < env._worst_after_settle < 2e-3
 
 
 def test_nonfinite_state_terminates_with_finite_observation():
