@@ -101,6 +101,9 @@ class AgentPolicy:
         if obs.ndim != 2 or obs.shape[1] != self.env_obs_dim:
             raise ValueError(f"{self.name}: observation must have shape (n, {self.env_obs_dim}) "
                              f"(made for {self.env_id}), got {np.asarray(observation).shape}")
+        if not np.isfinite(obs).all():
+            bad = tuple(int(i) for i in np.argwhere(~np.isfinite(obs))[0])
+            raise ValueError(f"{self.name}: observation must be finite, got {obs[bad]!r} at index {bad}")
         if obs.shape[0] != self.num_envs:
             if self._calls:
                 raise ValueError(f"{self.name}: got {obs.shape[0]} observations after reset(num_envs="

@@ -184,11 +184,13 @@ def test_learn_save_load_round_trip(tmp_path, algo):
     # Actions are held for decision_period calls and scaled to the environment's units.
     np.testing.assert_array_equal(actions[0], actions[4])
     assert np.abs(np.stack(actions)[..., :3]).max() <= 0.01 + 1e-7
-    # A second load, and a load from the checkpoint, give identical deterministic actions.
+    # A second load gives identical deterministic actions.
     again = load_policy(run)
     again.reset(num_envs=2)
     for a in actions:
         np.testing.assert_array_equal(again.act(obs), a)
+    with pytest.raises(ValueError, match="finite"):
+        again.act(np.full_like(obs, np.nan))
 
 
 def test_resume_repeats_an_uninterrupted_run(tmp_path):

@@ -120,11 +120,18 @@ def test_one_way_decoupling_in_the_linear_model():
     np.testing.assert_allclose(closed[3, [0, 3]], lm.a[3, [0, 3]])
 
 
-def test_pseudo_measurement_equals_true_yaw_rate_in_a_quiet_linear_run():
+def test_pseudo_measurement_is_true_yaw_rate_plus_the_dropped_term():
     # Noise- and disturbance-free, the pseudo-measurement (eq. 28) is the
     # true yaw rate plus the term it drops, B psi2_ddot / a2.  Tolerance: 3 %
     # of the peak yaw rate after the rate filter has settled (300 s); the
     # residual is the rate filter's error and the sampling.
+    #
+    # It does NOT equal the true yaw rate within a small tolerance in this
+    # closed loop: roll moves at the roll loop's own bandwidth, where
+    # B w_n^2 ~ K_P2, so the dropped term is as large as the rate itself
+    # (the paper's argument B Omega^2 << K_P2 holds at the orbit rate only).
+    # Measured here: the error's RMS is ~0.75x the peak yaw rate in every
+    # window; the observer still converges (next test) because it low-passes.
     from sat_attitude_env.linear import linear_coefficients
     k = linear_coefficients(QUIET)
     xs, diags = linear_run(PaperBaseline(QUIET), [math.radians(0.5), 1e-3, -1e-3, 0, 0, 0], 4000, QUIET)
@@ -134,6 +141,8 @@ def test_pseudo_measurement_equals_true_yaw_rate_in_a_quiet_linear_run():
     window = slice(300, None)
     peak = np.abs(true_rate[window]).max()
     assert np.abs(pseudo - true_rate - dropped)[window].max() < 0.03 * peak
+    gap = np.sqrt(np.mean((pseudo - true_rate)[window] ** 2))
+    assert 0.3 * peak < gap < 1.5 * peak  # the documented size of the approximation error
 
 
 def test_observer_converges_from_half_a_degree():
@@ -145,13 +154,32 @@ def test_observer_converges_from_half_a_degree():
     assert np.abs(xs[-500:, :3]).max() < 0.15 * math.radians(0.5)
 
 
-def test_yaw_observer_error_poles():
-    obs = YawObserver(860.0, 7e-3, 0.7, 1.0)
-    obs.reset(1)
-    # Error dynamics s^2 + g2 s + (1 - g1) b1/A with b1 = 0.0103.
-    from baselines.observers import observer_gains
-    g1, g2 = observer_gains(0.0103, 860.0, 7e-3, 0.7)
-    assert (1 - g1) * 0.0103 / 860.0 == pytest.approx(49e-6) and g2 == pytest.approx(9.8e-3)
+def test_yaw_observer_error_decays_at_its_design_poles():
+    # Step the observer on the decoupled yaw plant A psi1'' + b1 psi1 = 0,
+    # fed the exact yaw rate, from a 0.5 deg estimate error; the error must
+    # follow s^2 + 2 zeta w s + w^2 (w = 7e-3 rad/s, zeta = 0.7): its
+    # envelope decays at zeta w and it rings at w sqrt(1 - zeta^2).
+    a_yaw, b1, w, zeta, dt = 860.0, 0.0103, 7e-3, 0.7, 1.0
+    obs = YawObserver(a_yaw, w, zeta, dt)
+    obs.reset(1, yaw=math.radians(0.5))
+    plant = expm(np.array([[0.0, 1.0], [-b1 / a_yaw, 0.0]]) * dt)
+    x = np.array([0.0, 2e-5])
+    err = []
+    for _ in range(3000):
+        obs.update(np.array([x[1]]), b1, 0.0, 0.0)
+        x = plant @ x
+        err.append(obs.yaw[0] - x[0])
+    err = np.array(err)
+    # Discrete poles of the Euler-stepped error map, from the recorded error.
+    fit = np.linalg.lstsq(np.stack([err[1:-1], err[:-2]], axis=1), err[2:], rcond=None)[0]
+    poles = np.roots([1.0, -fit[0], -fit[1]])
+    s_poles = np.log(poles.astype(complex)) / dt
+    assert np.allclose(sorted(s_poles.real), [-zeta * w] * 2, rtol=0.05)
+    assert np.abs(s_poles.imag).max() == pytest.approx(w * math.sqrt(1 - zeta**2), rel=0.05)
+    # What is left is the explicit-Euler model's tracking error of the
+    # moving yaw: well under 1 % of the yaw amplitude.
+    amplitude = 2e-5 / math.sqrt(b1 / a_yaw)
+    assert np.abs(err[-200:]).max() < 0.005 * amplitude
 
 
 def test_rate_filter_tracks_a_ramp_and_rejects_noise():
