@@ -39,7 +39,8 @@ _AXES = ("yaw", "roll", "pitch")
 
 def load_agents(names: Optional[Sequence[str]] = None, train_timesteps: int = 0,
                 train_dir: Optional[str] = None) -> list:
-    """The shipped agents as policies (``names``: a subset; default all).
+    """The shipped agents as policies (``names``: a subset; default all; a
+    name that is a directory loads that model or run directory instead).
 
     With ``train_timesteps`` > 0 each is first retrained from scratch with
     its shipped hyperparameters for that many timesteps under ``train_dir``,
@@ -54,12 +55,15 @@ def load_agents(names: Optional[Sequence[str]] = None, train_timesteps: int = 0,
         return []
     available = pretrained_names()
     names = list(available if names is None else names)
-    unknown = sorted(set(names) - set(available))
+    unknown = sorted(n for n in names if n not in available and not os.path.isdir(n))
     if unknown:
-        raise ValueError(f"unknown shipped agent(s) {unknown}; shipped: {available}")
+        raise ValueError(f"unknown shipped agent(s) {unknown}; shipped: {available} "
+                         "(or name a model or run directory)")
     policies = []
     for name in names:
-        if train_timesteps > 0:
+        if os.path.isdir(name):
+            policies.append(load_policy(name, name=os.path.normpath(name)))
+        elif train_timesteps > 0:
             run_dir = _retrain(name, train_timesteps, os.path.join(train_dir or "runs", name))
             policy = load_policy(run_dir, name=f"{name} (retrained, {train_timesteps} timesteps)")
         else:
@@ -244,7 +248,8 @@ def register(sub) -> None:
     p.add_argument("--seeds", type=int, default=5, help="episodes per row: seeds 0..N-1 (default 5)")
     p.add_argument("--orbits", type=float, default=None, help="episode length (default: the scenario's, one day)")
     p.add_argument("--agents", default=None,
-                   help="comma-separated shipped agents to include (default: all; '' for none)")
+                   help="comma-separated shipped agents to include (default: all; '' for none); "
+                        "a model or run directory may stand for a name")
     p.add_argument("--train", action="store_true",
                    help="retrain every included agent with its shipped hyperparameters instead of loading it")
     p.add_argument("--train-timesteps", type=int, default=200_000, help="budget per agent with --train")
