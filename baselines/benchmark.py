@@ -241,22 +241,24 @@ def run_cli(args) -> int:
 
 
 def register(sub) -> None:
+    from sat_attitude_env.cli import non_negative_float, positive_float, positive_int
+
     p = sub.add_parser("benchmark", help="the shipped agents and the paper's controllers in one table",
                        description=__doc__.split("\n\n")[0])
     p.add_argument("--scenario", nargs="+", default=list(BENCHMARK_SCENARIOS), choices=sorted(SCENARIOS),
                    help="scenarios (default: paper robust)")
-    p.add_argument("--seeds", type=int, default=5, help="episodes per row: seeds 0..N-1 (default 5)")
-    p.add_argument("--orbits", type=float, default=None, help="episode length (default: the scenario's, one day)")
+    p.add_argument("--seeds", type=positive_int, default=5, help="episodes per row: seeds 0..N-1 (default 5)")
+    p.add_argument("--orbits", type=positive_float, default=None, help="episode length (default: the scenario's, one day)")
     p.add_argument("--agents", default=None,
                    help="comma-separated shipped agents to include (default: all; '' for none); "
                         "a model or run directory may stand for a name")
     p.add_argument("--train", action="store_true",
                    help="retrain every included agent with its shipped hyperparameters instead of loading it")
-    p.add_argument("--train-timesteps", type=int, default=200_000, help="budget per agent with --train")
+    p.add_argument("--train-timesteps", type=positive_int, default=200_000, help="budget per agent with --train")
     p.add_argument("--train-dir", default="runs/benchmark", help="where --train puts its runs")
-    p.add_argument("--workers", type=int, default=None, help="parallel processes (default: one per scenario, "
+    p.add_argument("--workers", type=positive_int, default=None, help="parallel processes (default: one per scenario, "
                                                               "at most the CPU count)")
-    p.add_argument("--transient-orbits", type=float, default=1.0,
+    p.add_argument("--transient-orbits", type=non_negative_float, default=1.0,
                    help="initial window excluded from the angle metrics (default 1 orbit)")
     p.add_argument("--ray-address", default=None,
                    help="run the scenarios as Ray tasks on this cluster ('auto', 'ray://host:port', "

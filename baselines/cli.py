@@ -57,21 +57,23 @@ def _reproduce(args) -> int:
 
 def register(sub) -> None:
     """Add ``evaluate`` and ``reproduce-paper`` to the ``sat-attitude`` CLI."""
+    from sat_attitude_env.cli import non_negative_float, positive_float, positive_int
+
     from .evaluate import SCENARIOS
 
     ev = sub.add_parser("evaluate", help="evaluate a baseline policy on a named scenario")
     ev.add_argument("--policy", choices=_POLICIES, default="paper")
     ev.add_argument("--scenario", choices=sorted(SCENARIOS), default="paper")
-    ev.add_argument("--seeds", type=int, default=5, help="episodes, seeds 0..N-1")
-    ev.add_argument("--orbits", type=float, default=None, help="episode length (default: scenario's)")
-    ev.add_argument("--transient-orbits", type=float, default=1.0,
+    ev.add_argument("--seeds", type=positive_int, default=5, help="episodes, seeds 0..N-1")
+    ev.add_argument("--orbits", type=positive_float, default=None, help="episode length (default: scenario's)")
+    ev.add_argument("--transient-orbits", type=non_negative_float, default=1.0,
                     help="initial window excluded from the angle metrics")
     ev.add_argument("--json", metavar="PATH", help="write summary and episodes as JSON")
     ev.set_defaults(func=_evaluate)
 
     rp = sub.add_parser("reproduce-paper", help="the paper's stages 1-4 side by side with its results")
-    rp.add_argument("--orbits", type=float, default=100.0)
-    rp.add_argument("--seeds", type=int, default=5)
+    rp.add_argument("--orbits", type=positive_float, default=100.0)
+    rp.add_argument("--seeds", type=positive_int, default=5)
     rp.add_argument("--json", metavar="PATH", help="write the per-stage results as JSON")
     rp.add_argument("--figures", metavar="DIR", help="write PNG figures (paper Figs. 4-7 analogues)")
     rp.add_argument("--progress", action="store_true", help="print a line per orbit")

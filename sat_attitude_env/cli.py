@@ -22,6 +22,37 @@ __all__ = ["main"]
 _PLUGINS = ("baselines.cli", "agents.cli")
 
 
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (argparse names the flag on error)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
+    return value
+
+
+def _finite_float(text: str, low: float, strict: bool) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value < float("inf") and (value > low if strict else value >= low)):
+        raise argparse.ArgumentTypeError(f"{text!r} must be finite and {'>' if strict else '>='} {low:g}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    return _finite_float(text, 0.0, strict=True)
+
+
+def non_negative_float(text: str) -> float:
+    """argparse type: a finite number >= 0."""
+    return _finite_float(text, 0.0, strict=False)
+
+
 def _simulate(args) -> int:
     import gymnasium as gym
 
@@ -68,7 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     sim = sub.add_parser("simulate", help="simulate the default environment open loop and summarise")
     sim.add_argument("--env", default="sat_attitude_env/EarthPointing-v0")
-    sim.add_argument("--orbits", type=float, default=1.0)
+    sim.add_argument("--orbits", type=positive_float, default=1.0)
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--json", action="store_true", help="print the summary as JSON")
     sim.set_defaults(func=_simulate)

@@ -62,3 +62,18 @@ def test_benchmark_train_retrains_from_the_shipped_manifest(tmp_path):
     assert rows[4]["controller"].startswith(f"{names[0]} (retrained")
     manifest = json.loads((tmp_path / names[0] / "run.json").read_text())
     assert manifest["status"] == "finished" and manifest["args"]["timesteps"] == 1
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["benchmark", "--seeds", "0"], "--seeds"),
+    (["benchmark", "--orbits", "nan"], "--orbits"),
+    (["benchmark", "--transient-orbits", "-1"], "--transient-orbits"),
+    (["simulate", "--orbits", "-2"], "--orbits"),
+    (["reproduce-paper", "--seeds", "x"], "--seeds"),
+    (["evaluate", "--scenario", "moon"], "--scenario"),
+])
+def test_cli_rejects_bad_flags_naming_them(argv, flag, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2
+    assert flag in capsys.readouterr().err
