@@ -369,7 +369,10 @@ class Run:
             **self.identity(),
             "timesteps": self.timesteps,
             "num_timesteps": int(model.num_timesteps) if model is not None else 0,
+            # A residual agent trains on the 1-s simulator and holds each
+            # decision itself; the others hold it in the simulator's period.
             "simulated_seconds_per_timestep": float(
+                spec.decision_period if spec.residual else
                 training_env_kwargs(env_kwargs_for(self.args.env, self.hp["env_kwargs"]), spec)
                 .get("control_period", 1.0)),
             "agent": spec.to_dict(),

@@ -16,7 +16,6 @@ scaling, history, episode statistics, normalisation) in the order
 
 from __future__ import annotations
 
-import math
 from typing import Any, Iterable, Optional, Sequence
 
 import gymnasium as gym
@@ -361,13 +360,3 @@ def make_training_env(
     if seed is not None:
         venv.seed(seed)
     return venv
-
-
-def decision_steps(orbits: float, env_kwargs: dict) -> int:
-    """Agent decisions in ``orbits`` orbits at the configured control period."""
-    from sat_attitude_env import SatelliteConfig
-
-    cfg = SatelliteConfig.from_kwargs(**{k: v for k, v in env_kwargs.items()
-                                         if k not in ("full_state", "observe_last_action",
-                                                      "observe_magnetometer")})
-    return max(1, math.ceil(orbits * cfg.orbit_period / cfg.control_period))

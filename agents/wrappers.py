@@ -192,9 +192,6 @@ class HistoryBuffer:
             parts.append(self.act[rows].reshape(self.act[rows].shape[0], -1))
         return np.concatenate(parts, axis=1)
 
-    def copy_row(self, i: int) -> tuple:
-        return self.obs[i].copy(), self.act[i].copy()
-
 
 def _clip_action(action, n=None) -> np.ndarray:
     a = np.asarray(action, dtype=np.float32)

@@ -1,13 +1,16 @@
 """Estimators of the paper's method, vectorised over ``n`` satellites.
 
 * :class:`RateFilter`: angle and rate of one axis from the noisy earth
-  sensor (PHYSICS.md §9 leaves this open).  A steady-state Kalman filter on
-  the axis' double integrator ``I psi_ddot = u + d`` driven by the *known*
-  torque ``u`` (control, stiffness, known coil torque), with the unknown
-  rest ``d`` (disturbance, yaw coupling) a random-walk state, so that a
-  constant disturbance does not bias the rate.  Unlike a
-  filtered derivative it has no phase lag on the commanded motion, which
-  matters because the roll loop's damping is small (``zeta ~ 0.3``).
+  sensor (PHYSICS.md §9 leaves this open).  The baselines use
+  ``"kalman2"``: a steady-state Kalman filter on the axis' double
+  integrator ``I psi_ddot = u + w`` driven by the *known* torque ``u``
+  (control, stiffness, known coil torque), with white acceleration noise
+  ``w``; a constant unknown torque biases its rate estimate by
+  ``sqrt(2) (T/I) / bandwidth``.  ``"kalman"`` adds the unknown torque as a
+  random-walk state (no bias, but a smaller stability margin in the closed
+  loop); ``"derivative"`` is a filtered derivative.  Unlike the latter the
+  Kalman filters have no phase lag on the commanded motion, which matters
+  because the roll loop's damping is small (``zeta ~ 0.3``).
   ``docs/baselines.md`` gives the measurement behind the choice.
 * :func:`pseudo_yaw_rate`: the yaw-rate pseudo-measurement of eqs. 27-28
   (PHYSICS.md §5.3).
@@ -86,7 +89,7 @@ class RateFilter:
     discretised by forward Euler; ignores ``acceleration``).
     """
 
-    def __init__(self, bandwidth: float, dt: float, model: str = "kalman"):
+    def __init__(self, bandwidth: float, dt: float, model: str = "kalman2"):
         if model not in RATE_FILTERS:
             raise ValueError(f"rate filter model={model!r}: must be one of {RATE_FILTERS}")
         self.dt = float(dt)

@@ -151,7 +151,11 @@ class PaperBaseline:
         self.observation_names = names
         self.obs_dim = len(names)
         self._index = {k: names.index(k) for k in needed}
-        self._params = params_from_config(cfg)
+        # The onboard field model is the non-tilted dipole: it needs only the
+        # orbit phase the observation carries (a tilted dipole would need the
+        # absolute time, which the controller does not see).
+        self._params = params_from_config(
+            cfg if cfg.magnetic_field is None else cfg.replace(magnetic_field="dipole"))
         self._dt = cfg.control_period
         self.reset()
 
