@@ -188,18 +188,12 @@ def nadir_angles(r1, r2, r3):
     return tuple(atan2((r3, -r2), (r1, r1)))
 
 
-def attitude_and_nadir_angles(q0, q1, q2, q3):
-    """``(yaw, roll, pitch, nadir_roll, nadir_pitch)`` in rad from quaternion
-    components: :func:`angles_from_quaternion_components` and
-    :func:`nadir_angles` in a single ``atan2`` call (the single-satellite
-    step's cost is dominated by per-call overhead)."""
-    c11 = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
-    c12 = 2.0 * (q1 * q2 + q0 * q3)
-    c13 = 2.0 * (q1 * q3 - q0 * q2)
-    c21 = 2.0 * (q1 * q2 - q0 * q3)
-    c23 = 2.0 * (q2 * q3 + q0 * q1)
-    c31 = 2.0 * (q1 * q3 + q0 * q2)
-    c33 = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
+def attitude_and_nadir_angles(c11, c12, c13, c21, c23, c31, c33):
+    """``(yaw, roll, pitch, nadir_roll, nadir_pitch)`` in rad from the
+    entries of ``C_bo`` (:func:`dcm_components`): the angles of
+    :func:`angles_from_quaternion_components` and :func:`nadir_angles` in a
+    single ``atan2`` call (the single-satellite step's cost is dominated by
+    per-call overhead)."""
     return tuple(atan2((c23, -c13, c12, c31, -c21),
                        (c33, sqrt(c11 * c11 + c12 * c12), c11, c11, c11)))
 

@@ -106,7 +106,7 @@ def measure(q, w, h, t, p: PhysicsParams, noise, sigma, last_action, layout: Obs
     ``magnetic_field`` (body, T) and ``disturbance_torque`` (body, N m).
     """
     c11, c12, c13, c21, c22, c23, c31, c32, c33 = dcm_components(*q)
-    yaw, roll, pitch, nadir_roll, nadir_pitch = attitude_and_nadir_angles(*q)
+    yaw, roll, pitch, nadir_roll, nadir_pitch = attitude_and_nadir_angles(c11, c12, c13, c21, c23, c31, c33)
     omega = p.orbit_rate
     rate = (w[0] - omega * c13, w[1] - omega * c23, w[2] - omega * c33)
     cos_u, sin_u = orbit_phase(t, p)

@@ -8,6 +8,7 @@ from sat_attitude_env.frames import (
     angles_from_dcm,
     angles_from_quaternion_components,
     attitude_and_nadir_angles,
+    dcm_components,
     nadir_angles,
     angles_from_quaternion,
     dcm_from_angles,
@@ -99,6 +100,7 @@ def test_earth_sensor_noise_and_saturation():
 def test_fused_angles_match_their_definitions(yaw, roll, pitch):
     q = quaternion_from_angles(np.array([yaw, roll, pitch]))
     c = dcm_from_quaternion(q)
-    fused = attitude_and_nadir_angles(*q.tolist())
+    c11, c12, c13, c21, _, c23, c31, _, c33 = dcm_components(*q.tolist())
+    fused = attitude_and_nadir_angles(c11, c12, c13, c21, c23, c31, c33)
     np.testing.assert_array_equal(fused[:3], angles_from_quaternion_components(*q.tolist()))
     np.testing.assert_array_equal(fused[3:], nadir_angles(*c[:, 0].tolist()))
