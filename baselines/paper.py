@@ -28,7 +28,8 @@ from typing import Optional, Sequence
 import numpy as np
 
 from sat_attitude_env import ENV_ID, FULL_STATE_ENV_ID
-from sat_attitude_env.dynamics import params_from_config
+from sat_attitude_env.dynamics import limit_commands, params_from_config
+from sat_attitude_env.linear import linear_coefficients
 from sat_attitude_env.field import field_orbit
 from sat_attitude_env.observation import ObservationLayout
 
@@ -234,11 +235,8 @@ class PaperBaseline:
         a, b, c = cfg.inertia
         w = p.orbit_rate
         # PHYSICS.md §4 coefficients at the measured wheel momenta.
-        b1 = (c - b) * w * w + w * h3
-        a2 = (a + b - c) * w - h3
-        c2 = (4.0 if cfg.gravity_gradient else 1.0) * (c - a) * w * w + w * h3
-        a3 = h2
-        c3 = (3.0 if cfg.gravity_gradient else 0.0) * w * w * (b - a)
+        coeff = linear_coefficients(cfg, wheel_momentum=(h1, h2, h3))
+        b1, a2, c2, a3, c3 = coeff["b1"], coeff["a2"], coeff["c2"], coeff["a3"], coeff["c3"]
         hc1p, hc2p, hc3p = self._control_prev
         k1p, k2p, k3p = self._known_prev
 
@@ -297,11 +295,11 @@ class PaperBaseline:
         ff = 1.0 if self.coil_feedforward else 0.0
         wanted = (hd1 + hc1 + ff * tc[0], hd2 + hc2 + ff * tc[1], hd3 + hc3 + ff * tc[2])
         # Limits as the environment applies them: torque, then momentum span.
-        tau_max, span, inv_dt = cfg.max_wheel_torque, cfg.max_wheel_momentum, 1.0 / dt
-        nominal = (0.0, 0.0, cfg.bias_momentum)
-        applied = tuple(
-            np.clip(np.clip(x, -tau_max, tau_max), (nom - span - h) * inv_dt, (nom + span - h) * inv_dt)
-            for x, h, nom in zip(wanted, (h1, h2, h3), nominal))
+        tau_max = cfg.max_wheel_torque
+        # What the simulator will apply, by its own rule (torque and momentum
+        # limits of the nominal model).
+        applied, _ = limit_commands(tuple(np.clip(x / tau_max, -1.0, 1.0) for x in wanted) + (0.0,) * 3,
+                                    (h1, h2, h3), p)
         # Torque on the body that is known but not absorbed by the wheels.
         self._known_prev = tuple(tc[i] - ff * tc[i] + (wanted[i] - applied[i]) for i in range(3))
         self._control_prev = (hc1, hc2, hc3)
