@@ -294,10 +294,9 @@ class PaperBaseline:
 
         ff = 1.0 if self.coil_feedforward else 0.0
         wanted = (hd1 + hc1 + ff * tc[0], hd2 + hc2 + ff * tc[1], hd3 + hc3 + ff * tc[2])
-        # Limits as the environment applies them: torque, then momentum span.
+        # What the simulator will apply, by its own rule (torque, then
+        # momentum limits of the nominal model).
         tau_max = cfg.max_wheel_torque
-        # What the simulator will apply, by its own rule (torque and momentum
-        # limits of the nominal model).
         applied, _ = limit_commands(tuple(np.clip(x / tau_max, -1.0, 1.0) for x in wanted) + (0.0,) * 3,
                                     (h1, h2, h3), p)
         # Torque on the body that is known but not absorbed by the wheels.
