@@ -220,6 +220,9 @@ def evaluate_many(policies: Sequence, scenario_name: str = "paper",
     start = time.perf_counter()
     per_orbit = max(1, int(cfg.orbit_period / dt))
     for step in range(steps):
+        # A trace stops with its episode (the simulator autoresets after it).
+        record = ([traces is not None and step % record_every == 0 and step < rec_until
+                   and bool(active[sl.start]) for sl in slices] if traces is not None else None)
         truth_time = info["time"]
         scored = active & (truth_time > transient)
         yaw_true = info["attitude"][:, 0]
@@ -231,7 +234,7 @@ def evaluate_many(policies: Sequence, scenario_name: str = "paper",
                 has_yaw[i] = True
                 err = np.asarray(est, dtype=float) - yaw_true[sl]
                 yaw_err_sq[sl] += np.where(scored[sl], err * err, 0.0)
-            if traces is not None and step % record_every == 0 and step < rec_until:
+            if record is not None and record[i]:
                 j = sl.start
                 traces[i]["time"].append(float(truth_time[j]))
                 traces[i]["attitude"].append(info["attitude"][j].copy())
@@ -249,9 +252,10 @@ def evaluate_many(policies: Sequence, scenario_name: str = "paper",
         np.maximum(excursion, np.where(a, np.abs(info["wheel_momentum"] - nominal), 0.0), out=excursion)
         ret += np.where(active, reward, 0.0)
         n_steps += active
-        if traces is not None and step % record_every == 0 and step < rec_until:
+        if record is not None:
             for i, sl in enumerate(slices):
-                traces[i]["dipole"].append(info["dipole"][sl.start].copy())
+                if record[i]:
+                    traces[i]["dipole"].append(info["dipole"][sl.start].copy())
         terminated |= active & term
         active &= ~(term | trunc)
         if progress and (step + 1) % per_orbit == 0:
