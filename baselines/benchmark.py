@@ -156,6 +156,9 @@ def benchmark(scenarios: Sequence[str] = BENCHMARK_SCENARIOS, seeds: Sequence[in
     for s in scenarios:
         if s not in SCENARIOS:
             raise ValueError(f"unknown scenario {s!r}; known: {sorted(SCENARIOS)}")
+    if orbits is not None and orbits <= transient_orbits:
+        raise ValueError(f"orbits={orbits} leaves nothing after transient_orbits={transient_orbits}: "
+                         "every angle would score 0")
     jobs = [(s, list(seeds), orbits, agent_names, train_timesteps, train_dir, record_every, transient_orbits)
             for s in scenarios]
     return [row for rows in run_grid(_run_scenario, jobs, workers, ray_address) for row in rows]
@@ -227,6 +230,10 @@ def save_history_figure(rows: Sequence[dict], path: str) -> None:
 
 def run_cli(args) -> int:
     start = time.perf_counter()
+    if args.orbits is not None and args.orbits <= args.transient_orbits:
+        print(f"sat-attitude benchmark: --orbits {args.orbits} must exceed --transient-orbits "
+              f"{args.transient_orbits} (the window the angle metrics skip)", file=sys.stderr)
+        return 2
     rows = benchmark(args.scenario, range(args.seeds), args.orbits,
                      None if args.agents is None else [a for a in args.agents.split(",") if a],
                      args.train_timesteps if args.train else 0, args.train_dir, args.workers,

@@ -45,6 +45,9 @@ def test_benchmark_with_a_shipped_agent_and_the_robust_scenario():
 def test_benchmark_rejects_unknown_names():
     with pytest.raises(ValueError, match="unknown scenario"):
         benchmark(["moon"], seeds=[0], orbits=0.001)
+    with pytest.raises(ValueError, match="transient_orbits"):
+        benchmark(["paper"], seeds=[0], orbits=0.5)
+    assert main(["benchmark", "--orbits", "1"]) == 2
     pytest.importorskip("stable_baselines3")
     with pytest.raises(ValueError, match="unknown shipped agent"):
         benchmark(["paper"], seeds=[0], orbits=0.001, agent_names=["nope"], workers=1)
