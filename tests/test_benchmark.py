@@ -50,7 +50,7 @@ def test_benchmark_rejects_unknown_names():
     assert main(["benchmark", "--orbits", "1"]) == 2
     pytest.importorskip("stable_baselines3")
     with pytest.raises(ValueError, match="unknown shipped agent"):
-        benchmark(["paper"], seeds=[0], orbits=0.001, agent_names=["nope"], workers=1)
+        benchmark(["paper"], seeds=[0], orbits=0.001, agent_names=["nope"], workers=1, transient_orbits=0.0)
 
 
 def test_benchmark_train_retrains_from_the_shipped_manifest(tmp_path):
