@@ -117,13 +117,13 @@ def main(argv=None) -> int:
 
     ours = rates[sat_attitude_env.ENV_ID]
     ratio = rates["Pendulum-v1"] / ours
-    print("## Single environment (steps/s, unwrapped, one core)\n")
+    print("### Single environment (steps/s, unwrapped, one core)\n")
     print("| environment | steps/s | cost relative to Pendulum-v1 |")
     print("|---|---:|---:|")
     for env_id, rate in rates.items():
         print(f"| {env_id} | {rate:,.0f} | {rates['Pendulum-v1'] / rate:.2f}x |")
     print(f"\nTarget: at most 3x Pendulum-v1's cost per step: {'met' if ratio <= 3 else 'MISSED'} ({ratio:.2f}x).\n")
-    print("## Vectorised environment (env-steps/s, one core)\n")
+    print("### Vectorised environment (env-steps/s, one core)\n")
     print("| n | EarthPointingVectorEnv | SyncVectorEnv of EarthPointingEnv |")
     print("|---:|---:|---:|")
     for n, rate in vec.items():
