@@ -55,6 +55,7 @@ class AgentPolicy:
             statistics (``None`` when training did not normalise).
         name: shown in tables.
         deterministic: use the policy's mean action (evaluation default).
+        observation_names: names of the ``env_obs_dim`` observation entries.
 
     ``act(obs)`` takes environment observations ``(n, env_obs_dim)`` every
     control period and returns environment actions ``(n, 6)`` in
@@ -65,8 +66,10 @@ class AgentPolicy:
 
     def __init__(self, model, spec: AgentSpec, env_id: str, env_obs_dim: int,
                  obs_mean=None, obs_var=None, clip_obs: float = 10.0, epsilon: float = 1e-8,
-                 name: str = "agent", deterministic: bool = True):
+                 name: str = "agent", deterministic: bool = True, observation_names=None):
         self.model = model
+        # The harness hands a policy the observation columns it names.
+        self.observation_names = None if observation_names is None else tuple(observation_names)
         self.spec = spec
         self.env_id = env_id
         self.env_obs_dim = int(env_obs_dim)
@@ -229,6 +232,7 @@ def load_policy(source, name: Optional[str] = None, which: str = "final", verify
         raise AgentLoadError(f"{manifest_path}: {e}") from None
     env = gym.make(env_id, **kwargs)
     env_space = env.observation_space
+    observation_names = env.unwrapped.observation_names
     env.close()
     expected = spec.observation_space(env_space)
 
@@ -262,4 +266,4 @@ def load_policy(source, name: Optional[str] = None, which: str = "final", verify
         if not norm_obs:
             mean = var = None
     return AgentPolicy(model, spec, env_id, env_space.shape[0], mean, var, clip_obs, epsilon,
-                       name=name or algo, deterministic=deterministic)
+                       name=name or algo, deterministic=deterministic, observation_names=observation_names)

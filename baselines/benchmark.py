@@ -23,8 +23,6 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from sat_attitude_env.observation import ObservationLayout
-
 from .evaluate import SCENARIOS, evaluate_many, to_json
 from .grid import run_grid
 from .reproduce import stage_policies
@@ -95,14 +93,6 @@ def _retrain(name: str, timesteps: int, out: str) -> str:
     return out
 
 
-def _with_names(policy):
-    # Agents read the plain EarthPointing-v0 observation; the harness gives a
-    # policy the columns it names.
-    if getattr(policy, "observation_names", None) is None:
-        policy.observation_names = ObservationLayout().names()
-    return policy
-
-
 def _run_scenario(job) -> list:
     scenario, seeds, orbits, agent_names, train_timesteps, train_dir, record_every, transient = job
     try:
@@ -112,7 +102,7 @@ def _run_scenario(job) -> list:
     except ImportError:
         pass
     policies = [p for _, p in stage_policies()]
-    policies += [_with_names(p) for p in load_agents(agent_names, train_timesteps, train_dir)]
+    policies += load_agents(agent_names, train_timesteps, train_dir)
     results = evaluate_many(policies, scenario, seeds=seeds, orbits=orbits, full_state=True,
                             record_every=record_every, transient_orbits=transient)
     stages = [1, 2, 3, 4] + [None] * (len(policies) - 4)

@@ -33,11 +33,11 @@ from typing import Any, Optional
 
 import numpy as np
 
-from ._elementwise import clip, cos_sin, sqrt
+from ._elementwise import clip, sqrt
 from .config import EARTH_ROTATION_RATE, SatelliteConfig
 from .field import field_orbit
 from .frames import dcm_components
-from .torques import disturbance_torque, gravity_gradient_torque, magnetic_torque
+from .torques import disturbance_torque, gravity_gradient_torque, magnetic_torque, orbit_phase
 
 __all__ = [
     "PhysicsParams",
@@ -146,7 +146,7 @@ def environment_inputs(t, p: PhysicsParams):
     """What the environment imposes at time ``t`` (s): the orbit-frame field
     ``(B_o1, B_o2, B_o3)`` in T, or ``None`` without a field model, and the
     body-frame disturbance torque in N m, or ``None`` when it is off."""
-    cos_u, sin_u = cos_sin(p.orbit_rate * t)  # orbit phase u = Omega t
+    cos_u, sin_u = orbit_phase(t, p)
     field = field_orbit(t, cos_u, sin_u, p) if p.field_model is not None else None
     dist = disturbance_torque(cos_u, sin_u, p) if p.disturbance else None
     return field, dist
