@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from typing import Any, Optional
 
 import numpy as np
+from numba import njit
 
 from ._elementwise import clip, sqrt
 from .config import EARTH_ROTATION_RATE, SatelliteConfig
@@ -45,6 +46,7 @@ __all__ = [
     "derivatives_array",
     "environment_inputs",
     "limit_commands",
+    "limit_wheel_torque",
     "params_from_config",
     "rk4_step",
     "step_array",
@@ -172,6 +174,16 @@ def limit_commands(action, h, p: PhysicsParams):
     )
     m = p.max_dipole
     return torque, (action[3] * m, action[4] * m, action[5] * m)
+
+
+@njit(cache=True)
+def limit_wheel_torque(command, h, nominal, span, dt):
+    """Applied torque of one wheel, N m: ``command`` (N m, already within the
+    torque rating) cut so that the wheel momentum ``h`` (N m s) stays within
+    ``nominal +- span`` over a hold of ``dt`` s (``h`` integrates the held
+    torque exactly, so the limit is reached exactly).  Scalars; compiled."""
+    inv_dt = 1.0 / dt
+    return min(max(command, (nominal - span - h) * inv_dt), (nominal + span - h) * inv_dt)
 
 
 def derivatives(q, w, h, wheel_torque, dipole, field, dist, p: PhysicsParams):

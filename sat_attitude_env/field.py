@@ -6,9 +6,20 @@ Components in and out: each argument is a Python float or an ``(n,)`` array.
 
 from __future__ import annotations
 
+from numba import njit
+
 from ._elementwise import cos_sin
 
-__all__ = ["field_orbit"]
+__all__ = ["dipole_field", "field_orbit"]
+
+
+@njit(cache=True)
+def dipole_field(strength, sin_inc, cos_inc, cos_u, sin_u):
+    """The non-tilted dipole along the circular inclined orbit, orbit frame, T:
+    ``B_o = k (-2 sin i sin u, sin i cos u, cos i)`` with ``k = M_e / a^3``
+    (``strength``, T) and ``u`` the argument of latitude.  Scalars; compiled,
+    callable from Python and from other kernels."""
+    return (-2.0 * strength * sin_inc) * sin_u, (strength * sin_inc) * cos_u, strength * cos_inc
 
 
 def field_orbit(t, cos_u, sin_u, p):
