@@ -48,7 +48,7 @@ def _train(args) -> int:
     fields["command"] = "sat-attitude " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     try:
         if grid["seeds"]:
-            from baselines.grid import run_grid
+            from sat_attitude_env.parallel import run_grid
 
             jobs = [dict(fields, seed=s, out=os.path.join(fields["out"], f"seed_{s}"), progress_bar=False)
                     for s in grid["seeds"]]

@@ -6,7 +6,7 @@ stage 2 (:class:`~baselines.paper.PaperBaseline`), stages 3 and 4
 (:class:`~baselines.paper.SteadyStateYawBaseline`, paper and raised gains)
 and every agent shipped under ``agents/pretrained/`` (or retrained with
 ``--train``).  All rows of a scenario share one batched simulation
-(:func:`baselines.evaluate.evaluate_many`): the same initial states, noise
+(:func:`sat_attitude_env.evaluation.evaluate_many`): the same initial states, noise
 draws and disturbances per seed.  Only stage 1 reads the measured yaw; every
 other row gets exactly the ``EarthPointing-v0`` observation.
 
@@ -23,8 +23,9 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from .evaluate import SCENARIOS, evaluate_many, to_json
-from .grid import run_grid
+from sat_attitude_env.evaluation import evaluate_many, to_json
+from sat_attitude_env.parallel import run_grid
+from sat_attitude_env.scenarios import SCENARIOS
 from .reproduce import stage_policies
 
 __all__ = ["BENCHMARK_SCENARIOS", "benchmark", "benchmark_table", "load_agents", "save_history_figure"]

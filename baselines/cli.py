@@ -25,7 +25,7 @@ def _policy(name: str):
 
 
 def _evaluate(args) -> int:
-    from .evaluate import evaluate, markdown_table, summarize, to_json
+    from sat_attitude_env.evaluation import evaluate, markdown_table, summarize, to_json
 
     policy = _policy(args.policy)
     start = time.perf_counter()
@@ -40,7 +40,7 @@ def _evaluate(args) -> int:
 
 
 def _reproduce(args) -> int:
-    from .evaluate import to_json
+    from sat_attitude_env.evaluation import to_json
     from .reproduce import reproduce, reproduction_table, save_figures
 
     start = time.perf_counter()
@@ -59,7 +59,7 @@ def register(sub) -> None:
     """Add ``evaluate`` and ``reproduce-paper`` to the ``sat-attitude`` CLI."""
     from sat_attitude_env.cli import non_negative_float, positive_float, positive_int
 
-    from .evaluate import SCENARIOS
+    from sat_attitude_env.scenarios import SCENARIOS
 
     ev = sub.add_parser("evaluate", help="evaluate a baseline policy on a named scenario")
     ev.add_argument("--policy", choices=_POLICIES, default="paper")

@@ -16,7 +16,8 @@ import os
 import numpy as np
 
 
-from .evaluate import ONE_DAY_ORBITS, evaluate_many, summarize
+from sat_attitude_env.evaluation import evaluate_many, summarize
+from sat_attitude_env.scenarios import ONE_DAY_ORBITS
 from .paper import FullStateBaseline, PaperBaseline, SteadyStateYawBaseline
 from sat_attitude_env.observation import ObservationLayout
 

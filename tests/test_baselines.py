@@ -9,16 +9,17 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from baselines.evaluate import evaluate, evaluate_many, markdown_table, scenario, summarize
 from baselines.gains import check_config, design_gains, paper_gains, raised_gains
 from baselines.observers import RateFilter, YawObserver, rate_filter_gain
 from baselines.paper import (FullStateBaseline, PaperBaseline, SteadyStateYawBaseline,
                              decoupling_torque)
-from baselines.policy import Policy
 from baselines.reproduce import stage_policies
 from sat_attitude_env.config import SatelliteConfig
+from sat_attitude_env.evaluation import evaluate, evaluate_many, markdown_table, summarize
 from sat_attitude_env.linear import linear_model
 from sat_attitude_env.observation import ObservationLayout
+from sat_attitude_env.policy import Policy
+from sat_attitude_env.scenarios import scenario
 
 CFG = SatelliteConfig()
 

@@ -7,7 +7,7 @@ import pytest
 
 import sat_attitude_env
 from baselines.benchmark import _run_scenario
-from baselines.grid import run_grid
+from sat_attitude_env.parallel import run_grid
 from sat_attitude_env.rllib import make_rllib_env
 
 
