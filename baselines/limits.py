@@ -1,0 +1,490 @@
+"""What a controller can achieve against the configured disturbance: floors
+from the linear model of PHYSICS.md §4.
+
+Three results, for any :class:`~sat_attitude_env.config.SatelliteConfig`:
+
+* :func:`perfect_yaw_floor`: the exact steady-state max ``|angle|`` of the
+  paper's closed loop (one-way decoupling, eq. 20, with the PD/PID gains of
+  a :class:`~baselines.gains.Gains`) when every angle and rate is measured
+  perfectly.  It is what the gains themselves allow; any estimator can only
+  add to it.
+* :func:`unobservable_modes`: a PBH eigenvector test of every disturbance
+  mode (a constant and an orbit-rate oscillator, two phases, of torque on
+  each axis) from the sensors a yaw-blind satellite has: roll, pitch and the
+  wheel momenta.
+* :func:`yaw_blind_floor`: the smallest max ``|angle|`` per axis that any
+  linear time-invariant (LTI) controller fed only those sensors can
+  guarantee against the configured disturbance (the argument is below).
+
+The model
+---------
+State (18): the attitude errors and rates ``x = (psi1, psi2, psi3,
+psi1_dot, psi2_dot, psi3_dot)`` (rad, rad/s; :func:`~sat_attitude_env.
+linear.linear_model` at the nominal wheel momenta ``(0, 0, H)``), the wheel
+momentum deviations ``dh`` (N m s; they enter to first order only through
+the gyroscopic terms ``-Omega dh2`` on yaw and ``+Omega dh1`` on roll,
+``dh_dot`` = wheel torque), and the disturbance torque, body axes, per
+axis ``i``: a constant ``k_i`` and an oscillator ``(p_i, q_i)`` with
+``p_dot = Omega q``, ``q_dot = -Omega p``, so that the torque
+``k_i + p_i(t) = a0_i + a1_i cos(Omega t) + a2_i sin(Omega t)`` for the
+initial state ``(k, p, q) = (a0, a1, a2)``.  Outputs (5): ``psi2, psi3,
+dh1, dh2, dh3``.  The known inputs (wheel and coil torques) do not affect
+observability and are left out.
+
+The floor and its argument
+--------------------------
+Let ``U`` be the unobservable subspace of this model: the states ``z0`` whose
+free motion ``z(t) = exp(M t) z0`` keeps every output at zero.  The PBH test
+finds it: ``M v = lambda v`` with ``C v = 0`` at the disturbance eigenvalues
+``lambda = 0, +-j Omega`` (the plant's own modes are observable whenever
+``b1 > 0``, which :func:`~baselines.gains.check_config` demands).  For the
+linear model it always holds the constant yaw torque and the two phases of
+an orbit-rate yaw/roll torque pair, because ``b1 - A Omega^2 = -a2 Omega``
+identically: under ``T = e (-a2 Omega) (cos, sin, 0)`` (and the phase
+shifted pair) the motion ``psi1 = e cos(Omega t)``, ``psi2 = psi3 = 0``
+solves the equations: roll's ``a2 psi1_dot`` balances the roll torque.
+
+1. A trajectory in ``U`` produces zero measurements.  An LTI controller
+   started at rest and fed zero measurements commands zero torque, so the
+   open-loop motion in ``U`` *is* a closed-loop trajectory, whatever the
+   controller.  If the closed loop is stable its steady-state response to
+   a disturbance is unique, so the steady-state response to a disturbance
+   ``d_u`` in (the disturbance part of) ``U`` is the open-loop motion
+   ``x_u(t)``: no yaw-blind LTI controller changes it.
+2. Split the configured disturbance ``d = d_u + d_o``, ``d_u`` the
+   orthogonal projection of the coefficient vector ``(a0, a1, a2)`` (N m)
+   onto ``U``'s disturbance part.  By linearity, with any controller ``K``
+   the steady state is ``x_u(t) + z_K(t)``, where ``z_K`` answers ``d_o``.
+   The disturbance ``d' = d_o - d_u`` gives the same measurements (they
+   differ by ``2 d_u``, which the sensors cannot see), hence the same
+   controller action, and the attitude ``-x_u(t) + z_K(t)``.  At every
+   instant ``max(|x_u + z_K|, |-x_u + z_K|) >= |x_u|``, so for every axis
+   ``max(J_K(d), J_K(d')) >= max_t |x_u(t)|``, ``J`` the max ``|angle|``:
+   no yaw-blind LTI controller can do better than ``max_t |x_u(t)|`` on
+   both of two disturbances its sensors cannot tell apart.
+3. The bound is reached: a controller whose steady state rejects ``d_o``
+   exactly (``z_K = 0``; every mode of ``d_o`` is observable and every
+   axis has a wheel, so an estimator with those disturbance states and
+   their feed-forward does it, as :class:`baselines.lqg.LQGBaseline` does
+   up to sensor noise) flies ``x_u`` on both.  So ``max_t |x_u(t)|`` per
+   axis is the yaw-blind floor.  ``x_u`` leaves roll and pitch at rest
+   (they are measured), so their floor is 0; yaw's is
+   ``|d_u,yaw,0| / b1 + |e|``, about ``1 / (Omega H)`` times the torque.
+
+Going below the floor on one disturbance needs what an LTI yaw-blind
+controller lacks: prior knowledge of that disturbance (a feed-forward on the
+orbit phase, which then fails on ``d'``) or a yaw measurement.  For the
+paper's disturbance the yaw constant and the yaw/roll orbit-rate terms lie
+exactly in ``U`` (any choice of complement gives the same split), so ``d'``
+is the paper's disturbance with those terms negated.
+
+The perfect-measurement floor
+-----------------------------
+The stage-1 closed loop on the linear model: the decoupling (§5.1) removes,
+in each axis's equation, every term in the *other* measured axes (roll and
+pitch angles and rates; the wheel-momentum terms vanish at the nominal
+momenta), leaving eq. 20; the yaw PD and the roll/pitch PIDs (eqs. 21, 31)
+act on the true states.  Roll and pitch still see yaw (``a2 psi1_dot``,
+``a3 psi1_dot + b3 psi1``).  The steady state against ``a0 + a1 cos +
+a2 sin`` is a constant plus one sinusoid per axis, whose max ``|.|`` is
+exactly ``|constant| + amplitude``.  :func:`decoupled_loop_floor` gives
+each loop against its own axis's torque only, the yaw terms left out (the
+bounded-disturbance view of the paper's eq. 22).
+
+``sat-attitude limits`` prints :func:`limits` (:func:`add_parser`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import math
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from sat_attitude_env.config import SatelliteConfig
+from sat_attitude_env.linear import linear_model
+
+from .gains import Gains, check_config, paper_gains
+
+__all__ = ["AugmentedModel", "UnobservableMode", "augmented_model", "disturbance_coefficients",
+           "perfect_yaw_floor", "decoupled_loop_floor", "unobservable_modes", "yaw_blind_floor",
+           "limits", "parse_overrides", "add_parser", "run"]
+
+_AXES = ("yaw", "roll", "pitch")
+#: Indices in the augmented state: plant 0-5, wheel momenta 6-8, then
+#: (constant, oscillator p, oscillator q) for yaw, roll, pitch.
+_N_PLANT, _N_WHEEL = 6, 3
+_DIST0 = _N_PLANT + _N_WHEEL
+#: Relative singular-value threshold of the PBH test.  For the paper's
+#: satellite the unobservable directions give ~1e-16 of the largest singular
+#: value and the smallest observable one ~4e-4: the threshold sits far from both.
+_PBH_RTOL = 1e-9
+
+
+@dataclass(frozen=True)
+class AugmentedModel:
+    """``z_dot = a z``, ``y = c z`` (module docstring), with labels.
+
+    ``a`` (18, 18) in 1/s, ``c`` (5, 18); ``state_names`` and
+    ``output_names`` label the rows and columns.
+    """
+
+    a: np.ndarray
+    c: np.ndarray
+    state_names: tuple
+    output_names: tuple
+    orbit_rate: float
+
+
+@dataclass(frozen=True)
+class UnobservableMode:
+    """One real unobservable direction of the augmented model.
+
+    Attributes:
+        frequency: rad/s (0 for a constant torque).
+        phase: ``"constant"``, ``"cos"`` or ``"sin"``: the yaw motion it
+            causes is ``psi1 = yaw_amplitude * (1, cos(Omega t),
+            sin(Omega t))``.
+        torque: ``(a0, a1, a2)``, each a triple (yaw, roll, pitch), the
+            disturbance coefficients of the mode, scaled so that the largest
+            is 1 (N m per unit).
+        attitude_amplitude: amplitude of (yaw, roll, pitch) per unit of
+            ``torque``, rad.
+    """
+
+    frequency: float
+    phase: str
+    torque: tuple
+    attitude_amplitude: tuple
+
+    def description(self) -> str:
+        parts = []
+        for name, vector in zip(("a0", "a1", "a2"), self.torque):
+            for axis, v in zip(_AXES, vector):
+                if v != 0.0:
+                    parts.append(f"{name}_{axis} = {v:+.4g}")
+        axes = sorted({axis for vector in self.torque for axis, v in zip(_AXES, vector) if v != 0.0},
+                      key=_AXES.index)
+        kind = "constant" if self.frequency == 0.0 else "orbit-rate"
+        still = [axis for axis, amp in zip(_AXES, self.attitude_amplitude) if amp == 0.0]
+        return (f"{kind} torque on {' and '.join(axes)} ({', '.join(parts)}): moves "
+                f"yaw by {self.attitude_amplitude[0]:.4g} rad per N m"
+                + (f", {' and '.join(still)} at rest" if still else ""))
+
+    def as_dict(self) -> dict:
+        return {"description": self.description(), "frequency_rad_s": self.frequency,
+                "phase": self.phase,
+                "torque_coefficients": dict(zip(("a0", "a1", "a2"), (list(v) for v in self.torque))),
+                "attitude_amplitude_rad": dict(zip(_AXES, self.attitude_amplitude))}
+
+
+def disturbance_coefficients(config: SatelliteConfig) -> tuple:
+    """``(a0, a1, a2)``, each ``(3,)`` N m (body axes): the configured
+    disturbance times ``disturbance_scale``, zeros if ``disturbance`` is off."""
+    scale = config.disturbance_scale if config.disturbance else 0.0
+    return tuple(scale * np.array(v, dtype=float)
+                 for v in (config.disturbance_a0, config.disturbance_a1, config.disturbance_a2))
+
+
+def augmented_model(config: SatelliteConfig) -> AugmentedModel:
+    """The 18-state model of the module docstring for ``config`` at its
+    nominal wheel momenta."""
+    lm = linear_model(config)
+    w = config.orbit_rate
+    n = _DIST0 + 9
+    a = np.zeros((n, n))
+    a[:_N_PLANT, :_N_PLANT] = lm.a
+    # First-order effect of the wheel momenta: the derivative of the linear
+    # model's constant term (it is linear in h1, h2), from linear.py itself.
+    h0 = np.array(config.nominal_wheel_momentum)
+    for j in range(3):
+        dh = np.zeros(3)
+        dh[j] = 1.0
+        a[:_N_PLANT, _N_PLANT + j] = linear_model(config, wheel_momentum=tuple(h0 + dh)).offset - lm.offset
+    for i in range(3):
+        k, p, q = _DIST0 + 3 * i, _DIST0 + 3 * i + 1, _DIST0 + 3 * i + 2
+        a[:_N_PLANT, k] = lm.b_torque[:, i]
+        a[:_N_PLANT, p] = lm.b_torque[:, i]
+        a[p, q] = w
+        a[q, p] = -w
+    c = np.zeros((5, n))
+    for row, col in enumerate((1, 2, _N_PLANT, _N_PLANT + 1, _N_PLANT + 2)):
+        c[row, col] = 1.0
+    states = (("yaw", "roll", "pitch", "yaw_rate", "roll_rate", "pitch_rate", "dh1", "dh2", "dh3")
+              + tuple(f"{part}_{axis}" for axis in _AXES for part in ("const", "cos", "sin")))
+    return AugmentedModel(a=a, c=c, state_names=states,
+                          output_names=("roll", "pitch", "dh1", "dh2", "dh3"), orbit_rate=w)
+
+
+def _null_space(matrix) -> np.ndarray:
+    u, s, vh = np.linalg.svd(matrix)
+    rank = int(np.sum(s > _PBH_RTOL * s[0]))
+    return vh[rank:].conj().T
+
+
+def _pbh_null_spaces(model: AugmentedModel):
+    """``[(lambda, V)]`` for ``lambda = 0, j Omega``: ``V`` spans the
+    eigenvectors of ``a`` at ``lambda`` that ``c`` cannot see."""
+    n = model.a.shape[0]
+    out = []
+    for lam in (0.0, 1j * model.orbit_rate):
+        out.append((lam, _null_space(np.vstack([lam * np.eye(n) - model.a, model.c.astype(complex)]))))
+    return out
+
+
+def _clean(x, scale):
+    """Entries below ``1e-9 * scale`` (rounding in the null-space vectors) set
+    to 0; the rest rounded to 12 significant digits."""
+    return tuple(0.0 if abs(v) <= 1e-9 * scale else float(f"{v:.12g}") for v in x)
+
+
+def _real_basis(model: AugmentedModel):
+    """Real basis of the unobservable subspace, ``(18, m)``, and the phase of
+    each column (the yaw motion it starts: constant, cos or sin)."""
+    columns, phases = [], []
+    for lam, vectors in _pbh_null_spaces(model):
+        for v in vectors.T:
+            if lam == 0.0:
+                columns.append(np.real(v))
+                phases.append("constant")
+                continue
+            # Rotate so the largest attitude component is real positive: the
+            # real part then starts a cos(Omega t) motion, the imaginary part
+            # a sin(Omega t) one.
+            k = int(np.argmax(np.abs(v[:3])))
+            v = v * np.conj(v[k]) / abs(v[k])
+            columns += [np.real(v), np.imag(v)]
+            phases += ["cos", "sin"]
+    basis = np.array(columns).T if columns else np.zeros((model.a.shape[0], 0))
+    return basis, phases
+
+
+def unobservable_modes(config=None) -> list:
+    """The real unobservable directions of the disturbance-augmented model
+    from roll, pitch and the wheel momenta, as :class:`UnobservableMode`
+    (for the paper's satellite: the constant yaw torque and the cos and sin
+    phases of the orbit-rate yaw/roll pair)."""
+    config = check_config(config)
+    model = augmented_model(config)
+    basis, phases = _real_basis(model)
+    modes = []
+    for v, phase in zip(basis.T, phases):
+        torque = v[_DIST0:].reshape(3, 3)  # rows: axes; columns: const, cos, sin
+        peak = np.max(np.abs(torque))
+        coefficients = tuple(_clean(torque[:, j] / peak, 1.0) for j in range(3))
+        amp = _attitude_amplitude(model, v / peak, phase)
+        modes.append(UnobservableMode(
+            frequency=0.0 if phase == "constant" else model.orbit_rate, phase=phase,
+            torque=coefficients, attitude_amplitude=_clean(amp, max(amp.max(), 1e-300))))
+    return modes
+
+
+def _steady_max(m, b, a0, a1, a2, orbit_rate, outputs) -> np.ndarray:
+    """Exact max over time of ``|x_i|`` in the steady state of
+    ``x_dot = m x + b T``, ``T = a0 + a1 cos(Omega t) + a2 sin(Omega t)``,
+    for the rows ``outputs``: ``|constant| + |phasor|``."""
+    constant = np.linalg.solve(-m, b @ a0)
+    phasor = np.linalg.solve(1j * orbit_rate * np.eye(m.shape[0]) - m, b @ (a1 - 1j * a2))
+    return np.abs(constant[outputs]) + np.abs(phasor[outputs])
+
+
+def _attitude_amplitude(model: AugmentedModel, z, phase) -> np.ndarray:
+    """Amplitude of (yaw, roll, pitch) in the free motion from ``z``: ``z``
+    itself for a constant mode; for ``z`` in the orbit-rate invariant
+    subspace (``a^2 z = -Omega^2 z``) the motion is
+    ``z cos(Omega t) + (a z / Omega) sin(Omega t)``."""
+    if phase == "constant":
+        return np.abs(z[:3])
+    return np.hypot(z[:3], (model.a @ z)[:3] / model.orbit_rate)
+
+
+def _paper_closed_loop(config, gains: Gains, couple_yaw: bool):
+    """``(m, b)`` of the stage-1 loop with perfect measurement: state
+    ``(x, integral of roll, integral of pitch)``, input the disturbance."""
+    a_dec = linear_model(config).a.copy()
+    measured = (1, 2, 4, 5)  # roll and pitch angles and rates
+    for axis in range(3):
+        own = (axis, axis + 3)
+        for col in measured:
+            if col not in own:
+                a_dec[3 + axis, col] = 0.0  # cancelled by h_dot_d (§5.1)
+    if not couple_yaw:
+        a_dec[4:6, (0, 3)] = 0.0
+    big_a, big_b, big_c = config.inertia
+    m = np.zeros((8, 8))
+    m[:6, :6] = a_dec
+    m[3, 0] -= gains.k_p1 / big_a
+    m[3, 3] -= gains.k_d1 / big_a
+    m[4, 1] -= gains.k_p2 / big_b
+    m[4, 4] -= gains.k_d2 / big_b
+    m[4, 6] -= gains.k_i2 / big_b
+    m[5, 2] -= gains.k_p3 / big_c
+    m[5, 5] -= gains.k_d3 / big_c
+    m[5, 7] -= gains.k_i3 / big_c
+    m[6, 1] = m[7, 2] = 1.0
+    eig = np.linalg.eigvals(m)
+    # A zero integral gain leaves an uncontrolled integrator state that the
+    # attitude does not feel; every other eigenvalue must be stable.
+    drop = [6] if gains.k_i2 == 0.0 else []
+    drop += [7] if gains.k_i3 == 0.0 else []
+    if drop:
+        keep = [i for i in range(8) if i not in drop]
+        m = m[np.ix_(keep, keep)]
+        eig = np.linalg.eigvals(m)
+    if np.max(eig.real) >= 0.0:
+        raise ValueError(f"the gains {gains.source!r} do not stabilise the linear closed loop of this "
+                         f"satellite (largest real part of a pole {np.max(eig.real):.3g} 1/s)")
+    b = np.zeros((m.shape[0], 3))
+    b[:6] = linear_model(config).b_torque
+    return m, b
+
+
+def _floor(config, gains, couple_yaw) -> dict:
+    config = check_config(config)
+    gains = paper_gains(config) if gains is None else gains
+    if not isinstance(gains, Gains):
+        raise ValueError(f"gains must be a baselines.gains.Gains or None, got {type(gains).__name__}")
+    m, b = _paper_closed_loop(config, gains, couple_yaw)
+    a0, a1, a2 = disturbance_coefficients(config)
+    return dict(zip(_AXES, map(float, _steady_max(m, b, a0, a1, a2, config.orbit_rate, [0, 1, 2]))))
+
+
+def perfect_yaw_floor(config=None, gains=None) -> dict:
+    """Steady-state max ``|yaw|, |roll|, |pitch|`` (rad) of the paper's closed
+    loop (eq. 20 with ``gains``, default :func:`~baselines.gains.paper_gains`)
+    with every state measured perfectly, against the configured disturbance.
+    ``ValueError`` if the gains do not stabilise the linear loop."""
+    return _floor(config, gains, couple_yaw=True)
+
+
+def decoupled_loop_floor(config=None, gains=None) -> dict:
+    """As :func:`perfect_yaw_floor`, each loop against its own axis's torque
+    only: the yaw terms of roll and pitch (eq. 20) left out."""
+    return _floor(config, gains, couple_yaw=False)
+
+
+def yaw_blind_floor(config=None) -> dict:
+    """The smallest max ``|yaw|, |roll|, |pitch|`` (rad) a linear
+    time-invariant controller without a yaw measurement can guarantee
+    against the configured disturbance (module docstring): the max over time
+    of the open-loop motion caused by the disturbance's projection onto the
+    unobservable subspace."""
+    config = check_config(config)
+    model = augmented_model(config)
+    basis, phases = _real_basis(model)
+    a0, a1, a2 = disturbance_coefficients(config)
+    # The disturbance part of the augmented state at t = 0 is (a0, a1, a2)
+    # per axis; project it orthogonally onto the unobservable directions.
+    target = np.column_stack([a0, a1, a2]).ravel()
+    if basis.shape[1] == 0 or not target.any():
+        return dict.fromkeys(_AXES, 0.0)
+    coeff, *_ = np.linalg.lstsq(basis[_DIST0:], target, rcond=None)
+    # The motion from basis @ coeff: the constant modes' part stays put, the
+    # orbit-rate part swings; the max of their sum is the sum of the maxima.
+    floor = np.zeros(3)
+    for kind in ("constant", "orbit"):
+        cols = [i for i, ph in enumerate(phases) if (ph == "constant") == (kind == "constant")]
+        if cols:
+            floor += _attitude_amplitude(model, basis[:, cols] @ coeff[cols],
+                                         "constant" if kind == "constant" else "cos")
+    # Roll and pitch are measured, so the unobservable motion leaves them at
+    # rest, and a disturbance with no unobservable part moves nothing: what
+    # is left is rounding, ~1e-16 of the motion the largest coefficient
+    # would cause in the most sensitive mode.
+    unit = max(_attitude_amplitude(model, basis[:, i] / np.abs(basis[_DIST0:, i]).max(), ph).max()
+               for i, ph in enumerate(phases))
+    return dict(zip(_AXES, _clean(floor, unit * np.abs(target).max())))
+
+
+def limits(config=None, gains=None) -> dict:
+    """The JSON of ``sat-attitude limits``: ``perfect_yaw_floor_rad``,
+    ``decoupled_loop_floor_rad``, ``yaw_blind_floor_rad`` (each ``{yaw,
+    roll, pitch}``, rad), ``unobservable_modes`` (descriptions) and what
+    they were computed for."""
+    config = check_config(config)
+    gains = paper_gains(config) if gains is None else gains
+    a0, a1, a2 = disturbance_coefficients(config)
+    return {
+        "perfect_yaw_floor_rad": perfect_yaw_floor(config, gains),
+        "decoupled_loop_floor_rad": decoupled_loop_floor(config, gains),
+        "yaw_blind_floor_rad": yaw_blind_floor(config),
+        "unobservable_modes": [m.as_dict() for m in unobservable_modes(config)],
+        "gains": gains.as_dict(),
+        "disturbance_N_m": {"a0": a0.tolist(), "a1": a1.tolist(), "a2": a2.tolist()},
+        "bias_momentum_N_m_s": config.bias_momentum,
+        "orbit_rate_rad_s": config.orbit_rate,
+    }
+
+
+def parse_overrides(items) -> dict:
+    """``["field=value", ...]`` to ``{field: value}``.  Values are read with
+    :func:`ast.literal_eval` (numbers, booleans, ``None``, tuples; never
+    ``eval``); ``true``/``false`` are booleans and anything else that is not
+    a literal stays a string (``magnetic_field=tilted_dipole``).
+    ``ValueError`` names a malformed item or an unknown field."""
+    out = {}
+    for item in items or ():
+        name, sep, text = str(item).partition("=")
+        name = name.strip()
+        if not sep or not name.isidentifier():
+            raise ValueError(f"--set {item!r}: must be field=value")
+        text = text.strip()
+        if text.lower() in ("true", "false"):
+            value = text.lower() == "true"
+        else:
+            try:
+                value = ast.literal_eval(text)
+            except (ValueError, SyntaxError):
+                value = text
+        out[name] = value
+    try:
+        SatelliteConfig.check_field_names(out)
+    except TypeError as e:
+        raise ValueError(str(e)) from None
+    return out
+
+
+def _format(result: dict) -> str:
+    lines = ["| floor | yaw (rad) | roll (rad) | pitch (rad) |", "|---|---|---|---|"]
+    for key, label in (("perfect_yaw_floor_rad", "paper's gains, perfect measurement"),
+                       ("decoupled_loop_floor_rad", "paper's gains, each loop against its own torque"),
+                       ("yaw_blind_floor_rad", "any LTI controller without a yaw measurement")):
+        v = result[key]
+        lines.append(f"| {label} | {v['yaw']:.4g} | {v['roll']:.4g} | {v['pitch']:.4g} |")
+    lines.append("")
+    lines.append("Disturbance modes the earth sensor and tachometers cannot see:")
+    lines += [f"- {m['description']}" for m in result["unobservable_modes"]]
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    """``sat-attitude limits``: print the limits of the configured satellite
+    (``args.set``: overrides), optionally write them as JSON."""
+    try:
+        config = SatelliteConfig.from_kwargs(**parse_overrides(args.set))
+        result = limits(config)
+    except ValueError as e:
+        print(f"sat-attitude limits: error: {e}", file=sys.stderr)
+        return 2
+    print(_format(result))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(result, f, indent=2)
+            f.write("\n")
+    return 0
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    """Add ``limits`` to the subparsers ``sub`` of a command line."""
+    p = sub.add_parser("limits", help="what a controller can achieve: perfect-measurement and "
+                                      "yaw-blind floors, unobservable disturbance modes")
+    p.add_argument("--json", metavar="PATH", help="write the result as JSON")
+    p.add_argument("--set", metavar="FIELD=VALUE", action="append", default=[],
+                   help="override a SatelliteConfig field, e.g. --set bias_momentum=15.5 (repeatable)")
+    p.set_defaults(func=run)
+    return p
