@@ -98,14 +98,26 @@ class DomainRandomization:
         bias_momentum: relative half-range of the pitch-wheel bias.
         disturbance_scale: ``(lo, hi)`` multiplier of the disturbance torque.
         sensor_noise_scale: ``(lo, hi)`` multiplier of the earth-sensor sigma.
+        disturbance_coefficients: ``f >= 0``; when positive, each episode
+            draws new disturbance coefficients instead of the configured
+            ones: per axis ``k`` a constant ``a0_k`` of random sign and
+            magnitude uniform in ``[0, f |a0_k|]``, and an orbit-rate term
+            of amplitude uniform in ``[0, f sqrt(a1_k^2 + a2_k^2)]`` and
+            phase uniform in ``[0, 2 pi)`` (so ``a1_k``, ``a2_k`` follow),
+            the configured coefficients giving the scale.  A disturbance
+            that differs every episode cannot be memorised against the
+            orbit phase.  ``disturbance_scale`` still multiplies the draw.
     """
 
     inertia: float = 0.0
     bias_momentum: float = 0.0
     disturbance_scale: tuple = (1.0, 1.0)
     sensor_noise_scale: tuple = (1.0, 1.0)
+    disturbance_coefficients: float = 0.0
 
     def __post_init__(self):
+        object.__setattr__(self, "disturbance_coefficients", _non_negative(
+            "randomization.disturbance_coefficients", self.disturbance_coefficients))
         for name in ("inertia", "bias_momentum"):
             v = _non_negative(f"randomization.{name}", getattr(self, name))
             if v >= 1.0:
@@ -128,6 +140,13 @@ class DomainRandomization:
         """The benchmark's robustness scenario: inertia +-10 %, disturbances x3,
         earth-sensor noise x2 (fixed factors, so every episode is that hard)."""
         return cls(inertia=0.1, disturbance_scale=(3.0, 3.0), sensor_noise_scale=(2.0, 2.0))
+
+    @classmethod
+    def generalization_scenario(cls) -> "DomainRandomization":
+        """The benchmark's generalisation scenario: every episode's disturbance
+        coefficients drawn with amplitudes up to 3x the paper's, random
+        phases and signs (``disturbance_coefficients=3``)."""
+        return cls(disturbance_coefficients=3.0)
 
 
 @dataclass(frozen=True)

@@ -1,12 +1,14 @@
 """Nonlinear attitude dynamics and the fixed-step RK4 integrator (PHYSICS.md §3).
 
-State of one satellite, all body axes unless said otherwise:
+State of one satellite, a float64 row ``x`` of 10, all body axes unless said
+otherwise:
 
-* ``q = (q0, q1, q2, q3)``: unit quaternion of ``C_bo`` (scalar first,
+* ``x[0:4] = q``: unit quaternion of ``C_bo`` (scalar first,
   :mod:`sat_attitude_env.frames`);
-* ``w = (w1, w2, w3)``: body rate relative to *inertial* space, rad/s;
-* ``h = (h1, h2, h3)``: wheel momenta, N m s;
-* ``t``: time since the ascending node, s.
+* ``x[4:7] = w``: body rate relative to *inertial* space, rad/s;
+* ``x[7:10] = h``: wheel momenta, N m s;
+
+and the time ``t`` since the ascending node, s.
 
 Equations:
 
@@ -20,161 +22,34 @@ torque and coil dipole saturate per axis, and a wheel torque that would carry
 a wheel past its momentum limit within the period is reduced to reach the
 limit exactly (``h`` integrates the held torque exactly, so this is exact).
 
-The ``*_array`` functions take state arrays shaped ``(n, 10)`` laid out as
-``(q0, q1, q2, q3, w1, w2, w3, h1, h2, h3)``; the others take components
-(Python floats or ``(n,)`` arrays), which is what the environments use.
+The equations are compiled (Numba) and written once for one satellite; the
+environments loop over satellites in compiled code, so one satellite and a
+batch run the same instructions and agree bit for bit.  Their numbers come
+in the ``sat`` and ``phys`` arrays of :mod:`sat_attitude_env.params`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any, Optional
 
 import numpy as np
 from numba import njit
 
-from ._elementwise import clip, sqrt
-from .config import EARTH_ROTATION_RATE, SatelliteConfig
 from .field import field_orbit
 from .frames import dcm_components
-from .torques import disturbance_torque, gravity_gradient_torque, magnetic_torque, orbit_phase
+from .params import (P_CONTROL_PERIOD, P_DISTURBANCE, P_FIELD_MODEL, P_GRAVITY_GRADIENT,
+                     P_MAX_DIPOLE, P_MAX_WHEEL_MOMENTUM, P_MAX_WHEEL_TORQUE, P_ORBIT_RATE,
+                     P_SUBSTEPS, S_BIAS, S_INERTIA, S_INVERSE_INERTIA, PhysicsParams)
+from .torques import disturbance_torque, gravity_gradient_torque, magnetic_torque
 
 __all__ = [
-    "PhysicsParams",
     "derivatives",
     "derivatives_array",
-    "environment_inputs",
     "limit_commands",
     "limit_wheel_torque",
-    "params_from_config",
     "rk4_step",
     "step_array",
 ]
-
-Number = Any  # a Python float or an (n,) float64 array
-
-
-@dataclass(frozen=True, slots=True)
-class PhysicsParams:
-    """The numbers the equations of motion need, derived from a config.
-
-    Per-satellite quantities (inertia, bias, disturbance coefficients) may be
-    ``(n,)`` arrays, one value per satellite of a batch; see
-    :func:`params_from_config`.
-    """
-
-    inertia1: Number
-    inertia2: Number
-    inertia3: Number
-    orbit_rate: float
-    gravity_gradient: bool
-    gravity_gradient_coefficients: tuple
-    inverse_inertia: tuple
-    field_model: Optional[str]
-    field_strength: float
-    sin_inc: float
-    cos_inc: float
-    sin_tilt: float
-    cos_tilt: float
-    earth_rotation_rate: float
-    disturbance: bool
-    disturbance_a0: tuple
-    disturbance_a1: tuple
-    disturbance_a2: tuple
-    bias_momentum: Number
-    max_wheel_torque: float
-    max_wheel_momentum: float
-    max_dipole: float
-    control_period: float
-    substeps: int
-
-
-def params_from_config(
-    config: SatelliteConfig,
-    inertia=None,
-    bias_momentum=None,
-    disturbance_scale=None,
-) -> PhysicsParams:
-    """:class:`PhysicsParams` of ``config``.
-
-    ``inertia`` (a triple, kg m^2), ``bias_momentum`` (N m s) and
-    ``disturbance_scale`` override the config's values; each may hold
-    ``(n,)`` arrays for a batch of differently randomised satellites.
-    """
-    a, b, c = config.inertia if inertia is None else inertia
-    bias = config.bias_momentum if bias_momentum is None else bias_momentum
-    scale = config.disturbance_scale if disturbance_scale is None else disturbance_scale
-    omega = config.orbit_rate
-    inc = math.radians(config.inclination_deg)
-    tilt = math.radians(config.dipole_tilt_deg)
-
-    def coefficients(vector):
-        return tuple(v * scale for v in vector)
-
-    return PhysicsParams(
-        inertia1=a,
-        inertia2=b,
-        inertia3=c,
-        orbit_rate=omega,
-        gravity_gradient=config.gravity_gradient,
-        # 3 mu / a^3 times the inertia differences (mu / a^3 = Omega^2 on a
-        # circular orbit), folded once here rather than in every derivative.
-        gravity_gradient_coefficients=(
-            3.0 * omega * omega * (c - b), 3.0 * omega * omega * (a - c), 3.0 * omega * omega * (b - a)
-        ),
-        inverse_inertia=(1.0 / a, 1.0 / b, 1.0 / c),
-        field_model=config.magnetic_field,
-        field_strength=config.earth_magnetic_moment / config.orbit_radius**3,
-        sin_inc=math.sin(inc),
-        cos_inc=math.cos(inc),
-        sin_tilt=math.sin(tilt),
-        cos_tilt=math.cos(tilt),
-        earth_rotation_rate=EARTH_ROTATION_RATE,
-        disturbance=config.disturbance,
-        disturbance_a0=coefficients(config.disturbance_a0),
-        disturbance_a1=coefficients(config.disturbance_a1),
-        disturbance_a2=coefficients(config.disturbance_a2),
-        bias_momentum=bias,
-        max_wheel_torque=config.max_wheel_torque,
-        max_wheel_momentum=config.max_wheel_momentum,
-        max_dipole=config.max_dipole,
-        control_period=config.control_period,
-        substeps=config.substeps,
-    )
-
-
-def environment_inputs(t, p: PhysicsParams):
-    """What the environment imposes at time ``t`` (s): the orbit-frame field
-    ``(B_o1, B_o2, B_o3)`` in T, or ``None`` without a field model, and the
-    body-frame disturbance torque in N m, or ``None`` when it is off."""
-    cos_u, sin_u = orbit_phase(t, p)
-    field = field_orbit(t, cos_u, sin_u, p) if p.field_model is not None else None
-    dist = disturbance_torque(cos_u, sin_u, p) if p.disturbance else None
-    return field, dist
-
-
-def limit_commands(action, h, p: PhysicsParams):
-    """Applied wheel torque (N m) and coil dipole (A m^2) from a normalised action.
-
-    ``action`` is six components already clipped to ``[-1, 1]``: three
-    wheel-torque commands scaled by ``max_wheel_torque`` and three coil
-    dipoles scaled by ``max_dipole``.  ``h`` is the current wheel momentum;
-    each wheel stays within ``max_wheel_momentum`` of its nominal momentum
-    ``(0, 0, bias)`` over the coming control period.
-    """
-    inv_dt = 1.0 / p.control_period
-    span = p.max_wheel_momentum
-    tau_max = p.max_wheel_torque
-    bias = p.bias_momentum
-    torque = (
-        clip(action[0] * tau_max, (-span - h[0]) * inv_dt, (span - h[0]) * inv_dt),
-        clip(action[1] * tau_max, (-span - h[1]) * inv_dt, (span - h[1]) * inv_dt),
-        clip(action[2] * tau_max, (bias - span - h[2]) * inv_dt, (bias + span - h[2]) * inv_dt),
-    )
-    m = p.max_dipole
-    return torque, (action[3] * m, action[4] * m, action[5] * m)
-
 
 @njit(cache=True)
 def limit_wheel_torque(command, h, nominal, span, dt):
@@ -186,126 +61,181 @@ def limit_wheel_torque(command, h, nominal, span, dt):
     return min(max(command, (nominal - span - h) * inv_dt), (nominal + span - h) * inv_dt)
 
 
-def derivatives(q, w, h, wheel_torque, dipole, field, dist, p: PhysicsParams):
-    """``(q_dot, w_dot)`` of the nonlinear model; ``h_dot`` is ``wheel_torque``.
+@njit(cache=True)
+def limit_commands(action, h, bias, phys, torque, dipole):
+    """Applied wheel torque (N m) and coil dipole (A m^2) from a normalised
+    action, written into ``torque`` and ``dipole`` (3 each).
 
-    ``field`` is the orbit-frame geomagnetic field (T) or ``None``; ``dist``
-    the body-frame disturbance torque (N m) or ``None``.
+    ``action`` is six components already clipped to ``[-1, 1]``: three
+    wheel-torque commands scaled by ``max_wheel_torque`` and three coil
+    dipoles scaled by ``max_dipole``.  ``h`` is the current wheel momentum;
+    each wheel stays within ``max_wheel_momentum`` of its nominal momentum
+    ``(0, 0, bias)`` over the coming control period.
     """
-    q0, q1, q2, q3 = q
-    w1, w2, w3 = w
+    dt = phys[P_CONTROL_PERIOD]
+    span = phys[P_MAX_WHEEL_MOMENTUM]
+    tau_max = phys[P_MAX_WHEEL_TORQUE]
+    m = phys[P_MAX_DIPOLE]
+    for k in range(3):
+        nominal = bias if k == 2 else 0.0
+        torque[k] = limit_wheel_torque(action[k] * tau_max, h[k], nominal, span, dt)
+        dipole[k] = action[3 + k] * m
+
+
+@njit(cache=True)
+def _environment(t, sat, phys):
+    """Orbit-frame field (T) and body disturbance torque (N m) at ``t`` (s)."""
+    u = phys[P_ORBIT_RATE] * t
+    cos_u, sin_u = math.cos(u), math.sin(u)
+    bo1, bo2, bo3 = field_orbit(t, cos_u, sin_u, phys)
+    if phys[P_DISTURBANCE] != 0.0:
+        d1, d2, d3 = disturbance_torque(sat, cos_u, sin_u)
+    else:
+        d1 = d2 = d3 = 0.0
+    return bo1, bo2, bo3, d1, d2, d3
+
+
+@njit(cache=True)
+def derivatives(q0, q1, q2, q3, w1, w2, w3, h1, h2, h3, tau1, tau2, tau3, m1, m2, m3, env, sat, phys):
+    """``(q_dot (4), w_dot (3))`` of the nonlinear model as seven floats;
+    ``h_dot`` is the wheel torque ``tau``.  ``env`` is ``(B_o1, B_o2, B_o3,
+    T_D1, T_D2, T_D3)``: the orbit-frame field (T) and the body disturbance
+    torque (N m); ``m`` the coil dipole (A m^2)."""
     c11, c12, c13, c21, c22, c23, c31, c32, c33 = dcm_components(q0, q1, q2, q3)
 
-    omega = p.orbit_rate
+    omega = phys[P_ORBIT_RATE]
     wr1, wr2, wr3 = w1 - omega * c13, w2 - omega * c23, w3 - omega * c33
-    dq = (
-        -0.5 * (q1 * wr1 + q2 * wr2 + q3 * wr3),
-        0.5 * (q0 * wr1 + q2 * wr3 - q3 * wr2),
-        0.5 * (q0 * wr2 + q3 * wr1 - q1 * wr3),
-        0.5 * (q0 * wr3 + q1 * wr2 - q2 * wr1),
-    )
+    dq0 = -0.5 * (q1 * wr1 + q2 * wr2 + q3 * wr3)
+    dq1 = 0.5 * (q0 * wr1 + q2 * wr3 - q3 * wr2)
+    dq2 = 0.5 * (q0 * wr2 + q3 * wr1 - q1 * wr3)
+    dq3 = 0.5 * (q0 * wr3 + q1 * wr2 - q2 * wr1)
 
-    a, b, c = p.inertia1, p.inertia2, p.inertia3
-    l1, l2, l3 = a * w1 + h[0], b * w2 + h[1], c * w3 + h[2]
-    t1 = w3 * l2 - w2 * l3 - wheel_torque[0]
-    t2 = w1 * l3 - w3 * l1 - wheel_torque[1]
-    t3 = w2 * l1 - w1 * l2 - wheel_torque[2]
-    if p.gravity_gradient:
-        g1, g2, g3 = gravity_gradient_torque(c11, c21, c31, p)
+    a, b, c = sat[S_INERTIA], sat[S_INERTIA + 1], sat[S_INERTIA + 2]
+    l1, l2, l3 = a * w1 + h1, b * w2 + h2, c * w3 + h3
+    t1 = w3 * l2 - w2 * l3 - tau1
+    t2 = w1 * l3 - w3 * l1 - tau2
+    t3 = w2 * l1 - w1 * l2 - tau3
+    if phys[P_GRAVITY_GRADIENT] != 0.0:
+        g1, g2, g3 = gravity_gradient_torque(sat, c11, c21, c31)
         t1, t2, t3 = t1 + g1, t2 + g2, t3 + g3
-    if field is not None:
-        bo1, bo2, bo3 = field
-        m1, m2, m3 = magnetic_torque(
-            dipole[0], dipole[1], dipole[2],
+    if phys[P_FIELD_MODEL] != 0.0:
+        bo1, bo2, bo3 = env[0], env[1], env[2]
+        n1, n2, n3 = magnetic_torque(
+            m1, m2, m3,
             c11 * bo1 + c12 * bo2 + c13 * bo3,
             c21 * bo1 + c22 * bo2 + c23 * bo3,
             c31 * bo1 + c32 * bo2 + c33 * bo3,
         )
-        t1, t2, t3 = t1 + m1, t2 + m2, t3 + m3
-    if dist is not None:
-        t1, t2, t3 = t1 + dist[0], t2 + dist[1], t3 + dist[2]
-    ia, ib, ic = p.inverse_inertia
-    return dq, (t1 * ia, t2 * ib, t3 * ic)
+        t1, t2, t3 = t1 + n1, t2 + n2, t3 + n3
+    if phys[P_DISTURBANCE] != 0.0:
+        t1, t2, t3 = t1 + env[3], t2 + env[4], t3 + env[5]
+    return (dq0, dq1, dq2, dq3, t1 * sat[S_INVERSE_INERTIA], t2 * sat[S_INVERSE_INERTIA + 1],
+            t3 * sat[S_INVERSE_INERTIA + 2])
 
 
-def rk4_step(q, w, h, wheel_torque, dipole, t, p: PhysicsParams):
-    """Advance one control period with ``p.substeps`` classical RK4 steps.
+@njit(cache=True)
+def rk4_step(x, torque, dipole, t, sat, phys):
+    """Advance ``x`` (10, in place) over one control period from time ``t``
+    (s) with ``substeps`` classical RK4 steps.
 
     Commands are held (zero-order hold) and must already be limited
     (:func:`limit_commands`).  The wheel momentum integrates the held torque
-    exactly.  The quaternion is renormalised at the end.  Returns the new
-    ``(q, w, h)``; the new time is ``t + p.control_period``.
+    exactly.  The quaternion is renormalised at the end.
     """
-    dt = p.control_period / p.substeps
+    n_sub = int(phys[P_SUBSTEPS])
+    dt = phys[P_CONTROL_PERIOD] / n_sub
     half = 0.5 * dt
     sixth = dt / 6.0
-    tau1, tau2, tau3 = wheel_torque
-    env_start = environment_inputs(t, p)
-    for k in range(p.substeps):
+    tau1, tau2, tau3 = torque[0], torque[1], torque[2]
+    m1, m2, m3 = dipole[0], dipole[1], dipole[2]
+    q0, q1, q2, q3 = x[0], x[1], x[2], x[3]
+    w1, w2, w3 = x[4], x[5], x[6]
+    h1, h2, h3 = x[7], x[8], x[9]
+    env_start = _environment(t, sat, phys)
+    for k in range(n_sub):
         t0 = t + k * dt
-        env_mid = environment_inputs(t0 + half, p)
-        env_end = environment_inputs(t0 + dt, p)
-        q0, q1, q2, q3 = q
-        w1, w2, w3 = w
-        h1, h2, h3 = h
-        h_mid = (h1 + half * tau1, h2 + half * tau2, h3 + half * tau3)
-        h_end = (h1 + dt * tau1, h2 + dt * tau2, h3 + dt * tau3)
-        (a0, a1, a2, a3), (b1, b2, b3) = derivatives(q, w, h, wheel_torque, dipole, *env_start, p)
-        (c0, c1, c2, c3), (d1, d2, d3) = derivatives(
-            (q0 + half * a0, q1 + half * a1, q2 + half * a2, q3 + half * a3),
-            (w1 + half * b1, w2 + half * b2, w3 + half * b3),
-            h_mid, wheel_torque, dipole, *env_mid, p)
-        (e0, e1, e2, e3), (f1, f2, f3) = derivatives(
-            (q0 + half * c0, q1 + half * c1, q2 + half * c2, q3 + half * c3),
-            (w1 + half * d1, w2 + half * d2, w3 + half * d3),
-            h_mid, wheel_torque, dipole, *env_mid, p)
-        (g0, g1, g2, g3), (k1, k2, k3) = derivatives(
-            (q0 + dt * e0, q1 + dt * e1, q2 + dt * e2, q3 + dt * e3),
-            (w1 + dt * f1, w2 + dt * f2, w3 + dt * f3),
-            h_end, wheel_torque, dipole, *env_end, p)
-        q = (q0 + sixth * (a0 + 2.0 * (c0 + e0) + g0),
-             q1 + sixth * (a1 + 2.0 * (c1 + e1) + g1),
-             q2 + sixth * (a2 + 2.0 * (c2 + e2) + g2),
-             q3 + sixth * (a3 + 2.0 * (c3 + e3) + g3))
-        w = (w1 + sixth * (b1 + 2.0 * (d1 + f1) + k1),
-             w2 + sixth * (b2 + 2.0 * (d2 + f2) + k2),
-             w3 + sixth * (b3 + 2.0 * (d3 + f3) + k3))
-        h = h_end
+        env_mid = _environment(t0 + half, sat, phys)
+        env_end = _environment(t0 + dt, sat, phys)
+        hm1, hm2, hm3 = h1 + half * tau1, h2 + half * tau2, h3 + half * tau3
+        he1, he2, he3 = h1 + dt * tau1, h2 + dt * tau2, h3 + dt * tau3
+        a0, a1, a2, a3, b1, b2, b3 = derivatives(q0, q1, q2, q3, w1, w2, w3, h1, h2, h3,
+                                                 tau1, tau2, tau3, m1, m2, m3, env_start, sat, phys)
+        c0, c1, c2, c3, d1, d2, d3 = derivatives(
+            q0 + half * a0, q1 + half * a1, q2 + half * a2, q3 + half * a3,
+            w1 + half * b1, w2 + half * b2, w3 + half * b3,
+            hm1, hm2, hm3, tau1, tau2, tau3, m1, m2, m3, env_mid, sat, phys)
+        e0, e1, e2, e3, f1, f2, f3 = derivatives(
+            q0 + half * c0, q1 + half * c1, q2 + half * c2, q3 + half * c3,
+            w1 + half * d1, w2 + half * d2, w3 + half * d3,
+            hm1, hm2, hm3, tau1, tau2, tau3, m1, m2, m3, env_mid, sat, phys)
+        g0, g1, g2, g3, k1, k2, k3 = derivatives(
+            q0 + dt * e0, q1 + dt * e1, q2 + dt * e2, q3 + dt * e3,
+            w1 + dt * f1, w2 + dt * f2, w3 + dt * f3,
+            he1, he2, he3, tau1, tau2, tau3, m1, m2, m3, env_end, sat, phys)
+        q0 = q0 + sixth * (a0 + 2.0 * (c0 + e0) + g0)
+        q1 = q1 + sixth * (a1 + 2.0 * (c1 + e1) + g1)
+        q2 = q2 + sixth * (a2 + 2.0 * (c2 + e2) + g2)
+        q3 = q3 + sixth * (a3 + 2.0 * (c3 + e3) + g3)
+        w1 = w1 + sixth * (b1 + 2.0 * (d1 + f1) + k1)
+        w2 = w2 + sixth * (b2 + 2.0 * (d2 + f2) + k2)
+        w3 = w3 + sixth * (b3 + 2.0 * (d3 + f3) + k3)
+        h1, h2, h3 = he1, he2, he3
         env_start = env_end
-    q0, q1, q2, q3 = q
-    norm = sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
-    return (q0 / norm, q1 / norm, q2 / norm, q3 / norm), w, h
+    norm = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+    x[0], x[1], x[2], x[3] = q0 / norm, q1 / norm, q2 / norm, q3 / norm
+    x[4], x[5], x[6] = w1, w2, w3
+    x[7], x[8], x[9] = h1, h2, h3
 
 
-def _split(state):
-    x = np.asarray(state, dtype=float)
+@njit(cache=True)
+def _derivatives_batch(state, torque, dipole, t, sat, phys, out):
+    for i in range(state.shape[0]):
+        x, tau, m = state[i], torque[i], dipole[i]
+        d = derivatives(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9],
+                        tau[0], tau[1], tau[2], m[0], m[1], m[2], _environment(t[i], sat, phys), sat, phys)
+        for k in range(7):
+            out[i, k] = d[k]
+        for k in range(3):
+            out[i, 7 + k] = tau[k]
+
+
+@njit(cache=True)
+def _step_batch(state, action, t, sat, phys, torque, dipole):
+    a = np.empty(6)
+    for i in range(state.shape[0]):
+        for k in range(6):
+            a[k] = min(1.0, max(-1.0, action[i, k]))
+        limit_commands(a, state[i, 7:10], sat[S_BIAS], phys, torque[i], dipole[i])
+        rk4_step(state[i], torque[i], dipole[i], t[i], sat, phys)
+
+
+def _batch(state, t):
+    x = np.array(state, dtype=np.float64)
     if x.ndim != 2 or x.shape[1] != 10:
         raise ValueError(f"state must have shape (n, 10), got {x.shape}")
-    cols = [np.ascontiguousarray(x[:, i]) for i in range(10)]
-    return tuple(cols[0:4]), tuple(cols[4:7]), tuple(cols[7:10])
+    n = x.shape[0]
+    return x, n, np.ascontiguousarray(np.broadcast_to(np.asarray(t, dtype=np.float64), (n,)))
 
 
 def derivatives_array(state, wheel_torque, dipole, t, p: PhysicsParams) -> np.ndarray:
     """Time derivative of ``state`` ``(n, 10)`` under applied (already limited)
-    wheel torque and dipole ``(n, 3)`` at times ``t`` (s, scalar or ``(n,)``)."""
-    q, w, h = _split(state)
-    n = q[0].shape[0]
-    t = np.broadcast_to(np.asarray(t, dtype=float), (n,))
-    tau = tuple(np.broadcast_to(np.asarray(wheel_torque, dtype=float), (n, 3))[:, i] for i in range(3))
-    m = tuple(np.broadcast_to(np.asarray(dipole, dtype=float), (n, 3))[:, i] for i in range(3))
-    dq, dw = derivatives(q, w, h, tau, m, *environment_inputs(t, p), p)
-    return np.stack(list(dq) + list(dw) + list(tau), axis=1)
+    wheel torque and dipole ``(n, 3)`` at times ``t`` (s, scalar or ``(n,)``),
+    every satellite with the parameters ``p``."""
+    x, n, t = _batch(state, t)
+    tau = np.ascontiguousarray(np.broadcast_to(np.asarray(wheel_torque, dtype=np.float64), (n, 3)))
+    m = np.ascontiguousarray(np.broadcast_to(np.asarray(dipole, dtype=np.float64), (n, 3)))
+    out = np.empty((n, 10))
+    _derivatives_batch(x, tau, m, t, p.sat, p.phys, out)
+    return out
 
 
 def step_array(state, action, t, p: PhysicsParams):
     """One control period for a batch: ``state`` ``(n, 10)``, normalised
-    ``action`` ``(n, 6)`` (clipped to [-1, 1] here), times ``t`` (s).  Returns ``(new_state, wheel_torque,
-    dipole)``, the last two as applied, ``(n, 3)`` each."""
-    q, w, h = _split(state)
-    n = q[0].shape[0]
-    a = np.broadcast_to(np.asarray(action, dtype=float), (n, 6))
-    t = np.broadcast_to(np.asarray(t, dtype=float), (n,)).copy()
-    a = np.clip(a, -1.0, 1.0)
-    tau, m = limit_commands(tuple(a[:, i] for i in range(6)), h, p)
-    q, w, h = rk4_step(q, w, h, tau, m, t, p)
-    return np.stack(q + w + h, axis=1), np.stack(tau, axis=1), np.stack(m, axis=1)
+    ``action`` ``(n, 6)`` (clipped to [-1, 1] here), times ``t`` (s), every
+    satellite with the parameters ``p``.  Returns ``(new_state,
+    wheel_torque, dipole)``, the last two as applied, ``(n, 3)`` each."""
+    x, n, t = _batch(state, t)
+    a = np.ascontiguousarray(np.broadcast_to(np.asarray(action, dtype=np.float64), (n, 6)))
+    torque, dipole = np.empty((n, 3)), np.empty((n, 3))
+    _step_batch(x, a, t, p.sat, p.phys, torque, dipole)
+    return x, torque, dipole

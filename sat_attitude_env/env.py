@@ -3,23 +3,40 @@
 from __future__ import annotations
 
 import collections
-import math
-from typing import Any, Optional
+from typing import Any, Optional, Sequence
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from .config import SatelliteConfig
-from .dynamics import limit_commands, rk4_step
-from .observation import ObservationLayout, is_finite_state, measure
-from .sensors import NoiseBlocks
-from .task import draw_episode, out_of_bounds, reward_terms, validate_options
+from .episode import OBSERVE, STEP, EpisodeParams, EpisodeState, episode_step
+from .observation import TRUTH, ObservationLayout
+from .params import describe_satellite
+from .task import draw_episode, validate_options
 
-__all__ = ["EarthPointingEnv", "validate_action", "make_config"]
+__all__ = ["EarthPointingEnv", "INFO_KEYS", "validate_action", "validate_info_keys", "make_config"]
 
-_INFO_VECTORS = ("attitude", "body_rate", "wheel_momentum", "wheel_torque", "dipole",
-                 "magnetic_field", "disturbance_torque")
+#: The truth ``info`` can hold (``reward_terms`` a dict of three floats).
+INFO_KEYS = ("attitude", "body_rate", "wheel_momentum", "wheel_torque", "dipole", "magnetic_field",
+             "disturbance_torque", "time", "reward_terms")
+
+
+def validate_info_keys(info_keys) -> tuple:
+    """``info_keys`` (``None`` for all of :data:`INFO_KEYS`) as a tuple, checked."""
+    if info_keys is None:
+        return INFO_KEYS
+    if isinstance(info_keys, str):
+        raise ValueError(f"info_keys={info_keys!r}: must be a sequence of names, not one string")
+    keys = tuple(info_keys)
+    unknown = [k for k in keys if k not in INFO_KEYS]
+    if unknown:
+        raise ValueError(f"info_keys: unknown {unknown}; valid: {list(INFO_KEYS)}")
+    return keys
+
+
+def _slices(keys) -> list:
+    return [(key, TRUTH[key][0], TRUTH[key][0] + TRUTH[key][1]) for key in keys]
 
 
 def make_config(config: Optional[SatelliteConfig], fields: dict) -> SatelliteConfig:
@@ -34,19 +51,21 @@ def make_config(config: Optional[SatelliteConfig], fields: dict) -> SatelliteCon
 
 
 def validate_action(action, batch: Optional[int] = None) -> np.ndarray:
-    """``action`` as float64, shape ``(6,)`` (or ``(batch, 6)``); a wrong shape
-    or a non-finite entry raises ``ValueError`` naming the problem."""
+    """``action`` as float64, shape ``(6,)`` (or ``(batch, 6)``).
+
+    A wrong shape, a dtype that is not real (bool, complex, string, object)
+    or a non-finite entry raises ``ValueError`` naming the problem; the
+    finiteness check of a batch is left to the episode step, which refuses
+    it before moving anything.
+    """
     shape = (6,) if batch is None else (batch, 6)
-    try:
-        a = np.asarray(action, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"action must be a real array of shape {shape}, got {action!r}") from None
+    a = action if type(action) is np.ndarray else np.asarray(action)
+    if a.dtype.kind not in "fiu":
+        raise ValueError(f"action must be a real array of shape {shape}, got {action!r} "
+                         f"(dtype {a.dtype})")
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape}, got {a.shape}")
-    if not np.isfinite(a).all():
-        bad = np.argwhere(~np.isfinite(a))[0]
-        raise ValueError(f"action must be finite, got {a[tuple(bad)]!r} at index {tuple(int(i) for i in bad)}")
-    return a
+    return np.asarray(a, dtype=np.float64)
 
 
 class EarthPointingEnv(gym.Env):
@@ -166,6 +185,7 @@ class EarthPointingEnv(gym.Env):
         full_state: bool = False,
         observe_last_action: bool = False,
         observe_magnetometer: bool = False,
+        info_keys: Optional[Sequence[str]] = None,
         **config_fields: Any,
     ):
         self.config = make_config(config, config_fields)
@@ -174,11 +194,17 @@ class EarthPointingEnv(gym.Env):
         self.render_mode = render_mode
         self.layout = ObservationLayout.from_flags(full_state, observe_last_action, observe_magnetometer)
         self.observation_names = self.layout.names()
-        low, high = self.layout.bounds(self.config)
-        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.info_keys = validate_info_keys(info_keys)
+        self._params = EpisodeParams.build(self.config, self.layout)
+        self.observation_space = spaces.Box(self._params.low, self._params.high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(6,), dtype=np.float32)
-        self._noise = NoiseBlocks(1, self.layout.noise_channels(self.config))
-        self._episode = None
+        self._state = EpisodeState.empty(self._params, 1)
+        self._slices = _slices(k for k in self.info_keys if k != "reward_terms")
+        self._terms = "reward_terms" in self.info_keys
+        self._step_mode = np.array([STEP], dtype=np.int8)
+        self._observe_mode = np.array([OBSERVE], dtype=np.int8)
+        self._started = False
+        self._ended = False
         self._history = collections.deque(maxlen=2000)
 
     # Gymnasium API
@@ -186,57 +212,30 @@ class EarthPointingEnv(gym.Env):
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         opts = validate_options(options, self.config)
         super().reset(seed=seed)
-        ep = draw_episode(self.np_random, self.config, opts)
-        self._noise.restart(0, self.np_random)
-        self._episode = ep
-        self._q, self._w, self._h = ep.quaternion, ep.body_rate, ep.wheel_momentum
-        self._steps = 0
-        self._worst_after_settle = 0.0
-        self._last_action = (0.0,) * 6
+        self._state.start(0, draw_episode(self.np_random, self.config, opts), self.np_random)
         self._history.clear()
-        t = self.time
-        obs, truth = self._observe(t)
-        zero = (0.0, 0.0, 0.0)
-        return obs, self._info(truth, zero, zero, None, t)
+        self._started = True
+        self._ended = False
+        obs, _, _, truth = episode_step(self._params, self._state, self._state.last_action,
+                                        self._observe_mode)
+        return self._finish(obs, truth, False)
 
     def step(self, action):
-        if self._episode is None:
+        if not self._started:
             raise RuntimeError("call reset() before step()")
-        try:
-            a0, a1, a2, a3, a4, a5 = np.asarray(action, dtype=np.float64).tolist()
-            # A sum is finite exactly when every term is (these are bounded commands).
-            valid = math.isfinite(a0 + a1 + a2 + a3 + a4 + a5)
-        except (TypeError, ValueError):
-            valid = False
-        if not valid:
-            validate_action(action)  # raises with the reason
-        a = (min(1.0, max(-1.0, a0)), min(1.0, max(-1.0, a1)), min(1.0, max(-1.0, a2)),
-             min(1.0, max(-1.0, a3)), min(1.0, max(-1.0, a4)), min(1.0, max(-1.0, a5)))
-        ep, cfg = self._episode, self.config
-        p = ep.params
-        tau, m = limit_commands(a, self._h, p)
-        self._q, self._w, self._h = rk4_step(self._q, self._w, self._h, tau, m, self.time, p)
-        self._steps += 1
-        t = self.time
-        self._last_action = a
-        finite = is_finite_state(self._q, self._w, self._h)
-        obs, truth = self._observe(t, finite)
-        yaw, roll, pitch = truth["attitude"]
-        terminated = (not finite) or out_of_bounds(yaw, roll, pitch, cfg.attitude_limit)
-        truncated = (not terminated) and self._steps >= cfg.episode_steps
-        terms = reward_terms(yaw, roll, pitch, a, cfg) if finite else (0.0, 0.0, 0.0)
-        if self._steps * cfg.control_period > cfg.settle_time:
-            worst = max(abs(yaw), abs(roll), abs(pitch))
-            if not worst <= self._worst_after_settle:
-                self._worst_after_settle = worst
-        info = self._info(truth, tau, m, terms, t)
-        if not finite:
+        if self._ended:
+            gym.logger.warn("step() called after the episode ended (terminated or truncated); "
+                            "call reset() first: the state keeps evolving past the end")
+        a = validate_action(action)
+        obs, reward, flags, truth = episode_step(self._params, self._state, a[None], self._step_mode)
+        obs, info = self._finish(obs, truth, True)
+        terminated, truncated = bool(flags[0, 0]), bool(flags[0, 1])
+        if truth[0, TRUTH["state_finite"][0]] == 0.0:
             info["state_finite"] = False
         if terminated or truncated:
-            info["is_success"] = bool(
-                not terminated and self._worst_after_settle <= cfg.success_tolerance
-            )
-        return obs, terms[0] + terms[1] + terms[2], bool(terminated), bool(truncated), info
+            info["is_success"] = bool(flags[0, 2])
+            self._ended = True
+        return obs, float(reward[0]), terminated, truncated, info
 
     def render(self):
         if self.render_mode is None:
@@ -251,28 +250,29 @@ class EarthPointingEnv(gym.Env):
     @property
     def time(self) -> float:
         """Simulation time since the ascending node, s."""
-        return self._episode.time + self._steps * self.config.control_period
+        return float(self._state.time(self._params)[0])
 
-    def _observe(self, t, finite=True):
-        ep = self._episode
-        noise = self._noise.draw_first()
-        obs, truth = measure(self._q, self._w, self._h, t, ep.params, noise,
-                             ep.sensor_sigma, self._last_action, self.layout, self.config)
-        if not finite:
-            obs = [0.0] * len(obs)
-        # Every component is already clipped to its sensor's range.
-        obs = np.array(obs, dtype=np.float32)
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the physical state ``(q (4), w (3), h (3))`` (:mod:`sat_attitude_env.dynamics`)."""
+        return self._state.x[0].copy()
+
+    @property
+    def satellite(self) -> dict:
+        """This episode's satellite as drawn at reset (domain randomisation
+        included): :func:`sat_attitude_env.params.describe_satellite`."""
+        return describe_satellite(self._state.sat[0])
+
+    def _finish(self, obs, truth, stepped):
+        row = truth[0]
+        info = {key: row[lo:hi] for key, lo, hi in self._slices}
+        if "time" in info:
+            info["time"] = float(row[TRUTH["time"][0]])
+        if stepped and self._terms:
+            k = TRUTH["reward_terms"][0]
+            info["reward_terms"] = {"attitude": float(row[k]), "wheel_effort": float(row[k + 1]),
+                                    "coil_effort": float(row[k + 2])}
         if self.render_mode is not None:
-            self._history.append((t, truth["attitude"], (obs[0], obs[1]), self._h))
-        return obs, truth
-
-    def _info(self, truth, tau, m, terms, t):
-        # One array, seven row views: a single numpy call per step.
-        rows = np.array((truth["attitude"], truth["body_rate"], self._h, tau, m,
-                         truth["magnetic_field"], truth["disturbance_torque"]))
-        info = dict(zip(_INFO_VECTORS, rows))
-        info["time"] = t
-        if terms is not None:
-            info["reward_terms"] = {"attitude": terms[0], "wheel_effort": terms[1],
-                                    "coil_effort": terms[2]}
-        return info
+            self._history.append((float(row[TRUTH["time"][0]]), tuple(row[0:3]),
+                                  (obs[0, 0], obs[0, 1]), tuple(self._state.x[0, 7:10])))
+        return obs[0], info

@@ -1,16 +1,19 @@
 """Geomagnetic field models along the circular orbit (PHYSICS.md §3).
 
-Components in and out: each argument is a Python float or an ``(n,)`` array.
-``p`` is a :class:`sat_attitude_env.dynamics.PhysicsParams`.
+Compiled scalar functions (Numba).  ``phys`` is the shared physics array of
+:mod:`sat_attitude_env.params` (``P_*`` entries).
 """
 
 from __future__ import annotations
 
+import math
+
 from numba import njit
 
-from ._elementwise import cos_sin
+from .params import (P_COS_INC, P_COS_TILT, P_EARTH_RATE, P_FIELD_MODEL, P_FIELD_STRENGTH,
+                     P_SIN_INC, P_SIN_TILT)
 
-__all__ = ["dipole_field", "field_orbit"]
+__all__ = ["dipole_field", "field_orbit", "tilted_dipole_field"]
 
 
 @njit(cache=True)
@@ -22,32 +25,31 @@ def dipole_field(strength, sin_inc, cos_inc, cos_u, sin_u):
     return (-2.0 * strength * sin_inc) * sin_u, (strength * sin_inc) * cos_u, strength * cos_inc
 
 
-def field_orbit(t, cos_u, sin_u, p):
-    """Geomagnetic field in the orbit frame, T, as ``(B_o1, B_o2, B_o3)``.
-
-    ``"dipole"``: the non-tilted dipole along the circular inclined orbit,
-    ``B_o = (M_e / a^3) (-2 sin i sin u, sin i cos u, cos i)``.
-
-    ``"tilted_dipole"``: a dipole tilted by ``dipole_tilt_deg`` from the spin
-    axis, turning with the Earth; at ``t = 0`` the ascending node and the
-    dipole axis both lie in the inertial x-z plane (right ascension 0).  The
-    field is then no longer orbit-periodic.
-
-    ``None``: no field (zeros).
-    """
-    model = p.field_model
-    k = p.field_strength
-    if model == "dipole":
-        return (-2.0 * k * p.sin_inc) * sin_u, (k * p.sin_inc) * cos_u, k * p.cos_inc + 0.0 * cos_u
-    if model is None:
-        zero = 0.0 * cos_u
-        return zero, zero, zero
+@njit(cache=True)
+def tilted_dipole_field(strength, sin_inc, cos_inc, sin_tilt, cos_tilt, earth_angle, cos_u, sin_u):
+    """A dipole tilted from the spin axis, turning with the Earth, orbit
+    frame, T.  ``earth_angle`` (rad) is the dipole axis' right ascension
+    (0 at ``t = 0``, when the ascending node and the dipole axis both lie in
+    the inertial x-z plane).  The field is then no longer orbit-periodic."""
     # Dipole direction d (the moment is -M_e d: it points to the south).
-    cos_l, sin_l = cos_sin(p.earth_rotation_rate * t)
-    dx, dy, dz = p.sin_tilt * cos_l, p.sin_tilt * sin_l, p.cos_tilt
-    si, ci = p.sin_inc, p.cos_inc
+    dx, dy, dz = sin_tilt * math.cos(earth_angle), sin_tilt * math.sin(earth_angle), cos_tilt
     # Orbit axes in inertial components (right ascension of the node = 0).
-    d_r = dx * cos_u + (dy * ci + dz * si) * sin_u
-    d_t = -dx * sin_u + (dy * ci + dz * si) * cos_u
-    d_n = -dy * si + dz * ci
-    return -2.0 * k * d_r, k * d_t, k * d_n
+    d_r = dx * cos_u + (dy * cos_inc + dz * sin_inc) * sin_u
+    d_t = -dx * sin_u + (dy * cos_inc + dz * sin_inc) * cos_u
+    d_n = -dy * sin_inc + dz * cos_inc
+    return -2.0 * strength * d_r, strength * d_t, strength * d_n
+
+
+@njit(cache=True)
+def field_orbit(t, cos_u, sin_u, phys):
+    """Geomagnetic field in the orbit frame, T, as ``(B_o1, B_o2, B_o3)``, of
+    the model ``phys`` names at time ``t`` (s), ``u`` the argument of
+    latitude; zeros without a field model."""
+    model = phys[P_FIELD_MODEL]
+    k = phys[P_FIELD_STRENGTH]
+    if model == 1.0:
+        return dipole_field(k, phys[P_SIN_INC], phys[P_COS_INC], cos_u, sin_u)
+    if model == 2.0:
+        return tilted_dipole_field(k, phys[P_SIN_INC], phys[P_COS_INC], phys[P_SIN_TILT],
+                                   phys[P_COS_TILT], phys[P_EARTH_RATE] * t, cos_u, sin_u)
+    return 0.0, 0.0, 0.0

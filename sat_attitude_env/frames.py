@@ -20,10 +20,11 @@ convention of Shuster (1993):
 ``C(q) = (q0^2 - |v|^2) I + 2 v v^T - 2 q0 [v x]`` with ``v = (q1, q2, q3)``,
 so for small angles ``v ~ psi / 2`` and ``C ~ I - [psi x]``.
 
-Array functions take and return arrays shaped ``(n, ...)`` (or unbatched
-``(...)``).  The ``*_components`` functions take one scalar or one ``(n,)``
-array per component: they are what the simulator's hot loop uses, so the same
-arithmetic serves a single satellite (Python floats) and many (numpy arrays).
+Array functions take and return numpy arrays shaped ``(n, ...)`` (or
+unbatched ``(...)``), for analysis and tests.  :func:`dcm_components`,
+:func:`nadir_angles` and :func:`attitude_and_nadir_angles` are compiled
+(Numba) scalar functions: what the simulator's kernels call, one satellite at
+a time.
 """
 
 from __future__ import annotations
@@ -31,8 +32,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from ._elementwise import atan2, sqrt
+from numba import njit
 
 __all__ = [
     "angles_from_dcm",
@@ -90,6 +90,7 @@ def angles_from_dcm(dcm) -> np.ndarray:
     return np.stack([yaw, roll, pitch], axis=-1)
 
 
+@njit(cache=True)
 def dcm_components(q0, q1, q2, q3):
     """The nine entries ``(C11, C12, ..., C33)`` of ``C(q)``, row by row.
 
@@ -165,7 +166,7 @@ def quaternion_from_angles(angles) -> np.ndarray:
 
 
 def angles_from_quaternion_components(q0, q1, q2, q3):
-    """(yaw, roll, pitch) in rad from quaternion components (scalars or ``(n,)``).
+    """(yaw, roll, pitch) in rad from quaternion components (numpy scalars or ``(n,)`` arrays).
 
     Roll is ``atan2(-C13, sqrt(C11^2 + C12^2))``, equal to ``-asin(C13)`` for
     an orthonormal matrix but never NaN when rounding pushes ``|C13|`` past 1.
@@ -175,27 +176,28 @@ def angles_from_quaternion_components(q0, q1, q2, q3):
     c13 = 2.0 * (q1 * q3 - q0 * q2)
     c23 = 2.0 * (q2 * q3 + q0 * q1)
     c33 = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
-    yaw, roll, pitch = atan2((c23, -c13, c12), (c33, sqrt(c11 * c11 + c12 * c12), c11))
-    return yaw, roll, pitch
+    return (np.arctan2(c23, c33), np.arctan2(-c13, np.sqrt(c11 * c11 + c12 * c12)),
+            np.arctan2(c12, c11))
 
 
+@njit(cache=True)
 def nadir_angles(r1, r2, r3):
     """Roll and pitch of the nadir direction, ``(atan2(r3, r1), atan2(-r2, r1))``
     in rad: what a noise-free two-axis earth sensor reads.  ``r`` is the
     radial unit vector in body axes (first column of ``C_bo``).  For small
     angles these are roll and pitch; a rotation about the nadir leaves them
     unchanged, so they carry no yaw."""
-    return tuple(atan2((r3, -r2), (r1, r1)))
+    return math.atan2(r3, r1), math.atan2(-r2, r1)
 
 
+@njit(cache=True)
 def attitude_and_nadir_angles(c11, c12, c13, c21, c23, c31, c33):
     """``(yaw, roll, pitch, nadir_roll, nadir_pitch)`` in rad from the
     entries of ``C_bo`` (:func:`dcm_components`): the angles of
-    :func:`angles_from_quaternion_components` and :func:`nadir_angles` in a
-    single ``atan2`` call (the single-satellite step's cost is dominated by
-    per-call overhead)."""
-    return tuple(atan2((c23, -c13, c12, c31, -c21),
-                       (c33, sqrt(c11 * c11 + c12 * c12), c11, c11, c11)))
+    :func:`angles_from_quaternion_components` and :func:`nadir_angles`."""
+    nadir_roll, nadir_pitch = nadir_angles(c11, c21, c31)
+    return (math.atan2(c23, c33), math.atan2(-c13, math.sqrt(c11 * c11 + c12 * c12)),
+            math.atan2(c12, c11), nadir_roll, nadir_pitch)
 
 
 def angles_from_quaternion(q) -> np.ndarray:

@@ -1,7 +1,8 @@
 """What the policy sees: the observation layout and the measurement step.
 
-Shared by the single and the vectorised environments.  The measurement
-functions work on components (Python floats or ``(n,)`` arrays).
+Shared by the single and the vectorised environments.  :func:`measure` is
+compiled (Numba) and measures one satellite; the episode step calls it for
+each satellite of a batch.
 """
 
 from __future__ import annotations
@@ -10,16 +11,36 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from ._elementwise import clip
 from .config import SatelliteConfig
-from .dynamics import PhysicsParams
 from .field import field_orbit
 from .frames import attitude_and_nadir_angles, dcm_components
+from .params import (P_DISTURBANCE, P_MAX_WHEEL_MOMENTUM, P_ORBIT_RATE, S_BIAS, S_SENSOR_SIGMA,
+                     T_FIELD_RANGE, T_FULL_STATE, T_LAST_ACTION, T_MAGNETOMETER, T_MAGNETOMETER_SIGMA,
+                     T_SENSOR_RANGE, T_TACHOMETER_SIGMA, task_array)
 from .sensors import earth_sensor
-from .torques import disturbance_torque, orbit_phase
+from .torques import disturbance_torque
 
-__all__ = ["ObservationLayout", "measure"]
+__all__ = ["ObservationLayout", "TRUTH", "measure"]
+
+#: Columns of a satellite's row of truth (what ``info`` reports): name ->
+#: (first column, width).  ``reward_terms`` are (attitude, wheel effort,
+#: coil effort); ``state_finite`` is 1.0 or 0.0.
+TRUTH = {
+    "attitude": (0, 3),  # yaw, roll, pitch, rad
+    "body_rate": (3, 3),  # relative to the orbit frame, body axes, rad/s
+    "wheel_momentum": (6, 3),  # N m s
+    "wheel_torque": (9, 3),  # as applied during the step, N m
+    "dipole": (12, 3),  # as applied during the step, A m^2
+    "magnetic_field": (15, 3),  # body axes, T
+    "disturbance_torque": (18, 3),  # body axes, N m
+    "time": (21, 1),  # s
+    "reward_terms": (22, 3),
+    "state_finite": (25, 1),
+}
+N_TRUTH = 26
+_RATE, _H, _FIELD, _DIST, _TIME = 3, 6, 15, 18, 21
 
 
 @dataclass(frozen=True)
@@ -91,71 +112,76 @@ class ObservationLayout:
         return (2 + self.full_state + 3 * (config.tachometer_sigma > 0.0)
                 + 3 * self.magnetometer)
 
+    def task(self, config: SatelliteConfig) -> np.ndarray:
+        """The episode step's ``task`` array (:func:`sat_attitude_env.params.task_array`)."""
+        return task_array(config, self.full_state, self.last_action, self.magnetometer,
+                          self.field_range(config))
 
-def measure(q, w, h, t, p: PhysicsParams, noise, sigma, last_action, layout: ObservationLayout,
-            config: SatelliteConfig):
-    """Observation components and the truth at one instant.
 
-    ``noise`` is a sequence of standard-normal components in the order of
-    :meth:`ObservationLayout.noise_channels`; ``sigma`` the earth-sensor
-    1-sigma noise (rad, per satellite under randomisation).
+@njit(cache=True)
+def _clip(x, lo, hi):
+    return min(max(x, lo), hi)
 
-    Returns ``(observation, truth)``: ``observation`` a list of components;
-    ``truth`` a dict of component tuples: ``attitude`` (yaw, roll, pitch,
-    rad), ``body_rate`` (relative to the orbit frame, body axes, rad/s),
-    ``magnetic_field`` (body, T) and ``disturbance_torque`` (body, N m).
+
+@njit(cache=True)
+def measure(x, t, sat, phys, task, noise, last_action, obs, truth):
+    """Measure one satellite at time ``t`` (s): its observation into ``obs``
+    and its truth into ``truth`` (the :data:`TRUTH` columns ``attitude``,
+    ``body_rate``, ``wheel_momentum``, ``magnetic_field``,
+    ``disturbance_torque``, ``time``).
+
+    ``x`` is the state row (:mod:`sat_attitude_env.dynamics`); ``noise`` a
+    row of standard-normal draws in the order of
+    :meth:`ObservationLayout.noise_channels`; ``last_action`` the previous
+    clipped action.  Every observed component saturates at its sensor's
+    range, so it lies in the observation space.
     """
-    c11, c12, c13, c21, c22, c23, c31, c32, c33 = dcm_components(*q)
+    c11, c12, c13, c21, c22, c23, c31, c32, c33 = dcm_components(x[0], x[1], x[2], x[3])
     yaw, roll, pitch, nadir_roll, nadir_pitch = attitude_and_nadir_angles(c11, c12, c13, c21, c23, c31, c33)
-    omega = p.orbit_rate
-    rate = (w[0] - omega * c13, w[1] - omega * c23, w[2] - omega * c33)
-    cos_u, sin_u = orbit_phase(t, p)
-    if p.field_model is not None:
-        bo = field_orbit(t, cos_u, sin_u, p)
-        field = (c11 * bo[0] + c12 * bo[1] + c13 * bo[2],
-                 c21 * bo[0] + c22 * bo[1] + c23 * bo[2],
-                 c31 * bo[0] + c32 * bo[1] + c33 * bo[2])
+    omega = phys[P_ORBIT_RATE]
+    u = omega * t
+    cos_u, sin_u = math.cos(u), math.sin(u)
+    bo1, bo2, bo3 = field_orbit(t, cos_u, sin_u, phys)
+    fb1 = c11 * bo1 + c12 * bo2 + c13 * bo3
+    fb2 = c21 * bo1 + c22 * bo2 + c23 * bo3
+    fb3 = c31 * bo1 + c32 * bo2 + c33 * bo3
+    truth[0], truth[1], truth[2] = yaw, roll, pitch
+    truth[_RATE], truth[_RATE + 1], truth[_RATE + 2] = x[4] - omega * c13, x[5] - omega * c23, x[6] - omega * c33
+    truth[_H], truth[_H + 1], truth[_H + 2] = x[7], x[8], x[9]
+    truth[_FIELD], truth[_FIELD + 1], truth[_FIELD + 2] = fb1, fb2, fb3
+    if phys[P_DISTURBANCE] != 0.0:
+        truth[_DIST], truth[_DIST + 1], truth[_DIST + 2] = disturbance_torque(sat, cos_u, sin_u)
     else:
-        zero = 0.0 * cos_u
-        field = (zero, zero, zero)
-    dist = disturbance_torque(cos_u, sin_u, p) if p.disturbance else (0.0 * cos_u,) * 3
+        truth[_DIST], truth[_DIST + 1], truth[_DIST + 2] = 0.0, 0.0, 0.0
+    truth[_TIME] = t
 
-    r = config.earth_sensor_range
-    roll_m, pitch_m = earth_sensor(nadir_roll, nadir_pitch, noise[0], noise[1], sigma, r)
-    obs = [roll_m, pitch_m]
+    r = task[T_SENSOR_RANGE]
+    sigma = sat[S_SENSOR_SIGMA]
+    obs[0], obs[1] = earth_sensor(nadir_roll, nadir_pitch, noise[0], noise[1], sigma, r)
     k = 2
-    if layout.full_state:
-        yaw_m = clip(yaw + sigma * noise[2], -r, r)
+    yaw_m = 0.0
+    if task[T_FULL_STATE] != 0.0:
+        yaw_m = _clip(yaw + sigma * noise[2], -r, r)
         k = 3
-    span = p.max_wheel_momentum
-    bias = p.bias_momentum
-    if config.tachometer_sigma > 0.0:
-        s = config.tachometer_sigma
-        h_m = (h[0] + s * noise[k], h[1] + s * noise[k + 1], h[2] + s * noise[k + 2])
+    span = phys[P_MAX_WHEEL_MOMENTUM]
+    bias = sat[S_BIAS]
+    h1, h2, h3 = x[7], x[8], x[9]
+    s = task[T_TACHOMETER_SIGMA]
+    if s > 0.0:
+        h1, h2, h3 = h1 + s * noise[k], h2 + s * noise[k + 1], h3 + s * noise[k + 2]
         k += 3
-    else:
-        h_m = h
-    obs += [clip(h_m[0], -span, span), clip(h_m[1], -span, span),
-            clip(h_m[2], bias - span, bias + span)]
-    obs += [cos_u, sin_u]
-    if layout.full_state:
-        obs.append(yaw_m)
-    if layout.last_action:
-        obs += list(last_action)
-    if layout.magnetometer:
-        s, b = config.magnetometer_sigma, layout.field_range(config)
-        obs += [clip(field[i] + s * noise[k + i], -b, b) for i in range(3)]
-    truth = {
-        "attitude": (yaw, roll, pitch),
-        "body_rate": rate,
-        "magnetic_field": field,
-        "disturbance_torque": dist,
-    }
-    return obs, truth
-
-
-def is_finite_state(q, w, h) -> bool:
-    """Whether every state component is finite (scalar components)."""
-    # One sum is finite exactly when no term is NaN or infinite, short of an
-    # overflow of terms near 1e308, which is no satellite state either.
-    return math.isfinite(q[0] + q[1] + q[2] + q[3] + w[0] + w[1] + w[2] + h[0] + h[1] + h[2])
+    obs[2], obs[3], obs[4] = _clip(h1, -span, span), _clip(h2, -span, span), _clip(h3, bias - span, bias + span)
+    obs[5], obs[6] = cos_u, sin_u
+    j = 7
+    if task[T_FULL_STATE] != 0.0:
+        obs[j] = yaw_m
+        j += 1
+    if task[T_LAST_ACTION] != 0.0:
+        for i in range(6):
+            obs[j + i] = last_action[i]
+        j += 6
+    if task[T_MAGNETOMETER] != 0.0:
+        s, b = task[T_MAGNETOMETER_SIGMA], task[T_FIELD_RANGE]
+        obs[j] = _clip(fb1 + s * noise[k], -b, b)
+        obs[j + 1] = _clip(fb2 + s * noise[k + 1], -b, b)
+        obs[j + 2] = _clip(fb3 + s * noise[k + 2], -b, b)

@@ -17,32 +17,35 @@ from __future__ import annotations
 from typing import Optional
 
 import numpy as np
-
-from ._elementwise import clip
+from numba import njit
 
 __all__ = ["NoiseBlocks", "earth_sensor"]
 
 
+@njit(cache=True)
 def earth_sensor(nadir_roll, nadir_pitch, noise_roll, noise_pitch, sigma, sensor_range):
     """Measured ``(roll, pitch)``, rad.
 
     ``nadir_roll``, ``nadir_pitch`` are the noise-free readings
     (:func:`sat_attitude_env.frames.nadir_angles`), ``noise_*``
     standard-normal draws, ``sigma`` the 1-sigma noise (rad); readings
-    saturate at ``+-sensor_range`` (rad).
+    saturate at ``+-sensor_range`` (rad).  Scalars; compiled.
     """
-    return (clip(nadir_roll + sigma * noise_roll, -sensor_range, sensor_range),
-            clip(nadir_pitch + sigma * noise_pitch, -sensor_range, sensor_range))
+    return (min(max(nadir_roll + sigma * noise_roll, -sensor_range), sensor_range),
+            min(max(nadir_pitch + sigma * noise_pitch, -sensor_range), sensor_range))
 
 
 class NoiseBlocks:
     """Standard-normal sensor noise for ``n`` satellites, each from its own
     ``numpy.random.Generator``, drawn ``block`` rows at a time.
 
-    Drawing in blocks makes noise cheap for thousands of satellites while
-    satellite ``i`` still sees exactly the stream a lone satellite seeded the
-    same way would: the single and the vectorised environments both use this
-    class, so their trajectories agree bit for bit.
+    ``buffer[i, position[i]]`` is satellite ``i``'s next row of draws; the
+    compiled episode step reads it and advances ``position``, and
+    :meth:`refill` draws the next block of every satellite that used up its
+    own.  Drawing in blocks makes noise cheap for thousands of satellites
+    while satellite ``i`` still sees exactly the stream a lone satellite
+    seeded the same way would, so the single and the vectorised
+    environments agree bit for bit.
     """
 
     def __init__(self, n: int, channels: int, block: Optional[int] = None):
@@ -50,9 +53,8 @@ class NoiseBlocks:
         # About 32 MB of buffer whatever n: long blocks amortise the
         # per-draw call cost, which dominates for thousands of satellites.
         self.block = block or int(min(4096, max(64, 2**22 // (n * max(channels, 1)))))
-        self._buffer = np.zeros((n, self.block, max(channels, 1)))
-        self._position = np.zeros(n, dtype=np.intp)
-        self._rows = np.arange(n)
+        self.buffer = np.zeros((n, self.block, max(channels, 1)))
+        self.position = np.zeros(n, dtype=np.int64)
         self._rngs: list = [None] * n
 
     def restart(self, index: int, rng: np.random.Generator) -> None:
@@ -68,35 +70,10 @@ class NoiseBlocks:
 
     def _fill(self, index: int) -> None:
         if self.channels:
-            self._rngs[index].standard_normal((self.block, self.channels), out=self._buffer[index])
-        self._position[index] = 0
-        if index == 0 and len(self._rngs) == 1:
-            self._first_rows = self._buffer[0].tolist()
-            self._first_position = 0
+            self._rngs[index].standard_normal((self.block, self.channels), out=self.buffer[index])
+        self.position[index] = 0
 
-    def draw(self, active=None) -> np.ndarray:
-        """The next row of draws, shape ``(n, channels)``.
-
-        Only satellites where the boolean mask ``active`` is true advance
-        (all when ``None``); the other rows hold stale values to be ignored.
-        """
-        rows = self._buffer[self._rows, self._position]
-        if active is None:
-            self._position += 1
-        else:
-            self._position += active
-        for index in np.flatnonzero(self._position == self.block):
+    def refill(self) -> None:
+        """Draw the next block for every satellite whose block is used up."""
+        for index in np.flatnonzero(self.position >= self.block):
             self._fill(index)
-        return rows
-
-    def draw_first(self) -> list:
-        """The next row of satellite 0 as a list of floats, for a single
-        satellite (``n = 1``) drawn only through this method: the values
-        :meth:`draw` would give, without numpy's per-call cost."""
-        k = self._first_position
-        row = self._first_rows[k]
-        if k + 1 == self.block:
-            self._fill(0)
-        else:
-            self._first_position = k + 1
-        return row

@@ -9,10 +9,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .config import SatelliteConfig
-from .dynamics import PhysicsParams, params_from_config
 from .frames import dcm_components, quaternion_from_angles
+from .params import T_COIL_EFFORT_WEIGHT, T_INVERSE_SCALE_SQUARED, T_WHEEL_EFFORT_WEIGHT, satellite_row
 
 __all__ = [
     "Episode",
@@ -34,23 +35,18 @@ class Episode:
     """Everything drawn at reset for one satellite.
 
     Attributes:
-        params: physics parameters (randomised ones included).
-        sensor_sigma: earth-sensor 1-sigma noise for this episode, rad.
+        sat: its row of physics parameters (:mod:`sat_attitude_env.params`),
+            randomised ones included.
         quaternion, body_rate, wheel_momentum: initial state (body rate
             relative to *inertial* space, as the dynamics use it).
         time: initial time, s.
-        inertia, bias_momentum, disturbance_scale: the drawn values.
     """
 
-    params: PhysicsParams
-    sensor_sigma: float
+    sat: np.ndarray
     quaternion: tuple
     body_rate: tuple
     wheel_momentum: tuple
     time: float
-    inertia: tuple
-    bias_momentum: float
-    disturbance_scale: float
 
 
 def _vector_option(options, name):
@@ -101,17 +97,32 @@ def _uniform(rng, half_range, size=3):
     return tuple(float(v) for v in rng.uniform(-half_range, half_range, size=size))
 
 
+def _draw_disturbance(rng, config: SatelliteConfig, factor: float) -> tuple:
+    """Disturbance coefficients ``(a0, a1, a2)`` drawn as
+    :class:`~sat_attitude_env.config.DomainRandomization` documents."""
+    a0, a1, a2 = (np.array(v) for v in (config.disturbance_a0, config.disturbance_a1,
+                                        config.disturbance_a2))
+    constant = rng.uniform(-factor, factor, size=3) * np.abs(a0)
+    amplitude = rng.uniform(0.0, factor, size=3) * np.hypot(a1, a2)
+    phase = rng.uniform(0.0, 2.0 * math.pi, size=3)
+    return (tuple(constant.tolist()), tuple((amplitude * np.cos(phase)).tolist()),
+            tuple((amplitude * np.sin(phase)).tolist()))
+
+
 def draw_episode(rng: np.random.Generator, config: SatelliteConfig, options: dict) -> Episode:
     """Draw one episode's parameters and initial state from ``rng``.
 
     Order of draws (fixed, so seeds reproduce): domain randomisation (when
-    configured), then attitude, body rate and wheel momentum, each drawn
-    even when an option overrides it, so an option never shifts the
-    other draws.  ``options`` must come from :func:`validate_options`.
+    configured: inertia, bias, disturbance scale, sensor noise, then the
+    disturbance coefficients when ``disturbance_coefficients > 0``), then
+    attitude, body rate and wheel momentum, each drawn even when an option
+    overrides it, so an option never shifts the other draws.  ``options``
+    must come from :func:`validate_options`.
     """
     inertia, bias, dist_scale, sigma = (
         config.inertia, config.bias_momentum, config.disturbance_scale, config.earth_sensor_sigma
     )
+    disturbance = None
     dr = config.randomization
     if dr is not None:
         while True:
@@ -123,6 +134,8 @@ def draw_episode(rng: np.random.Generator, config: SatelliteConfig, options: dic
         bias = float(bias * rng.uniform(1.0 - dr.bias_momentum, 1.0 + dr.bias_momentum))
         dist_scale = float(dist_scale * rng.uniform(*dr.disturbance_scale))
         sigma = float(sigma * rng.uniform(*dr.sensor_noise_scale))
+        if dr.disturbance_coefficients > 0.0:
+            disturbance = _draw_disturbance(rng, config, dr.disturbance_coefficients)
 
     attitude = _uniform(rng, config.initial_attitude_range)
     rate_orbit = _uniform(rng, config.initial_rate_range)
@@ -139,14 +152,14 @@ def draw_episode(rng: np.random.Generator, config: SatelliteConfig, options: dic
     omega = config.orbit_rate
     # Inertial body rate = rate relative to the orbit frame + orbit rate seen in body axes.
     rate = (rate_orbit[0] + omega * c[2], rate_orbit[1] + omega * c[5], rate_orbit[2] + omega * c[8])
-    params = params_from_config(config, inertia=inertia, bias_momentum=bias, disturbance_scale=dist_scale)
-    return Episode(
-        params=params, sensor_sigma=sigma, quaternion=q, body_rate=rate, wheel_momentum=tuple(wheel),
-        time=options.get("time", 0.0), inertia=inertia, bias_momentum=bias, disturbance_scale=dist_scale,
-    )
+    sat = satellite_row(config, inertia=inertia, bias_momentum=bias, disturbance_scale=dist_scale,
+                        disturbance=disturbance, sensor_sigma=sigma)
+    return Episode(sat=sat, quaternion=q, body_rate=rate, wheel_momentum=tuple(wheel),
+                   time=options.get("time", 0.0))
 
 
-def reward_terms(yaw, roll, pitch, action, config: SatelliteConfig):
+@njit(cache=True)
+def reward_terms(yaw, roll, pitch, action, task):
     """``(attitude, wheel_effort, coil_effort)`` reward terms of one step.
 
     ``attitude = 1 / (1 + |psi|^2 / s^2)`` with ``psi`` the true (yaw, roll,
@@ -155,17 +168,16 @@ def reward_terms(yaw, roll, pitch, action, config: SatelliteConfig):
     ``coil_effort`` are ``-weight * mean(a_i^2)`` of the clipped normalised
     commands.  The reward is their sum, within ``[-(w_wheel + w_coil), 1]``.
     """
-    e2 = (yaw * yaw + roll * roll + pitch * pitch) * (1.0 / config.reward_angle_scale**2)
+    e2 = (yaw * yaw + roll * roll + pitch * pitch) * task[T_INVERSE_SCALE_SQUARED]
     attitude = 1.0 / (1.0 + e2)
     a = action
-    wheel = -config.wheel_effort_weight * (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) / 3.0
-    coil = -config.coil_effort_weight * (a[3] * a[3] + a[4] * a[4] + a[5] * a[5]) / 3.0
+    wheel = -task[T_WHEEL_EFFORT_WEIGHT] * (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) / 3.0
+    coil = -task[T_COIL_EFFORT_WEIGHT] * (a[3] * a[3] + a[4] * a[4] + a[5] * a[5]) / 3.0
     return attitude, wheel, coil
 
 
+@njit(cache=True)
 def out_of_bounds(yaw, roll, pitch, limit):
-    """True where any true angle exceeds ``limit`` (rad) or is not finite."""
-    if type(yaw) is float:
-        # Written so that NaN compares as out of bounds.
-        return not (abs(yaw) <= limit and abs(roll) <= limit and abs(pitch) <= limit)
-    return ~((np.abs(yaw) <= limit) & (np.abs(roll) <= limit) & (np.abs(pitch) <= limit))
+    """True when any true angle exceeds ``limit`` (rad) or is not finite."""
+    # Written so that NaN compares as out of bounds.
+    return not (abs(yaw) <= limit and abs(roll) <= limit and abs(pitch) <= limit)

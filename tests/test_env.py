@@ -122,10 +122,10 @@ def test_bad_reset_options_raise_and_keep_state(options):
     env = EarthPointingEnv()
     env.reset(seed=0)
     env.step(np.zeros(6))
-    before = env.time, env._q
+    before = env.time, tuple(env.state)
     with pytest.raises(ValueError):
         env.reset(options=options)
-    assert (env.time, env._q) == before
+    assert (env.time, tuple(env.state)) == before
 
 
 @pytest.mark.parametrize("action", [
@@ -225,7 +225,7 @@ def test_settle_window_counts_from_the_episode_start():
         if te or tr:
             break
     assert tr and info["is_success"] is True
-    assert 1e-3 < env._worst_after_settle < 2e-3
+    assert 1e-3 < env._state.worst[0] < 2e-3
 
 
 def test_nonfinite_state_terminates_with_finite_observation():
@@ -267,8 +267,9 @@ def test_domain_randomisation_draws_within_ranges():
     draws = []
     for seed in range(20):
         env.reset(seed=seed)
-        ep = env._episode
-        draws.append(ep.inertia + (ep.bias_momentum, ep.disturbance_scale, ep.sensor_sigma))
+        sat = env.satellite
+        scale = sat["disturbance_a0"][2] / env.config.disturbance_a0[2]
+        draws.append(sat["inertia"] + (sat["bias_momentum"], scale, sat["earth_sensor_sigma"]))
     d = np.array(draws)
     nominal = np.array([860, 850, 200])
     assert np.all(np.abs(d[:, :3] / nominal - 1) <= 0.1) and d[:, :3].std(0).min() > 0
@@ -278,7 +279,7 @@ def test_domain_randomisation_draws_within_ranges():
     # Off by default.
     plain = EarthPointingEnv()
     plain.reset(seed=0)
-    assert plain._episode.inertia == (860.0, 850.0, 200.0)
+    assert plain.satellite["inertia"] == (860.0, 850.0, 200.0)
 
 
 VECTOR_CASES = [
@@ -351,15 +352,14 @@ def test_vector_env_unseeded_reset_continues_like_single_envs():
 def test_vector_env_bad_input():
     venv = EarthPointingVectorEnv(num_envs=2)
     venv.reset(seed=0)
-    q_before = [x.copy() for x in venv._q]
+    q_before = venv.state
     with pytest.raises(ValueError, match="shape"):
         venv.step(np.zeros((3, 6)))
     bad = np.zeros((2, 6))
     bad[1, 4] = np.nan
     with pytest.raises(ValueError, match="finite"):
         venv.step(bad)
-    for a, b in zip(q_before, venv._q):
-        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(q_before, venv.state)
     with pytest.raises(ValueError, match="num_envs"):
         EarthPointingVectorEnv(num_envs=0)
     with pytest.raises(ValueError, match="autoreset_mode"):

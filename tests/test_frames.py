@@ -102,5 +102,7 @@ def test_fused_angles_match_their_definitions(yaw, roll, pitch):
     c = dcm_from_quaternion(q)
     c11, c12, c13, c21, _, c23, c31, _, c33 = dcm_components(*q.tolist())
     fused = attitude_and_nadir_angles(c11, c12, c13, c21, c23, c31, c33)
-    np.testing.assert_array_equal(fused[:3], angles_from_quaternion_components(*q.tolist()))
+    # numpy's arctan2 (the analysis path) and libm's (the compiled one) may
+    # differ in the last bit.
+    np.testing.assert_allclose(fused[:3], angles_from_quaternion_components(*q.tolist()), rtol=1e-15, atol=1e-17)
     np.testing.assert_array_equal(fused[3:], nadir_angles(*c[:, 0].tolist()))

@@ -9,7 +9,8 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
 from sat_attitude_env import SatelliteConfig
-from sat_attitude_env.dynamics import derivatives_array, params_from_config, rk4_step, step_array
+from sat_attitude_env.dynamics import derivatives_array, step_array
+from sat_attitude_env.params import params_from_config
 from sat_attitude_env.frames import (
     angles_from_quaternion,
     dcm_from_quaternion,
@@ -162,19 +163,17 @@ def test_substeps_converge():
     assert np.abs(a1 - a4).max() < 1e-8
 
 
-def test_scalar_and_array_paths_agree():
-    # The single environment runs the same functions on floats; results must
-    # match the batched path to rounding.
+def test_one_satellite_equals_a_batch_bit_for_bit():
+    # The integrator loops over satellites in compiled code: a satellite's
+    # result does not depend on the batch around it.
     p = params_from_config(PAPER)
     x0 = initial_state(PAPER, (0.01, -0.02, 0.015), (1e-5, -2e-5, 5e-6), (0.1, -0.2, 12.3))
-    tau, dip = (1e-4, -2e-5, 3e-5), (5.0, -3.0, 1.0)
-    q, w, h = rk4_step(tuple(x0[:4]), tuple(x0[4:7]), tuple(x0[7:]), tau, dip, 100.0, p)
-    qa, wa, ha = rk4_step(tuple(x0[i:i + 1] for i in range(4)), tuple(x0[i:i + 1] for i in range(4, 7)),
-                          tuple(x0[i:i + 1] for i in range(7, 10)),
-                          tuple(np.array([v]) for v in tau), tuple(np.array([v]) for v in dip),
-                          np.array([100.0]), p)
-    np.testing.assert_allclose(np.concatenate([q, w, h]), np.concatenate([*qa, *wa, *ha]).ravel(),
-                               rtol=1e-14, atol=1e-17)
+    rng = np.random.default_rng(1)
+    batch = np.concatenate([x0[None], initial_state(PAPER, (0.0, 0.0, 0.0))[None].repeat(63, 0)])
+    actions = np.concatenate([np.array([[1e-3, -2e-4, 3e-4, 0.2, -0.1, 0.03]]), rng.uniform(-1, 1, (63, 6))])
+    one, _, _ = step_array(x0[None], actions[:1], 100.0, p)
+    many, _, _ = step_array(batch, actions, 100.0, p)
+    np.testing.assert_array_equal(one[0], many[0])
 
 
 def test_gravity_gradient_sign_restores_roll():

@@ -1,0 +1,226 @@
+"""One episode step for every environment: the compiled core.
+
+The single environment is this core with ``n = 1``; the vectorised one adds
+only autoreset.  The split follows gymnax's ``EnvParams`` / ``EnvState``:
+
+* :class:`EpisodeParams` (frozen): everything fixed for an environment, the
+  config, the observation layout and the arrays the kernels read;
+* :class:`EpisodeState`: the satellites' state, one row each.  Its
+  attributes are fixed (frozen), the arrays they hold are updated in place
+  by :func:`episode_step`: copying every array every step would cost more
+  than the step.
+
+:func:`episode_step` clips and limits the commands, integrates the physics,
+measures, scores the reward, termination, truncation and success, and
+fills the truth behind ``info`` (:data:`~sat_attitude_env.observation.TRUTH`),
+for every satellite, in one compiled call.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .config import SatelliteConfig
+from .dynamics import limit_commands, rk4_step
+from .observation import N_TRUTH, TRUTH, ObservationLayout, measure
+from .params import (N_SAT, P_CONTROL_PERIOD, S_BIAS, T_ATTITUDE_LIMIT, T_EPISODE_STEPS,
+                     T_SETTLE_TIME, T_SUCCESS_TOLERANCE, shared_physics)
+from .sensors import NoiseBlocks
+from .task import Episode, out_of_bounds, reward_terms
+
+__all__ = ["EpisodeParams", "EpisodeState", "SKIP", "STEP", "OBSERVE", "episode_step"]
+
+#: Per-satellite modes of :func:`episode_step`: leave it alone; step it;
+#: only measure it (its first observation after a reset).
+SKIP, STEP, OBSERVE = 0, 1, 2
+
+_TORQUE = TRUTH["wheel_torque"][0]
+_DIPOLE = TRUTH["dipole"][0]
+_TERMS = TRUTH["reward_terms"][0]
+_FINITE = TRUTH["state_finite"][0]
+
+
+@dataclass(frozen=True)
+class EpisodeParams:
+    """What stays fixed for an environment.
+
+    Attributes:
+        config: the validated :class:`~sat_attitude_env.config.SatelliteConfig`.
+        layout: the :class:`~sat_attitude_env.observation.ObservationLayout`.
+        phys, task: the shared physics and task arrays (:mod:`sat_attitude_env.params`).
+        low, high: the observation bounds (float32).
+        standin: the observation reported for a state that is no longer
+            finite (the middle of the bounds, so it stays in the space).
+    """
+
+    config: SatelliteConfig
+    layout: ObservationLayout
+    phys: np.ndarray
+    task: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    standin: np.ndarray
+
+    @classmethod
+    def build(cls, config: SatelliteConfig, layout: ObservationLayout) -> "EpisodeParams":
+        low, high = layout.bounds(config)
+        standin = (0.5 * (low.astype(np.float64) + high)).astype(np.float32)
+        return cls(config, layout, shared_physics(config), layout.task(config), low, high, standin)
+
+    @property
+    def obs_dim(self) -> int:
+        return self.low.shape[0]
+
+
+@dataclass(frozen=True)
+class EpisodeState:
+    """The state of ``n`` satellites' episodes, one row each.
+
+    Attributes:
+        x: ``(n, 10)`` physical state (:mod:`sat_attitude_env.dynamics`).
+        t0: ``(n,)`` episode start time, s; the time is ``t0 + steps * control_period``.
+        steps: ``(n,)`` control steps taken in the episode.
+        worst: ``(n,)`` largest true angle after ``settle_time``, rad.
+        last_action: ``(n, 6)`` the previous clipped action.
+        sat: ``(n, N_SAT)`` each satellite's (possibly randomised) parameters.
+        noise: the sensors' :class:`~sat_attitude_env.sensors.NoiseBlocks`.
+    """
+
+    x: np.ndarray
+    t0: np.ndarray
+    steps: np.ndarray
+    worst: np.ndarray
+    last_action: np.ndarray
+    sat: np.ndarray
+    noise: NoiseBlocks
+
+    @classmethod
+    def empty(cls, params: EpisodeParams, n: int) -> "EpisodeState":
+        return cls(np.zeros((n, 10)), np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n),
+                   np.zeros((n, 6)), np.zeros((n, N_SAT)),
+                   NoiseBlocks(n, params.layout.noise_channels(params.config)))
+
+    @property
+    def num_envs(self) -> int:
+        return self.x.shape[0]
+
+    def start(self, index: int, episode: Episode, rng: np.random.Generator) -> None:
+        """Begin satellite ``index``'s new episode (drawn by
+        :func:`~sat_attitude_env.task.draw_episode` from ``rng``, which then
+        seeds its noise stream)."""
+        self.x[index, 0:4] = episode.quaternion
+        self.x[index, 4:7] = episode.body_rate
+        self.x[index, 7:10] = episode.wheel_momentum
+        self.t0[index] = episode.time
+        self.steps[index] = 0
+        self.worst[index] = 0.0
+        self.last_action[index] = 0.0
+        self.sat[index] = episode.sat
+        self.noise.restart(index, rng)
+
+    def time(self, params: EpisodeParams) -> np.ndarray:
+        """``(n,)`` simulation time since the ascending node, s."""
+        return self.t0 + self.steps * params.config.control_period
+
+
+@njit(cache=True)
+def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, phys, task, standin,
+                  action, mode, obs, truth, reward, flags):
+    n = x.shape[0]
+    # Refuse a non-finite command before anything moves.
+    for i in range(n):
+        if mode[i] == STEP:
+            for k in range(6):
+                if not math.isfinite(action[i, k]):
+                    return -1 - i
+    dt = phys[P_CONTROL_PERIOD]
+    limit = task[T_ATTITUDE_LIMIT]
+    block = noise.shape[1]
+    exhausted = 0
+    a = np.empty(6)
+    torque = np.empty(3)
+    dipole = np.empty(3)
+    for i in range(n):
+        md = mode[i]
+        if md == SKIP:
+            continue
+        if md == STEP:
+            for k in range(6):
+                a[k] = min(1.0, max(-1.0, action[i, k]))
+            limit_commands(a, x[i, 7:10], sat[i, S_BIAS], phys, torque, dipole)
+            rk4_step(x[i], torque, dipole, t0[i] + steps[i] * dt, sat[i], phys)
+            steps[i] += 1
+            for k in range(6):
+                last_action[i, k] = a[k]
+        else:
+            for k in range(3):
+                torque[k] = 0.0
+                dipole[k] = 0.0
+        finite = True
+        for k in range(10):
+            if not math.isfinite(x[i, k]):
+                finite = False
+        t = t0[i] + steps[i] * dt
+        p = noise_position[i]
+        measure(x[i], t, sat[i], phys, task, noise[i, p], last_action[i], obs[i], truth[i])
+        noise_position[i] = p + 1
+        if p + 1 >= block:
+            exhausted += 1
+        if not finite:
+            obs[i, :] = standin
+        for k in range(3):
+            truth[i, _TORQUE + k] = torque[k]
+            truth[i, _DIPOLE + k] = dipole[k]
+        truth[i, _FINITE] = 1.0 if finite else 0.0
+        terminated = truncated = success = False
+        r1 = r2 = r3 = 0.0
+        if md == STEP:
+            yaw, roll, pitch = truth[i, 0], truth[i, 1], truth[i, 2]
+            terminated = (not finite) or out_of_bounds(yaw, roll, pitch, limit)
+            truncated = (not terminated) and steps[i] >= task[T_EPISODE_STEPS]
+            if finite:
+                r1, r2, r3 = reward_terms(yaw, roll, pitch, a, task)
+            settled = steps[i] * dt > task[T_SETTLE_TIME]
+            if settled and finite:
+                worst[i] = max(worst[i], max(abs(yaw), max(abs(roll), abs(pitch))))
+            # A success needs the whole settled window: an episode no longer
+            # than settle_time has none to judge.
+            success = truncated and settled and worst[i] <= task[T_SUCCESS_TOLERANCE]
+        truth[i, _TERMS], truth[i, _TERMS + 1], truth[i, _TERMS + 2] = r1, r2, r3
+        reward[i] = r1 + r2 + r3
+        flags[i, 0], flags[i, 1], flags[i, 2] = terminated, truncated, success
+    return exhausted
+
+
+def episode_step(params: EpisodeParams, state: EpisodeState, action: np.ndarray, mode: np.ndarray):
+    """Advance every satellite as ``mode`` says (:data:`STEP`,
+    :data:`OBSERVE` or :data:`SKIP` per satellite).
+
+    ``action`` is ``(n, 6)`` float64 (rows of satellites not stepped are
+    ignored).  Returns ``(obs, reward, flags, truth)``: new arrays ``(n,
+    obs_dim)`` float32, ``(n,)``, ``(n, 3)`` bool (terminated, truncated,
+    is_success) and ``(n, N_TRUTH)`` (:data:`~sat_attitude_env.observation.TRUTH`).
+    Rows of skipped satellites are not filled.  A non-finite action of a
+    stepped satellite raises ``ValueError`` and changes nothing.
+    """
+    n = state.num_envs
+    obs = np.empty((n, params.obs_dim), dtype=np.float32)
+    truth = np.empty((n, N_TRUTH))
+    reward = np.zeros(n)
+    flags = np.zeros((n, 3), dtype=np.bool_)
+    noise = state.noise
+    code = _episode_step(state.x, state.t0, state.steps, state.worst, state.last_action, state.sat,
+                         noise.buffer, noise.position, params.phys, params.task, params.standin,
+                         action, mode, obs, truth, reward, flags)
+    if code < 0:
+        i = -1 - code
+        k = int(np.flatnonzero(~np.isfinite(action[i]))[0])
+        where = f"at index {k}" if n == 1 else f"at index ({i}, {k})"
+        raise ValueError(f"action must be finite, got {action[i, k]!r} {where}")
+    if code:
+        noise.refill()
+    return obs, reward, flags, truth

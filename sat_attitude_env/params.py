@@ -1,0 +1,175 @@
+"""The numbers the compiled physics reads, laid out as float64 arrays.
+
+Two arrays carry them into the kernels:
+
+* ``sat``, one row per satellite (``(N_SAT,)``, or ``(n, N_SAT)`` for a
+  batch): the quantities domain randomisation may change (inertia, bias,
+  disturbance coefficients, earth-sensor noise), indexed by ``S_*``;
+* ``phys``, shared by every satellite of a batch (``(N_PHYS,)``): orbit,
+  field model, actuator limits, integration step, indexed by ``P_*``.
+
+Plain arrays with named indices, rather than objects, because that is what
+compiled code reads at no cost.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import EARTH_ROTATION_RATE, SatelliteConfig
+
+__all__ = ["FIELD_MODEL_CODES", "PhysicsParams", "describe_satellite", "params_from_config", "satellite_row", "shared_physics", "task_array"]
+
+#: ``SatelliteConfig.magnetic_field`` values in the order of their code ``phys[P_FIELD_MODEL]`` (0: no field).
+FIELD_MODEL_CODES = (None, "dipole", "tilted_dipole")
+
+# Columns of a satellite's ``sat`` row.
+S_INERTIA = 0  # A, B, C, kg m^2
+S_INVERSE_INERTIA = 3  # 1/A, 1/B, 1/C
+S_GRAVITY_GRADIENT = 6  # 3 Omega^2 (C - B, A - C, B - A), N m
+S_BIAS = 9  # pitch-wheel bias, N m s
+S_DISTURBANCE = 10  # a0 (3), a1 (3), a2 (3), N m, already scaled
+S_SENSOR_SIGMA = 19  # earth-sensor 1-sigma noise, rad
+N_SAT = 20
+
+# Entries of the shared ``phys`` array.
+P_ORBIT_RATE = 0  # Omega, rad/s
+P_FIELD_MODEL = 1  # index into FIELD_MODEL_CODES
+P_FIELD_STRENGTH = 2  # M_e / a^3, T
+P_SIN_INC = 3
+P_COS_INC = 4
+P_SIN_TILT = 5
+P_COS_TILT = 6
+P_EARTH_RATE = 7  # rad/s
+P_MAX_WHEEL_TORQUE = 8  # N m
+P_MAX_WHEEL_MOMENTUM = 9  # N m s about nominal
+P_MAX_DIPOLE = 10  # A m^2
+P_CONTROL_PERIOD = 11  # s
+P_SUBSTEPS = 12
+P_GRAVITY_GRADIENT = 13  # 1.0 on, 0.0 off
+P_DISTURBANCE = 14  # 1.0 on, 0.0 off
+N_PHYS = 15
+
+
+@dataclass(frozen=True)
+class PhysicsParams:
+    """The numbers the equations of motion need for one satellite: its
+    ``sat`` row (``(N_SAT,)``) and the shared ``phys`` array (``(N_PHYS,)``)."""
+
+    sat: np.ndarray
+    phys: np.ndarray
+
+
+def satellite_row(config: SatelliteConfig, inertia=None, bias_momentum=None, disturbance_scale=None,
+                  disturbance=None, sensor_sigma=None) -> np.ndarray:
+    """A satellite's ``sat`` row.
+
+    ``inertia`` (kg m^2), ``bias_momentum`` (N m s), ``disturbance_scale``,
+    ``disturbance`` (the unscaled coefficients ``(a0, a1, a2)``, each three
+    N m) and ``sensor_sigma`` (rad) override the config's values, as domain
+    randomisation draws them.
+    """
+    a, b, c = config.inertia if inertia is None else inertia
+    bias = config.bias_momentum if bias_momentum is None else bias_momentum
+    scale = config.disturbance_scale if disturbance_scale is None else disturbance_scale
+    coefficients = ((config.disturbance_a0, config.disturbance_a1, config.disturbance_a2)
+                    if disturbance is None else disturbance)
+    omega = config.orbit_rate
+    row = np.zeros(N_SAT)
+    row[S_INERTIA:S_INERTIA + 3] = a, b, c
+    row[S_INVERSE_INERTIA:S_INVERSE_INERTIA + 3] = 1.0 / a, 1.0 / b, 1.0 / c
+    # 3 mu / a^3 times the inertia differences (mu / a^3 = Omega^2 on a
+    # circular orbit), folded once here rather than in every derivative.
+    row[S_GRAVITY_GRADIENT:S_GRAVITY_GRADIENT + 3] = (
+        3.0 * omega * omega * (c - b), 3.0 * omega * omega * (a - c), 3.0 * omega * omega * (b - a))
+    row[S_BIAS] = bias
+    row[S_DISTURBANCE:S_DISTURBANCE + 9] = [v * scale for vector in coefficients for v in vector]
+    row[S_SENSOR_SIGMA] = config.earth_sensor_sigma if sensor_sigma is None else sensor_sigma
+    return row
+
+
+def describe_satellite(row: np.ndarray) -> dict:
+    """A satellite's ``sat`` row as named values: ``inertia`` (kg m^2),
+    ``bias_momentum`` (N m s), ``disturbance_a0``, ``disturbance_a1``,
+    ``disturbance_a2`` (N m, as applied: scaled, or drawn) and
+    ``earth_sensor_sigma`` (rad)."""
+    k = S_DISTURBANCE
+    return {
+        "inertia": tuple(row[S_INERTIA:S_INERTIA + 3].tolist()),
+        "bias_momentum": float(row[S_BIAS]),
+        "disturbance_a0": tuple(row[k:k + 3].tolist()),
+        "disturbance_a1": tuple(row[k + 3:k + 6].tolist()),
+        "disturbance_a2": tuple(row[k + 6:k + 9].tolist()),
+        "earth_sensor_sigma": float(row[S_SENSOR_SIGMA]),
+    }
+
+
+def shared_physics(config: SatelliteConfig) -> np.ndarray:
+    """The ``phys`` array of ``config``."""
+    inc = math.radians(config.inclination_deg)
+    tilt = math.radians(config.dipole_tilt_deg)
+    phys = np.zeros(N_PHYS)
+    phys[P_ORBIT_RATE] = config.orbit_rate
+    phys[P_FIELD_MODEL] = FIELD_MODEL_CODES.index(config.magnetic_field)
+    phys[P_FIELD_STRENGTH] = config.earth_magnetic_moment / config.orbit_radius**3
+    phys[P_SIN_INC], phys[P_COS_INC] = math.sin(inc), math.cos(inc)
+    phys[P_SIN_TILT], phys[P_COS_TILT] = math.sin(tilt), math.cos(tilt)
+    phys[P_EARTH_RATE] = EARTH_ROTATION_RATE
+    phys[P_MAX_WHEEL_TORQUE] = config.max_wheel_torque
+    phys[P_MAX_WHEEL_MOMENTUM] = config.max_wheel_momentum
+    phys[P_MAX_DIPOLE] = config.max_dipole
+    phys[P_CONTROL_PERIOD] = config.control_period
+    phys[P_SUBSTEPS] = config.substeps
+    phys[P_GRAVITY_GRADIENT] = 1.0 if config.gravity_gradient else 0.0
+    phys[P_DISTURBANCE] = 1.0 if config.disturbance else 0.0
+    return phys
+
+
+def params_from_config(config: SatelliteConfig, **overrides) -> PhysicsParams:
+    """:class:`PhysicsParams` of ``config``; ``overrides`` as for
+    :func:`satellite_row`."""
+    return PhysicsParams(satellite_row(config, **overrides), shared_physics(config))
+
+
+
+# Entries of the ``task`` array (what the episode step needs beyond the
+# physics: sensors, reward, termination, success, observation layout).
+T_SENSOR_RANGE = 0  # earth-sensor saturation, rad
+T_TACHOMETER_SIGMA = 1  # N m s (0: no tachometer noise)
+T_MAGNETOMETER_SIGMA = 2  # T
+T_FIELD_RANGE = 3  # magnetometer saturation, T
+T_ATTITUDE_LIMIT = 4  # rad
+T_INVERSE_SCALE_SQUARED = 5  # 1 / reward_angle_scale^2, rad^-2
+T_WHEEL_EFFORT_WEIGHT = 6
+T_COIL_EFFORT_WEIGHT = 7
+T_SETTLE_TIME = 8  # s
+T_SUCCESS_TOLERANCE = 9  # rad
+T_EPISODE_STEPS = 10
+T_FULL_STATE = 11  # 1.0: the measured yaw is observed
+T_LAST_ACTION = 12  # 1.0: the previous action is observed
+T_MAGNETOMETER = 13  # 1.0: the body field is observed
+N_TASK = 14
+
+
+def task_array(config: SatelliteConfig, full_state: bool, last_action: bool, magnetometer: bool,
+               field_range: float) -> np.ndarray:
+    """The ``task`` array of ``config`` and an observation layout."""
+    task = np.zeros(N_TASK)
+    task[T_SENSOR_RANGE] = config.earth_sensor_range
+    task[T_TACHOMETER_SIGMA] = config.tachometer_sigma
+    task[T_MAGNETOMETER_SIGMA] = config.magnetometer_sigma
+    task[T_FIELD_RANGE] = field_range
+    task[T_ATTITUDE_LIMIT] = config.attitude_limit
+    task[T_INVERSE_SCALE_SQUARED] = 1.0 / config.reward_angle_scale**2
+    task[T_WHEEL_EFFORT_WEIGHT] = config.wheel_effort_weight
+    task[T_COIL_EFFORT_WEIGHT] = config.coil_effort_weight
+    task[T_SETTLE_TIME] = config.settle_time
+    task[T_SUCCESS_TOLERANCE] = config.success_tolerance
+    task[T_EPISODE_STEPS] = config.episode_steps
+    task[T_FULL_STATE] = float(full_state)
+    task[T_LAST_ACTION] = float(last_action)
+    task[T_MAGNETOMETER] = float(magnetometer)
+    return task
