@@ -19,7 +19,11 @@
 * :class:`YawObserver`: the time-varying yaw observer of eqs. 29-30, with
   gains re-placed each step as ``b1`` follows the pitch-wheel momentum.
 
-Arrays are ``(n,)`` float64, one entry per satellite; SI units, radians.
+The per-step arithmetic is compiled (Numba) scalar kernels,
+:func:`rate_filter_update` and :func:`yaw_observer_update`, which the
+controllers of :mod:`baselines.paper` call for each satellite; the classes
+run the same kernels over ``(n,)`` float64 arrays, one entry per
+satellite.  SI units, radians.
 """
 
 from __future__ import annotations
@@ -27,10 +31,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 from scipy.linalg import solve_discrete_are
 
 __all__ = ["RATE_FILTERS", "RateFilter", "YawObserver", "pseudo_yaw_rate",
-           "steady_state_yaw_rate", "rate_filter_gain", "observer_gains"]
+           "steady_state_yaw_rate", "rate_filter_gain", "observer_gains", "rate_filter_update",
+           "yaw_observer_update"]
 
 
 def rate_filter_gain(bandwidth: float, dt: float, model: str = "kalman") -> tuple:
@@ -74,6 +80,41 @@ def rate_filter_gain(bandwidth: float, dt: float, model: str = "kalman") -> tupl
 RATE_FILTERS = ("kalman", "kalman2", "derivative")
 
 
+@njit(cache=True)
+def rate_filter_update(angle, rate, acceleration, measured, known_acceleration, derivative,
+                       gain0, gain1, gain2, bandwidth, dt):
+    """One period of the rate filter of one axis of one satellite; returns
+    the new ``(angle, rate, acceleration)``.
+
+    ``angle`` (rad), ``rate`` (rad/s) and ``acceleration`` (the unknown
+    acceleration state, rad/s^2; stays 0 when ``gain2 = 0``) are the filter
+    state; ``measured`` the new earth-sensor angle (rad);
+    ``known_acceleration`` (rad/s^2) the known torque over the inertia
+    that acted over the period.  ``derivative`` selects the filtered
+    derivative (which ignores ``known_acceleration`` and the gains); else
+    the Kalman predict-correct with gain ``(gain0, gain1, gain2)``
+    (:func:`rate_filter_gain`).  Scalars; compiled.
+    """
+    if derivative:
+        accel = bandwidth * bandwidth * (measured - angle) - math.sqrt(2.0) * bandwidth * rate
+        return angle + dt * rate, rate + dt * accel, acceleration
+    total = known_acceleration + acceleration
+    predicted_angle = angle + dt * rate + (0.5 * dt * dt) * total
+    predicted_rate = rate + dt * total
+    innovation = measured - predicted_angle
+    return (predicted_angle + gain0 * innovation, predicted_rate + gain1 * innovation,
+            acceleration + gain2 * innovation)
+
+
+@njit(cache=True)
+def _rate_filter_batch(angle, rate, acceleration, measured, known_acceleration, derivative,
+                       gain0, gain1, gain2, bandwidth, dt):
+    for i in range(angle.shape[0]):
+        angle[i], rate[i], acceleration[i] = rate_filter_update(
+            angle[i], rate[i], acceleration[i], measured[i], known_acceleration[i], derivative,
+            gain0, gain1, gain2, bandwidth, dt)
+
+
 class RateFilter:
     """Angle and rate of one axis for ``n`` satellites.
 
@@ -86,7 +127,9 @@ class RateFilter:
     unknown-acceleration state), ``"kalman2"`` (without), ``"derivative"``
     (no model: the angle low-passed and differentiated by the second-order
     filter ``bandwidth^2 / (s^2 + sqrt(2) bandwidth s + bandwidth^2)``,
-    discretised by forward Euler; ignores ``acceleration``).
+    discretised by forward Euler; ignores ``acceleration``).  The
+    arithmetic is :func:`rate_filter_update`, the kernel the controllers
+    run.
     """
 
     def __init__(self, bandwidth: float, dt: float, model: str = "kalman2"):
@@ -103,6 +146,14 @@ class RateFilter:
         self.angle = self.rate = self.acceleration = None
         self._started = None
 
+    def kernel_gain(self) -> tuple:
+        """``(gain0, gain1, gain2)`` for :func:`rate_filter_update` (zeros
+        for the filtered derivative, a zero ``gain2`` without an
+        unknown-acceleration state)."""
+        if self.gain is None:
+            return 0.0, 0.0, 0.0
+        return tuple(self.gain) + (0.0,) * (3 - len(self.gain))
+
     def reset(self, n: int) -> None:
         self.angle = np.zeros(n)
         self.rate = np.zeros(n)
@@ -110,29 +161,20 @@ class RateFilter:
         self._started = False
 
     def update(self, measured: np.ndarray, acceleration: np.ndarray) -> None:
+        measured = np.asarray(measured, dtype=np.float64)
         if not self._started:
-            self.angle = np.array(measured, dtype=float)
+            self.angle = measured.copy()
             self.rate = np.zeros_like(self.angle)
             self.acceleration = np.zeros_like(self.angle)
             self._started = True
             return
-        dt = self.dt
-        if self.model == "derivative":
-            w = self.bandwidth
-            accel = w * w * (measured - self.angle) - math.sqrt(2.0) * w * self.rate
-            self.angle = self.angle + dt * self.rate
-            self.rate = self.rate + dt * accel
-            return
-        total = acceleration + self.acceleration
-        angle = self.angle + dt * self.rate + (0.5 * dt * dt) * total
-        rate = self.rate + dt * total
-        innovation = measured - angle
-        self.angle = angle + self.gain[0] * innovation
-        self.rate = rate + self.gain[1] * innovation
-        if self.model == "kalman":
-            self.acceleration = self.acceleration + self.gain[2] * innovation
+        g0, g1, g2 = self.kernel_gain()
+        known = np.broadcast_to(np.asarray(acceleration, dtype=np.float64), self.angle.shape)
+        _rate_filter_batch(self.angle, self.rate, self.acceleration, measured, known,
+                           self.model == "derivative", g0, g1, g2, self.bandwidth, self.dt)
 
 
+@njit(cache=True)
 def pseudo_yaw_rate(roll, roll_control_torque, roll_known_torque, c2, a2):
     """Yaw-rate pseudo-measurement, rad/s (eqs. 27-28, PHYSICS.md §5.3).
 
@@ -149,6 +191,7 @@ def pseudo_yaw_rate(roll, roll_control_torque, roll_known_torque, c2, a2):
     return (roll_known_torque - roll_control_torque - c2 * roll) / a2
 
 
+@njit(cache=True)
 def steady_state_yaw_rate(roll, pitch, a2, a3, k_p2, k_p3):
     """The comparison method's yaw-rate estimate, rad/s (eqs. 24-26,
     PHYSICS.md §6): at the steady state of the roll and pitch PD loops,
@@ -160,6 +203,7 @@ def steady_state_yaw_rate(roll, pitch, a2, a3, k_p2, k_p3):
     return -(y1 * roll + y2 * pitch) / (y1 * y1 + y2 * y2)
 
 
+@njit(cache=True)
 def observer_gains(b1, inertia_yaw: float, frequency: float, damping: float):
     """``(g1, g2)`` placing the yaw observer's error dynamics
     ``s^2 + g2 s + (1 - g1) b1 / A`` at ``s^2 + 2 zeta w s + w^2`` (eq. 30);
@@ -167,6 +211,34 @@ def observer_gains(b1, inertia_yaw: float, frequency: float, damping: float):
     g2 = 2.0 * damping * frequency
     g1 = 1.0 - frequency * frequency * inertia_yaw / b1
     return g1, g2
+
+
+@njit(cache=True)
+def yaw_observer_update(yaw, yaw_rate, yaw_rate_measured, b1, yaw_control_torque, yaw_known_torque,
+                        inertia_yaw, frequency, damping, dt):
+    """One explicit-Euler period of the yaw observer (eqs. 29-30) for one
+    satellite; returns the new ``(yaw, yaw_rate)`` estimate (rad, rad/s).
+
+    ``yaw_rate_measured`` is the pseudo-measurement (rad/s), ``b1``
+    (N m/rad) at the current pitch-wheel momentum, ``yaw_control_torque``
+    ``h_dot_c1`` and ``yaw_known_torque`` the torques (N m) that acted over
+    the period; ``inertia_yaw`` ``A`` (kg m^2), the error poles'
+    ``frequency`` (rad/s) and ``damping``, ``dt`` (s).  Scalars; compiled.
+    """
+    g1, g2 = observer_gains(b1, inertia_yaw, frequency, damping)
+    innovation = yaw_rate_measured - yaw_rate
+    x1_dot = yaw_rate + g1 * innovation
+    x2_dot = (yaw_known_torque - yaw_control_torque - b1 * yaw) / inertia_yaw + g2 * innovation
+    return yaw + dt * x1_dot, yaw_rate + dt * x2_dot
+
+
+@njit(cache=True)
+def _yaw_observer_batch(yaw, yaw_rate, yaw_rate_measured, b1, yaw_control_torque, yaw_known_torque,
+                        inertia_yaw, frequency, damping, dt):
+    for i in range(yaw.shape[0]):
+        yaw[i], yaw_rate[i] = yaw_observer_update(
+            yaw[i], yaw_rate[i], yaw_rate_measured[i], b1[i], yaw_control_torque[i],
+            yaw_known_torque[i], inertia_yaw, frequency, damping, dt)
 
 
 class YawObserver:
@@ -178,7 +250,8 @@ class YawObserver:
         x2_dot = (-b1 x1 - h_dot_c1 + T_C1) / A + g2 (psi1_dot_m - x2)
 
     integrated with one explicit Euler step per control period (the error
-    poles are ~1e-2 rad/s, the period 1 s).
+    poles are ~1e-2 rad/s, the period 1 s); the arithmetic is
+    :func:`yaw_observer_update`, the kernel the controllers run.
     """
 
     def __init__(self, inertia_yaw: float, frequency: float, damping: float, dt: float):
@@ -196,11 +269,10 @@ class YawObserver:
     def update(self, yaw_rate_measured, b1, yaw_control_torque, yaw_known_torque) -> None:
         """One period: ``yaw_rate_measured`` the pseudo-measurement (rad/s),
         ``b1`` (N m/rad), and the yaw control torque ``h_dot_c1`` and known
-        external yaw torque that acted over it (N m)."""
-        g1, g2 = observer_gains(b1, self.inertia_yaw, self.frequency, self.damping)
-        innovation = yaw_rate_measured - self.yaw_rate
-        x1_dot = self.yaw_rate + g1 * innovation
-        x2_dot = ((yaw_known_torque - yaw_control_torque - b1 * self.yaw) / self.inertia_yaw
-                  + g2 * innovation)
-        self.yaw = self.yaw + self.dt * x1_dot
-        self.yaw_rate = self.yaw_rate + self.dt * x2_dot
+        external yaw torque that acted over it (N m); each a scalar or an
+        ``(n,)`` array."""
+        shape = self.yaw.shape
+        args = [np.broadcast_to(np.asarray(x, dtype=np.float64), shape)
+                for x in (yaw_rate_measured, b1, yaw_control_torque, yaw_known_torque)]
+        _yaw_observer_batch(self.yaw, self.yaw_rate, *args, self.inertia_yaw, self.frequency,
+                            self.damping, self.dt)

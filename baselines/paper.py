@@ -10,8 +10,11 @@
   pseudo-measurement; stage 4 uses :func:`~baselines.gains.raised_gains`.
 
 Each controller sees only the observation and its own nominal
-:class:`~sat_attitude_env.config.SatelliteConfig`; everything is batched
-over ``n`` satellites with one numpy code path.  The commanded wheel torque
+:class:`~sat_attitude_env.config.SatelliteConfig`.  The per-step work is one
+compiled kernel (:func:`controller_step`, Numba) that loops over the ``n``
+satellites, so one code path serves ``n = 1`` and a batch; the controller's
+memory is one ``(n, STATE_SIZE)`` float64 array on the instance and the
+gains are designed in Python at construction.  The commanded wheel torque
 is ``h_dot = h_dot_d + h_dot_c + T_C_hat``: the decoupling torque
 (:func:`decoupling_torque`), the control torques, and the onboard estimate
 of the coil torque, so the wheels absorb the removal torque as it is applied
@@ -23,26 +26,31 @@ pseudo-measurement and the observer.
 
 from __future__ import annotations
 
+import math
+from collections import namedtuple
 from typing import Optional, Sequence
 
 import numpy as np
+from numba import njit
 
 from sat_attitude_env import ENV_ID, FULL_STATE_ENV_ID
-from sat_attitude_env.dynamics import limit_commands, params_from_config
+from sat_attitude_env.dynamics import limit_wheel_torque
+from sat_attitude_env.field import dipole_field
 from sat_attitude_env.linear import linear_coefficients
-from sat_attitude_env.field import field_orbit
 from sat_attitude_env.observation import ObservationLayout
 
 from .gains import Gains, check_config, paper_gains, raised_gains
-from .observers import RATE_FILTERS, RateFilter, YawObserver, pseudo_yaw_rate, steady_state_yaw_rate
+from .observers import (RATE_FILTERS, RateFilter, pseudo_yaw_rate, rate_filter_update,
+                        steady_state_yaw_rate, yaw_observer_update)
 
 __all__ = ["PaperBaseline", "FullStateBaseline", "SteadyStateYawBaseline", "decoupling_torque",
-           "validate_observation"]
+           "validate_observation", "controller_step", "KernelParams", "STATE_SIZE"]
 
 _NEEDED = ("roll_measured", "pitch_measured", "wheel_momentum_1", "wheel_momentum_2",
            "wheel_momentum_3", "cos_orbit_phase", "sin_orbit_phase")
 
 
+@njit(cache=True)
 def decoupling_torque(roll, roll_rate, pitch_rate, wheel_momentum, inertia, orbit_rate):
     """One-way decoupling wheel torque ``h_dot_d`` (N m, body axes), the
     linear form of PHYSICS.md §5.1 (paper eqs. 17-20)::
@@ -55,7 +63,8 @@ def decoupling_torque(roll, roll_rate, pitch_rate, wheel_momentum, inertia, orbi
     quantities only, except each axis's own stiffness: yaw no longer sees
     roll and pitch, while roll and pitch still see yaw.  Angles in rad,
     rates in rad/s, ``wheel_momentum = (h1, h2, H)`` in N m s, ``inertia``
-    ``(A, B, C)`` kg m^2 (nominal), ``orbit_rate`` rad/s.
+    ``(A, B, C)`` kg m^2 (nominal), ``orbit_rate`` rad/s.  Scalars (the
+    momenta and inertia as triples); compiled.
     """
     a, b, c = inertia
     h1, h2, h3 = wheel_momentum
@@ -63,6 +72,178 @@ def decoupling_torque(roll, roll_rate, pitch_rate, wheel_momentum, inertia, orbi
     return (-((c - a - b) * w + h3) * roll_rate + h2 * (w + pitch_rate),
             -h1 * (w + pitch_rate),
             w * h2 * roll + h1 * roll_rate)
+
+# Columns of the controller state, one row per satellite.  Stage 1 runs the
+# yaw rate filter on the YAW columns; stages 2-4 run the yaw observer there.
+ROLL, ROLL_RATE, ROLL_ACCELERATION = 0, 1, 2
+PITCH, PITCH_RATE, PITCH_ACCELERATION = 3, 4, 5
+YAW, YAW_RATE, YAW_ACCELERATION = 6, 7, 8
+ROLL_INTEGRAL, PITCH_INTEGRAL = 9, 10
+#: h_dot_c (yaw, roll, pitch) of the last period, N m.
+CONTROL = 11
+#: Known external torque the wheels did not absorb over the last period, N m.
+KNOWN = 14
+#: The yaw-rate (pseudo-)measurement of the last step, rad/s.
+YAW_RATE_MEASUREMENT = 17
+#: 1.0 once the rate filters have started from a measurement.
+STARTED = 18
+STATE_SIZE = 19
+
+#: Where the yaw estimate comes from.
+YAW_MEASURED, YAW_PSEUDO, YAW_STEADY_STATE = 0, 1, 2
+_YAW_SOURCES = {"measured": YAW_MEASURED, "pseudo": YAW_PSEUDO, "steady_state": YAW_STEADY_STATE}
+
+#: Everything :func:`controller_step` needs besides the observation and the
+#: state: observation columns, nominal model, gains, limits (SI units).
+KernelParams = namedtuple("KernelParams", [
+    "i_roll", "i_pitch", "i_h1", "i_h2", "i_h3", "i_cos_u", "i_sin_u", "i_yaw",
+    "yaw_source", "derivative", "removal",
+    "inertia_1", "inertia_2", "inertia_3", "orbit_rate",
+    "b1_0", "a2_0", "c2_0", "c3",
+    "k_p1", "k_d1", "k_p2", "k_d2", "k_i2", "k_p3", "k_d3", "k_i3",
+    "observer_frequency", "observer_damping",
+    "filter_bandwidth", "filter_gain0", "filter_gain1", "filter_gain2",
+    "removal_time_constant", "field_strength", "sin_inc", "cos_inc",
+    "bias_momentum", "max_wheel_torque", "max_wheel_momentum", "max_dipole", "dt", "feedforward",
+])
+
+
+@njit(cache=True)
+def linear_coefficients_at(p, h2, h3):
+    """``(b1, a2, c2, a3, c3)`` of PHYSICS.md §4 at the measured wheel
+    momenta.  The coefficients are affine in the momenta: ``p`` carries
+    their momentum-free parts from
+    :func:`~sat_attitude_env.linear.linear_coefficients` at zero momentum,
+    and the momentum terms are ``Omega H`` (``b1``, ``c2``), ``-H``
+    (``a2``) and ``h2`` (``a3``); ``tests`` check the sum against
+    ``linear_coefficients`` bit for bit."""
+    w = p.orbit_rate
+    return p.b1_0 + w * h3, p.a2_0 - h3, p.c2_0 + w * h3, h2, p.c3
+
+
+@njit(cache=True)
+def _clip(x, lo, hi):
+    return min(max(x, lo), hi)
+
+
+@njit(cache=True)
+def controller_step(obs, state, p, action):
+    """One control period of the paper's controller for every satellite.
+
+    ``obs`` ``(n, obs_dim)`` float64 observations (read by the columns in
+    ``p``), ``state`` ``(n, STATE_SIZE)`` float64 updated in place,
+    ``p`` a :class:`KernelParams`, ``action`` ``(n, 6)`` float32 written
+    with the normalised actions (wheel torques over ``max_wheel_torque``,
+    dipoles over ``max_dipole``).  Compiled; plain Python under
+    ``NUMBA_DISABLE_JIT=1``.
+    """
+    dt = p.dt
+    tau_max = p.max_wheel_torque
+    ff = p.feedforward
+    for i in range(obs.shape[0]):
+        s = state[i]
+        roll_m, pitch_m = obs[i, p.i_roll], obs[i, p.i_pitch]
+        h1, h2, h3 = obs[i, p.i_h1], obs[i, p.i_h2], obs[i, p.i_h3]
+        b1, a2, c2, a3, c3 = linear_coefficients_at(p, h2, h3)
+        hc1p, hc2p, hc3p = s[CONTROL], s[CONTROL + 1], s[CONTROL + 2]
+        k1p, k2p, k3p = s[KNOWN], s[KNOWN + 1], s[KNOWN + 2]
+        started = s[STARTED] != 0.0
+
+        # Roll and pitch from the earth sensor: rate filters driven by the
+        # torques known to have acted over the last period (eq. 20).  The
+        # first step starts them from the measurement with zero rate.
+        if started:
+            roll, roll_rate, roll_acc = rate_filter_update(
+                s[ROLL], s[ROLL_RATE], s[ROLL_ACCELERATION], roll_m,
+                (k2p - hc2p - c2 * s[ROLL]) / p.inertia_2, p.derivative,
+                p.filter_gain0, p.filter_gain1, p.filter_gain2, p.filter_bandwidth, dt)
+            pitch, pitch_rate, pitch_acc = rate_filter_update(
+                s[PITCH], s[PITCH_RATE], s[PITCH_ACCELERATION], pitch_m,
+                (k3p - hc3p - c3 * s[PITCH]) / p.inertia_3, p.derivative,
+                p.filter_gain0, p.filter_gain1, p.filter_gain2, p.filter_bandwidth, dt)
+        else:
+            roll, roll_rate, roll_acc = roll_m, 0.0, 0.0
+            pitch, pitch_rate, pitch_acc = pitch_m, 0.0, 0.0
+
+        yaw_acc = s[YAW_ACCELERATION]
+        if p.yaw_source == YAW_MEASURED:
+            yaw_m = obs[i, p.i_yaw]
+            if started:
+                yaw, yaw_rate, yaw_acc = rate_filter_update(
+                    s[YAW], s[YAW_RATE], yaw_acc, yaw_m,
+                    (k1p - hc1p - b1 * s[YAW]) / p.inertia_1, p.derivative,
+                    p.filter_gain0, p.filter_gain1, p.filter_gain2, p.filter_bandwidth, dt)
+            else:
+                yaw, yaw_rate, yaw_acc = yaw_m, 0.0, 0.0
+            yaw_rate_m = yaw_rate
+        else:
+            if p.yaw_source == YAW_PSEUDO:
+                # eqs. 27-28 with the roll control torque that acted.
+                yaw_rate_m = pseudo_yaw_rate(roll, hc2p, k2p, c2, a2)
+            else:
+                # eqs. 24-26: angles only.
+                yaw_rate_m = steady_state_yaw_rate(roll, pitch, a2, a3, p.k_p2, p.k_p3)
+            yaw, yaw_rate = yaw_observer_update(
+                s[YAW], s[YAW_RATE], yaw_rate_m, b1, hc1p, k1p, p.inertia_1,
+                p.observer_frequency, p.observer_damping, dt)
+
+        # Control torques: yaw PD on the estimate (eq. 31), roll/pitch PID (eq. 21).
+        roll_int = s[ROLL_INTEGRAL] + dt * roll
+        pitch_int = s[PITCH_INTEGRAL] + dt * pitch
+        hc1 = p.k_p1 * yaw + p.k_d1 * yaw_rate
+        hc2 = p.k_p2 * roll + p.k_d2 * roll_rate + p.k_i2 * roll_int
+        hc3 = p.k_p3 * pitch + p.k_d3 * pitch_rate + p.k_i3 * pitch_int
+        hd1, hd2, hd3 = decoupling_torque(roll, roll_rate, pitch_rate, (h1, h2, h3),
+                                          (p.inertia_1, p.inertia_2, p.inertia_3), p.orbit_rate)
+
+        # Magnetic momentum removal with the onboard (non-tilted dipole) field.
+        m1 = m2 = m3 = 0.0
+        tc1 = tc2 = tc3 = 0.0
+        if p.removal:
+            cos_u, sin_u = obs[i, p.i_cos_u], obs[i, p.i_sin_u]
+            bo1, bo2, bo3 = dipole_field(p.field_strength, p.sin_inc, p.cos_inc, cos_u, sin_u)
+            # Body field to first order in the estimated attitude, B_b = B_o - psi x B_o.
+            fb1 = bo1 - (roll * bo3 - pitch * bo2)
+            fb2 = bo2 - (pitch * bo1 - yaw * bo3)
+            fb3 = bo3 - (yaw * bo2 - roll * bo1)
+            dh1, dh2, dh3 = h1, h2, h3 - p.bias_momentum
+            k = 1.0 / (p.removal_time_constant * (fb1 * fb1 + fb2 * fb2 + fb3 * fb3))
+            m1, m2, m3 = k * (dh2 * fb3 - dh3 * fb2), k * (dh3 * fb1 - dh1 * fb3), k * (dh1 * fb2 - dh2 * fb1)
+            peak = max(max(abs(m1), abs(m2)), abs(m3))
+            scale = min(1.0, p.max_dipole / max(peak, 1e-300))
+            m1, m2, m3 = m1 * scale, m2 * scale, m3 * scale
+            tc1, tc2, tc3 = m2 * fb3 - m3 * fb2, m3 * fb1 - m1 * fb3, m1 * fb2 - m2 * fb1
+
+        wanted1 = hd1 + hc1 + ff * tc1
+        wanted2 = hd2 + hc2 + ff * tc2
+        wanted3 = hd3 + hc3 + ff * tc3
+        # What the simulator will apply, by its own rule: the torque rating
+        # of the normalised action, then the momentum limits of the nominal
+        # model over the period.
+        span = p.max_wheel_momentum
+        applied1 = limit_wheel_torque(_clip(wanted1 / tau_max, -1.0, 1.0) * tau_max, h1, 0.0, span, dt)
+        applied2 = limit_wheel_torque(_clip(wanted2 / tau_max, -1.0, 1.0) * tau_max, h2, 0.0, span, dt)
+        applied3 = limit_wheel_torque(_clip(wanted3 / tau_max, -1.0, 1.0) * tau_max, h3,
+                                      p.bias_momentum, span, dt)
+
+        s[ROLL], s[ROLL_RATE], s[ROLL_ACCELERATION] = roll, roll_rate, roll_acc
+        s[PITCH], s[PITCH_RATE], s[PITCH_ACCELERATION] = pitch, pitch_rate, pitch_acc
+        s[YAW], s[YAW_RATE], s[YAW_ACCELERATION] = yaw, yaw_rate, yaw_acc
+        s[ROLL_INTEGRAL], s[PITCH_INTEGRAL] = roll_int, pitch_int
+        s[CONTROL], s[CONTROL + 1], s[CONTROL + 2] = hc1, hc2, hc3
+        # Torque on the body that is known but not absorbed by the wheels.
+        s[KNOWN] = tc1 - ff * tc1 + (wanted1 - applied1)
+        s[KNOWN + 1] = tc2 - ff * tc2 + (wanted2 - applied2)
+        s[KNOWN + 2] = tc3 - ff * tc3 + (wanted3 - applied3)
+        s[YAW_RATE_MEASUREMENT] = yaw_rate_m
+        s[STARTED] = 1.0
+
+        action[i, 0] = _clip(applied1 / tau_max, -1.0, 1.0)
+        action[i, 1] = _clip(applied2 / tau_max, -1.0, 1.0)
+        action[i, 2] = _clip(applied3 / tau_max, -1.0, 1.0)
+        action[i, 3] = _clip(m1 / p.max_dipole, -1.0, 1.0)
+        action[i, 4] = _clip(m2 / p.max_dipole, -1.0, 1.0)
+        action[i, 5] = _clip(m3 / p.max_dipole, -1.0, 1.0)
 
 
 def validate_observation(observation, obs_dim: int) -> tuple:
@@ -152,17 +333,46 @@ class PaperBaseline:
         self.observation_names = names
         self.obs_dim = len(names)
         self._index = {k: names.index(k) for k in needed}
-        # The onboard field model is the non-tilted dipole: it needs only the
-        # orbit phase the observation carries (a tilted dipole would need the
-        # absolute time, which the controller does not see).
-        self._params = params_from_config(
-            cfg if cfg.magnetic_field is None else cfg.replace(magnetic_field="dipole"))
         self._dt = cfg.control_period
+        self._kernel_params = self._make_kernel_params()
         self.reset()
 
     @staticmethod
     def _default_gains(config):
         return paper_gains(config)
+
+    def _make_kernel_params(self) -> KernelParams:
+        """The numbers :func:`controller_step` needs, from the nominal config
+        and the gains (the rate-filter gain by its Riccati design)."""
+        cfg, g, ix = self.config, self.gains, self._index
+        a, b, c = cfg.inertia
+        # The momentum-free parts of the §4 coefficients (see linear_coefficients_at).
+        k0 = linear_coefficients(cfg, wheel_momentum=(0.0, 0.0, 0.0))
+        gain0, gain1, gain2 = RateFilter(g.rate_filter_bandwidth, self._dt, self.rate_filter).kernel_gain()
+        inclination = math.radians(cfg.inclination_deg)
+        return KernelParams(
+            i_roll=ix["roll_measured"], i_pitch=ix["pitch_measured"], i_h1=ix["wheel_momentum_1"],
+            i_h2=ix["wheel_momentum_2"], i_h3=ix["wheel_momentum_3"], i_cos_u=ix["cos_orbit_phase"],
+            i_sin_u=ix["sin_orbit_phase"], i_yaw=ix.get("yaw_measured", -1),
+            yaw_source=_YAW_SOURCES[self._yaw_source], derivative=self.rate_filter == "derivative",
+            removal=self.momentum_removal,
+            inertia_1=float(a), inertia_2=float(b), inertia_3=float(c), orbit_rate=cfg.orbit_rate,
+            b1_0=k0["b1"], a2_0=k0["a2"], c2_0=k0["c2"], c3=k0["c3"],
+            k_p1=g.k_p1, k_d1=g.k_d1, k_p2=g.k_p2, k_d2=g.k_d2, k_i2=g.k_i2,
+            k_p3=g.k_p3, k_d3=g.k_d3, k_i3=g.k_i3,
+            observer_frequency=g.observer_frequency, observer_damping=g.observer_damping,
+            filter_bandwidth=g.rate_filter_bandwidth, filter_gain0=gain0, filter_gain1=gain1,
+            filter_gain2=gain2,
+            removal_time_constant=g.removal_time_constant,
+            # The onboard field model is the non-tilted dipole: it needs only
+            # the orbit phase the observation carries (a tilted dipole would
+            # need the absolute time, which the controller does not see).
+            field_strength=cfg.earth_magnetic_moment / cfg.orbit_radius**3,
+            sin_inc=math.sin(inclination), cos_inc=math.cos(inclination),
+            bias_momentum=float(cfg.bias_momentum), max_wheel_torque=float(cfg.max_wheel_torque),
+            max_wheel_momentum=float(cfg.max_wheel_momentum), max_dipole=float(cfg.max_dipole),
+            dt=float(self._dt), feedforward=1.0 if self.coil_feedforward else 0.0,
+        )
 
     # Policy protocol
 
@@ -171,22 +381,8 @@ class PaperBaseline:
         accepted for the protocol; the controller draws nothing)."""
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r}: must be an integer >= 1")
-        n = self._n = int(num_envs)
-        g, dt = self.gains, self._dt
-        self._roll = RateFilter(g.rate_filter_bandwidth, dt, self.rate_filter)
-        self._pitch = RateFilter(g.rate_filter_bandwidth, dt, self.rate_filter)
-        self._yaw_filter = RateFilter(g.rate_filter_bandwidth, dt, self.rate_filter)
-        for f in (self._roll, self._pitch, self._yaw_filter):
-            f.reset(n)
-        self._observer = YawObserver(self.config.inertia[0], g.observer_frequency,
-                                     g.observer_damping, dt)
-        self._observer.reset(n)
-        z = np.zeros(n)
-        self._int_roll, self._int_pitch = z.copy(), z.copy()
-        self._control_prev = (z.copy(), z.copy(), z.copy())
-        self._known_prev = (z.copy(), z.copy(), z.copy())
-        self._yaw_rate_m = z.copy()
-        self._time = None
+        self._n = int(num_envs)
+        self._state = np.zeros((self._n, STATE_SIZE))
         self._steps = 0
 
     def diagnostics(self) -> dict:
@@ -194,15 +390,15 @@ class PaperBaseline:
         ``yaw_rate_estimate`` (rad/s), ``yaw_rate_measurement`` (the
         pseudo-measurement, rad/s; stage 1: the filtered yaw rate), roll and
         pitch estimates (rad) and rates (rad/s)."""
-        yaw, yaw_rate = self._yaw_states()
+        s = self._state
         return {
-            "yaw_estimate": yaw.copy(),
-            "yaw_rate_estimate": yaw_rate.copy(),
-            "yaw_rate_measurement": np.broadcast_to(self._yaw_rate_m, yaw.shape).copy(),
-            "roll_estimate": self._roll.angle.copy(),
-            "pitch_estimate": self._pitch.angle.copy(),
-            "roll_rate_estimate": self._roll.rate.copy(),
-            "pitch_rate_estimate": self._pitch.rate.copy(),
+            "yaw_estimate": s[:, YAW].copy(),
+            "yaw_rate_estimate": s[:, YAW_RATE].copy(),
+            "yaw_rate_measurement": s[:, YAW_RATE_MEASUREMENT].copy(),
+            "roll_estimate": s[:, ROLL].copy(),
+            "pitch_estimate": s[:, PITCH].copy(),
+            "roll_rate_estimate": s[:, ROLL_RATE].copy(),
+            "pitch_rate_estimate": s[:, PITCH_RATE].copy(),
         }
 
     def act(self, observation) -> np.ndarray:
@@ -215,102 +411,10 @@ class PaperBaseline:
                 raise ValueError(f"observation batch of {n} satellites, but the policy is running "
                                  f"{self._n}; call reset(num_envs={n}) first")
             self.reset(num_envs=n)
-        action = self._step(obs)
-        return action if batched else action[0]
-
-    # The controller
-
-    def _yaw_states(self):
-        if self._yaw_source == "measured":
-            return self._yaw_filter.angle, self._yaw_filter.rate
-        return self._observer.yaw, self._observer.yaw_rate
-
-    def _step(self, obs):
-        cfg, g, p, dt = self.config, self.gains, self._params, self._dt
-        ix = self._index
-        roll_m, pitch_m = obs[:, ix["roll_measured"]], obs[:, ix["pitch_measured"]]
-        h1, h2, h3 = (obs[:, ix["wheel_momentum_1"]], obs[:, ix["wheel_momentum_2"]],
-                      obs[:, ix["wheel_momentum_3"]])
-        cos_u, sin_u = obs[:, ix["cos_orbit_phase"]], obs[:, ix["sin_orbit_phase"]]
-        a, b, c = cfg.inertia
-        w = p.orbit_rate
-        # PHYSICS.md §4 coefficients at the measured wheel momenta.
-        coeff = linear_coefficients(cfg, wheel_momentum=(h1, h2, h3))
-        b1, a2, c2, a3, c3 = coeff["b1"], coeff["a2"], coeff["c2"], coeff["a3"], coeff["c3"]
-        hc1p, hc2p, hc3p = self._control_prev
-        k1p, k2p, k3p = self._known_prev
-
-        # Roll and pitch from the earth sensor: Kalman filters driven by the
-        # torques known to have acted over the last period (eq. 20).
-        roll_prev, pitch_prev = self._roll.angle, self._pitch.angle
-        self._roll.update(roll_m, (k2p - hc2p - c2 * roll_prev) / b)
-        self._pitch.update(pitch_m, (k3p - hc3p - c3 * pitch_prev) / c)
-        roll, roll_rate = self._roll.angle, self._roll.rate
-        pitch, pitch_rate = self._pitch.angle, self._pitch.rate
-
-        if self._yaw_source == "measured":
-            yaw_prev = self._yaw_filter.angle
-            self._yaw_filter.update(obs[:, ix["yaw_measured"]], (k1p - hc1p - b1 * yaw_prev) / a)
-            self._yaw_rate_m = self._yaw_filter.rate
-        else:
-            if self._yaw_source == "pseudo":
-                # eqs. 27-28 with the roll control torque that acted.
-                self._yaw_rate_m = pseudo_yaw_rate(roll, hc2p, k2p, c2, a2)
-            else:
-                # eqs. 24-26: angles only.
-                self._yaw_rate_m = steady_state_yaw_rate(roll, pitch, a2, a3, g.k_p2, g.k_p3)
-            self._observer.update(self._yaw_rate_m, b1, hc1p, k1p)
-        yaw, yaw_rate = self._yaw_states()
-
-        # Control torques: yaw PD on the estimate (eq. 31), roll/pitch PID (eq. 21).
-        self._int_roll = self._int_roll + dt * roll
-        self._int_pitch = self._int_pitch + dt * pitch
-        hc1 = g.k_p1 * yaw + g.k_d1 * yaw_rate
-        hc2 = g.k_p2 * roll + g.k_d2 * roll_rate + g.k_i2 * self._int_roll
-        hc3 = g.k_p3 * pitch + g.k_d3 * pitch_rate + g.k_i3 * self._int_pitch
-        hd1, hd2, hd3 = decoupling_torque(roll, roll_rate, pitch_rate, (h1, h2, h3), cfg.inertia, w)
-
-        # Magnetic momentum removal with the onboard field model.
-        zero = np.zeros_like(h1)
-        if self.momentum_removal:
-            if self._time is None:
-                self._time = np.arctan2(sin_u, cos_u) % (2.0 * np.pi) / w
-            bo1, bo2, bo3 = field_orbit(self._time, cos_u, sin_u, p)
-            # Body field to first order in the estimated attitude, B_b = B_o - psi x B_o.
-            fb1 = bo1 - (roll * bo3 - pitch * bo2)
-            fb2 = bo2 - (pitch * bo1 - yaw * bo3)
-            fb3 = bo3 - (yaw * bo2 - roll * bo1)
-            dh1, dh2, dh3 = h1, h2, h3 - cfg.bias_momentum
-            k = 1.0 / (g.removal_time_constant * (fb1 * fb1 + fb2 * fb2 + fb3 * fb3))
-            m1, m2, m3 = k * (dh2 * fb3 - dh3 * fb2), k * (dh3 * fb1 - dh1 * fb3), k * (dh1 * fb2 - dh2 * fb1)
-            peak = np.maximum(np.maximum(np.abs(m1), np.abs(m2)), np.abs(m3))
-            scale = np.minimum(1.0, cfg.max_dipole / np.maximum(peak, 1e-300))
-            m1, m2, m3 = m1 * scale, m2 * scale, m3 * scale
-            tc = (m2 * fb3 - m3 * fb2, m3 * fb1 - m1 * fb3, m1 * fb2 - m2 * fb1)
-            self._time = self._time + dt
-        else:
-            m1 = m2 = m3 = zero
-            tc = (zero, zero, zero)
-
-        ff = 1.0 if self.coil_feedforward else 0.0
-        wanted = (hd1 + hc1 + ff * tc[0], hd2 + hc2 + ff * tc[1], hd3 + hc3 + ff * tc[2])
-        # What the simulator will apply, by its own rule (torque, then
-        # momentum limits of the nominal model).
-        tau_max = cfg.max_wheel_torque
-        applied, _ = limit_commands(tuple(np.clip(x / tau_max, -1.0, 1.0) for x in wanted) + (0.0,) * 3,
-                                    (h1, h2, h3), p)
-        # Torque on the body that is known but not absorbed by the wheels.
-        self._known_prev = tuple(tc[i] - ff * tc[i] + (wanted[i] - applied[i]) for i in range(3))
-        self._control_prev = (hc1, hc2, hc3)
+        action = np.empty((n, 6), dtype=np.float32)
+        controller_step(obs, self._state, self._kernel_params, action)
         self._steps += 1
-
-        action = np.empty((obs.shape[0], 6), dtype=np.float32)
-        for i in range(3):
-            action[:, i] = applied[i] / tau_max
-        for i, m in enumerate((m1, m2, m3)):
-            action[:, 3 + i] = m / cfg.max_dipole
-        np.clip(action, -1.0, 1.0, out=action)
-        return action
+        return action if batched else action[0]
 
 
 class FullStateBaseline(PaperBaseline):

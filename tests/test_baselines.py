@@ -3,7 +3,13 @@
 Closed-loop runs are short (about one orbit); the long runs are in
 ``sat-attitude reproduce-paper`` (docs/baselines.md)."""
 
+import json
 import math
+import os
+import pickle
+import subprocess
+import sys
+import textwrap
 
 import numpy as np
 import pytest
@@ -278,3 +284,119 @@ def test_design_gains_baseline_on_another_satellite_with_inertia_error():
         # slow integral pole has acted (this satellite's C is small).
         assert not r.terminated
         assert max(r.max_abs_rad.values()) < 1e-2
+
+
+# The compiled controllers against the numpy implementation they replace.
+
+REFERENCE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "controller_reference.npz")
+OTHER = SatelliteConfig(inertia=(400.0, 380.0, 120.0), bias_momentum=8.0, orbit_period=5700.0,
+                        inclination_deg=97.0)
+
+
+def reference_policy(cls_name, kwargs):
+    """The controller of one case of ``tests/data/controller_reference.npz``
+    (``tests/data/record_controller_reference.py`` describes the cases)."""
+    cls = {"FullStateBaseline": FullStateBaseline, "PaperBaseline": PaperBaseline,
+           "SteadyStateYawBaseline": SteadyStateYawBaseline}[cls_name]
+    kw = {k: v for k, v in kwargs.items() if k not in ("other", "synthetic", "high_gains")}
+    names = ObservationLayout(full_state=True).names()
+    if kwargs.get("other"):
+        return cls(OTHER, design_gains(OTHER), observation_names=names, **kw)
+    if kwargs.get("high_gains"):
+        g = paper_gains()
+        return cls(None, g.replace(k_p2=100 * g.k_p2, k_p3=100 * g.k_p3), observation_names=names, **kw)
+    return cls(observation_names=names, **kw)
+
+
+def replay(policy, observations):
+    """Actions ``(steps, n, 6)`` and diagnostics ``{key: (steps, n)}`` of
+    ``policy`` fed ``observations`` ``(steps, n, obs_dim)``."""
+    policy.reset(num_envs=observations.shape[1])
+    actions, diags = [], {}
+    for obs in observations:
+        actions.append(policy.act(obs))
+        for key, value in policy.diagnostics().items():
+            diags.setdefault(key, []).append(value)
+    return np.stack(actions), {key: np.stack(v) for key, v in diags.items()}
+
+
+def reference_cases():
+    with np.load(REFERENCE) as data:
+        return list(json.loads(str(data["cases"])).items())
+
+
+@pytest.mark.parametrize("case", reference_cases(), ids=lambda c: c[0])
+def test_kernels_match_the_recorded_numpy_implementation(case):
+    # 500 steps of 3 satellites per case (closed loop on the paper scenario,
+    # or synthetic observations that drive every limit), recorded with the
+    # numpy implementation the kernels replaced.  Diagnostics agree to
+    # 1e-12 of their largest value (measured: bit for bit); the float32
+    # actions to one float32 step at 1 (measured: equal).
+    name, (cls_name, kwargs) = case
+    with np.load(REFERENCE) as data:
+        ref = {k.split("/", 1)[1]: data[k] for k in data.files if k.startswith(name + "/")}
+    actions, diags = replay(reference_policy(cls_name, kwargs), ref["observations"])
+    np.testing.assert_allclose(actions, ref["actions"], rtol=0, atol=6e-8)
+    assert set(diags) == {k[len("diag_"):] for k in ref if k.startswith("diag_")}
+    for key, value in diags.items():
+        expected = ref["diag_" + key]
+        np.testing.assert_allclose(value, expected, rtol=0, atol=1e-12 * np.abs(expected).max(), err_msg=key)
+    # One satellite at a time gives the batch's columns bit for bit.
+    single, _ = replay(reference_policy(cls_name, kwargs), ref["observations"][:50, 1:2])
+    np.testing.assert_array_equal(single[:, 0], actions[:50, 1])
+
+
+def test_kernels_run_as_python_without_jit():
+    # The same steps with NUMBA_DISABLE_JIT=1 (the kernels as plain Python)
+    # in a subprocess, against the compiled kernels here.
+    cases = dict(reference_cases())
+    names = ("stage1", "stage2", "stage3", "saturating_high_gains", "paper_derivative")
+    script = textwrap.dedent(f"""
+        import json, sys
+        import numpy as np
+        sys.path.insert(0, {os.path.dirname(os.path.abspath(__file__))!r})
+        from test_baselines import REFERENCE, reference_policy, replay
+        cases = json.loads({json.dumps(json.dumps(cases))})
+        out = {{}}
+        with np.load(REFERENCE) as data:
+            for name in {names!r}:
+                actions, diags = replay(reference_policy(*cases[name]), data[name + "/observations"][:30])
+                out[name] = [actions.tolist(), diags["yaw_estimate"].tolist()]
+        print(json.dumps(out))
+    """)
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    python = json.loads(done.stdout.strip().splitlines()[-1])
+    with np.load(REFERENCE) as data:
+        for name in names:
+            actions, diags = replay(reference_policy(*cases[name]), data[name + "/observations"][:30])
+            np.testing.assert_array_equal(np.array(python[name][0], dtype=np.float32), actions, err_msg=name)
+            np.testing.assert_array_equal(np.array(python[name][1]), diags["yaw_estimate"], err_msg=name)
+
+
+def test_controller_pickles_mid_run():
+    rng = np.random.default_rng(3)
+    seq = [np.r_[rng.normal(0, 1e-3, 2), 0.01, -0.01, 12.0, 1.0, 0.0, rng.normal(0, 1e-3)]
+           for _ in range(40)]
+    for cls in (PaperBaseline, FullStateBaseline, SteadyStateYawBaseline):
+        p = cls(observation_names=ObservationLayout(full_state=True).names())
+        for o in seq[:20]:
+            p.act(o)
+        q = pickle.loads(pickle.dumps(p))
+        for o in seq[20:]:
+            np.testing.assert_array_equal(p.act(o), q.act(o))
+        for key, value in p.diagnostics().items():
+            np.testing.assert_array_equal(value, q.diagnostics()[key])
+
+
+def test_kernel_coefficients_are_linear_coefficients():
+    from baselines.paper import linear_coefficients_at
+    from sat_attitude_env.linear import linear_coefficients
+    rng = np.random.default_rng(4)
+    for config in (CFG, OTHER, CFG.replace(gravity_gradient=False)):
+        params = PaperBaseline(config, design_gains(config))._kernel_params
+        for h1, h2, h3 in rng.normal([0.0, 0.0, 12.0], [0.5, 0.5, 3.0], (20, 3)):
+            k = linear_coefficients(config, wheel_momentum=(h1, h2, h3))
+            assert linear_coefficients_at(params, h2, h3) == (k["b1"], k["a2"], k["c2"], k["a3"], k["c3"])
