@@ -19,9 +19,10 @@ from baselines.gains import check_config, design_gains, paper_gains, raised_gain
 from baselines.observers import RateFilter, YawObserver, rate_filter_gain
 from baselines.paper import (FullStateBaseline, PaperBaseline, SteadyStateYawBaseline,
                              decoupling_torque)
-from baselines.reproduce import stage_policies
+from baselines.registry import stage_policies
 from sat_attitude_env.config import SatelliteConfig
-from sat_attitude_env.evaluation import evaluate, evaluate_many, markdown_table, summarize
+from sat_attitude_bench.report import markdown_table
+from sat_attitude_env.evaluation import evaluate, evaluate_many, summarize
 from sat_attitude_env.linear import linear_model
 from sat_attitude_env.observation import ObservationLayout
 from sat_attitude_env.policy import Policy
@@ -35,9 +36,11 @@ def linear_run(policy, x0, steps, config=CFG):
     nominal wheel momenta, noise- and disturbance-free, zero-order hold at
     the control period.  Coil dipoles act through the orbit-frame field.
     Returns states (steps+1, 6) and the policy's diagnostics per step."""
-    from sat_attitude_env.dynamics import params_from_config
-    from sat_attitude_env.field import field_orbit
+    from sat_attitude_env.field import dipole_field
 
+    assert config.magnetic_field == "dipole"
+    inclination = math.radians(config.inclination_deg)
+    strength = config.earth_magnetic_moment / config.orbit_radius**3
     lm = linear_model(config)
     dt = config.control_period
     big = np.zeros((9, 9))
@@ -45,7 +48,6 @@ def linear_run(policy, x0, steps, config=CFG):
     big[:6, 6:] = np.eye(6)[:, 3:6] * 0 + lm.b_torque
     phi = expm(big * dt)
     f, g = phi[:6, :6], phi[:6, 6:]
-    p = params_from_config(config)
     h = np.array(config.nominal_wheel_momentum)
     x = np.array(x0, dtype=float)
     xs, diags = [x.copy()], []
@@ -58,7 +60,8 @@ def linear_run(policy, x0, steps, config=CFG):
         diags.append({key: float(v[0]) for key, v in policy.diagnostics().items()})
         hdot = a[:3].astype(float) * config.max_wheel_torque
         m = a[3:].astype(float) * config.max_dipole
-        b = np.array(field_orbit(t, math.cos(u), math.sin(u), p))
+        b = np.array(dipole_field(strength, math.sin(inclination), math.cos(inclination),
+                                  math.cos(u), math.sin(u)))
         torque = np.cross(m, b) - hdot
         x = f @ x + g @ torque
         xs.append(x.copy())
