@@ -104,6 +104,6 @@ def register(sub) -> None:
 
 
 def main(argv=None) -> int:
-    from sat_attitude_env.cli import main as cli_main
+    from sat_attitude_bench.cli import main as cli_main
 
     return cli_main(argv)

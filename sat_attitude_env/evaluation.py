@@ -1,48 +1,65 @@
-"""The evaluation harness: any :class:`~sat_attitude_env.policy.Policy` on a named
-scenario over several seeds, metrics computed from ``info`` (the truth).
+"""The evaluator: any :class:`~sat_attitude_env.policy.Policy` on a named
+scenario (:mod:`sat_attitude_env.scenarios`) over several seeds, metrics
+computed from ``info`` (the truth).
 
-One satellite per seed runs in one native vectorised environment (seed
-``s`` gives sub-environment ``i`` the seed ``seeds[i]``).  Several policies
-can share one simulation (:func:`evaluate_many`): each gets its own slice
-of the batch, with the same seeds, so they face the same initial states,
-noise draws and disturbances.
+One satellite per seed runs in one native vectorised environment.  Several
+policies can share one simulation (:func:`evaluate_many`): each gets its own
+slice of the batch, with the same seeds, so they face the same initial
+states, noise draws and disturbances.
 
 Metrics per episode (see :data:`METRICS`).  Angles are taken after the
 *transient window* (default: the first orbit, ``transient_orbits=1``), which
 covers the loops' settling (slowest attitude pole ~1e-3 rad/s, integral
-poles ~5e-4 rad/s) and the first momentum-removal time constant.  Efforts
-and the return cover the whole episode.
+poles ~5e-4 rad/s) and the first momentum-removal time constant; an episode
+must be longer than that window.  Efforts and the return cover the steps
+flown.  A terminated episode never scores better than it flew: from its
+termination to the end of the window every angle counts as
+``attitude_limit``.
 """
 
 from __future__ import annotations
 
-import json
-import sys
 import math
-import time
+import sys
 from dataclasses import dataclass, field
 from typing import Optional, Sequence
 
 import numpy as np
+from tqdm import tqdm
 
 from . import ENV_ID, FULL_STATE_ENV_ID
-from .scenarios import make_env
+from .config import SatelliteConfig
+from .scenarios import get_scenario, make_env
+from .validation import check_window
 
-__all__ = ["METRICS", "EpisodeResult", "evaluate", "evaluate_many", "summarize", "markdown_table",
-           "to_json"]
+__all__ = ["METRICS", "YAW_SETTLE_THRESHOLD_RAD", "EpisodeResult", "check_policy_config", "evaluate",
+           "evaluate_many", "summarize"]
+
+_AXES = ("yaw", "roll", "pitch")
+
+#: The yaw-estimate error below which an estimate counts as settled
+#: (0.1 deg, the accuracy the paper reports for its observer).
+YAW_SETTLE_THRESHOLD_RAD = math.radians(0.1)
 
 #: Per-episode metric keys and their meaning (units).
 METRICS = {
-    "max_abs_rad": "max |yaw|, |roll|, |pitch| after the transient window, rad",
-    "rms_rad": "RMS yaw, roll, pitch after the transient window, rad",
+    "max_abs_rad": "max |yaw|, |roll|, |pitch| after the transient window, rad "
+                   "(attitude_limit from a termination to the end of the window)",
+    "rms_rad": "RMS yaw, roll, pitch after the transient window, rad (same rule)",
     "yaw_estimate_rms_deg": "RMS of (policy's yaw_estimate - true yaw) after the transient, deg "
                             "(None if the policy reports none)",
-    "wheel_effort": "sum over wheels of integral |h_dot| dt over the episode, N m s",
-    "coil_effort": "sum over coils of integral |m| dt over the episode, A m^2 s",
+    "yaw_estimate_skill": "1 - RMS(yaw estimate error) / RMS(true yaw) after the transient: "
+                          "1 is a perfect estimate, 0 is no better than an estimate of constant zero",
+    "yaw_estimate_settle_time_s": "time from the start until the yaw-estimate error falls below 0.1 deg "
+                                  "and stays there to the end, s (None if it never does or the episode "
+                                  "terminated)",
+    "wheel_effort": "sum over wheels of integral |h_dot| dt over the steps flown, N m s",
+    "coil_effort": "sum over coils of integral |m| dt over the steps flown, A m^2 s",
     "peak_wheel_excursion": "max over time of |h_i - nominal_i| per wheel, N m s",
     "return": "sum of rewards",
     "terminated": "the episode ended by termination (attitude limit / non-finite state)",
-    "steps": "control steps run",
+    "terminated_at_s": "time of the termination, s (None if none)",
+    "steps": "control steps flown",
 }
 
 
@@ -50,72 +67,95 @@ METRICS = {
 class EpisodeResult:
     """One episode's metrics (see :data:`METRICS`)."""
 
-    policy: str
+    controller: str
     scenario: str
     seed: int
     orbits: float
     max_abs_rad: dict
     rms_rad: dict
     yaw_estimate_rms_deg: Optional[float]
+    yaw_estimate_skill: Optional[float]
+    yaw_estimate_settle_time_s: Optional[float]
     wheel_effort: float
     coil_effort: float
     peak_wheel_excursion: list
     ret: float
     terminated: bool
+    terminated_at_s: Optional[float]
     steps: int
     trace: Optional[dict] = field(default=None, repr=False)
 
     def as_dict(self) -> dict:
-        d = {k: getattr(self, k) for k in ("policy", "scenario", "seed", "orbits", "max_abs_rad",
-                                           "rms_rad", "yaw_estimate_rms_deg", "wheel_effort",
-                                           "coil_effort", "peak_wheel_excursion")}
-        d["return"] = self.ret
-        d["terminated"] = self.terminated
-        d["steps"] = self.steps
+        """The metrics as JSON-ready values (no trace; ``ret`` as ``return``)."""
+        d = {k: getattr(self, k) for k in ("controller", "scenario", "seed", "orbits", "max_abs_rad",
+                                           "rms_rad", "yaw_estimate_rms_deg", "yaw_estimate_skill",
+                                           "yaw_estimate_settle_time_s", "wheel_effort", "coil_effort",
+                                           "peak_wheel_excursion")}
+        d.update({"return": self.ret, "terminated": self.terminated,
+                  "terminated_at_s": self.terminated_at_s, "steps": self.steps})
         return d
+
+
+def check_policy_config(policy, config: SatelliteConfig) -> None:
+    """``ValueError`` if ``policy`` was built for a satellite whose control
+    period or orbit period differs from the simulated ``config``'s: its
+    onboard timing (filters, observer, orbit-phase models) would be wrong.
+    Policies without a nominal ``config`` attribute are not checked."""
+    nominal = getattr(policy, "config", None)
+    if nominal is None:
+        return
+    for name in ("control_period", "orbit_period"):
+        ours, theirs = getattr(nominal, name), getattr(config, name)
+        if not math.isclose(ours, theirs, rel_tol=1e-9):
+            raise ValueError(
+                f"policy {policy.name!r} was built for {name}={ours:g} s but the environment simulates "
+                f"{name}={theirs:g} s; build it from the scenario's nominal config "
+                "(baselines.make_controller(name, get_scenario(scenario).nominal))")
 
 
 def _wants_full_state(policy) -> bool:
     return getattr(policy, "env_id", ENV_ID) == FULL_STATE_ENV_ID
 
 
-def evaluate(policy, scenario_name: str = "paper", seeds: Sequence[int] = (0, 1, 2, 3, 4),
+def evaluate(policy, scenario_name="paper", seeds: Sequence[int] = (0, 1, 2, 3, 4),
              orbits: Optional[float] = None, **kwargs) -> list:
-    """Run ``policy`` on ``scenario_name`` for each seed (one satellite per
-    seed, one batch); returns a list of :class:`EpisodeResult`.
-
-    ``orbits`` overrides the scenario's episode length.  The environment is
-    the full-state one when ``policy.env_id`` says so (stage 1).  Other
-    keyword arguments as for :func:`evaluate_many`.
-    """
+    """Run ``policy`` on a scenario for each seed (one satellite per seed, one
+    batch); returns a list of :class:`EpisodeResult`.  Keyword arguments as
+    for :func:`evaluate_many`."""
     return evaluate_many([policy], scenario_name, seeds, orbits, **kwargs)[0]
 
 
-def evaluate_many(policies: Sequence, scenario_name: str = "paper",
-                  seeds: Sequence[int] = (0, 1, 2, 3, 4), orbits: Optional[float] = None, *,
-                  transient_orbits: float = 1.0, full_state: Optional[bool] = None,
-                  record_every: int = 0, record_orbits: Optional[float] = None,
-                  overrides: Optional[dict] = None, progress: bool = False) -> list:
+def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int] = (0, 1, 2, 3, 4),
+                  orbits: Optional[float] = None, *, transient_orbits: float = 1.0,
+                  full_state: Optional[bool] = None, record_every: int = 0,
+                  record_orbits: Optional[float] = None, overrides: Optional[dict] = None,
+                  progress: bool = False) -> list:
     """Run several policies side by side in one batched simulation.
 
     Args:
         policies: objects with the :class:`~sat_attitude_env.policy.Policy`
             interface; policy ``k`` drives sub-environments
-            ``k * len(seeds) ... (k + 1) * len(seeds) - 1``.
-        scenario_name: a key of :data:`SCENARIOS`.
-        seeds: one episode per seed.
+            ``k * len(seeds) ... (k + 1) * len(seeds) - 1``.  A policy with a
+            nominal ``config`` must match the simulated control and orbit
+            periods (:func:`check_policy_config`); one with
+            ``observation_names`` gets those observation columns.
+        scenario_name: a registered scenario name or a
+            :class:`~sat_attitude_env.scenarios.Scenario`.
+        seeds: one episode per evaluation seed (the scenario maps them to
+            environment seeds).
         orbits: episode length in orbits (default: the scenario's).
         transient_orbits: angles and the yaw-estimate error are scored only
-            after this many orbits.
+            after this many orbits; the episode must be longer.
         full_state: use ``EarthPointingFullState-v0`` (default: when any
             policy asks for it via ``env_id``).  Policies that do not read
             ``yaw_measured`` are unaffected by it.
         record_every: if > 0, keep a trace of the first seed of each policy
             every this many steps (time, attitude, yaw estimate, wheel
-            momentum, dipole) in ``EpisodeResult.trace``.
+            momentum, dipole) in ``EpisodeResult.trace``, up to its episode's
+            end.
         record_orbits: stop recording after this many orbits (default: all).
         overrides: SatelliteConfig fields replacing the scenario's.
-        progress: print a line per simulated orbit.
+        progress: a progress bar on stderr.
 
     Returns: one list of :class:`EpisodeResult` per policy, in seed order.
     """
@@ -123,30 +163,35 @@ def evaluate_many(policies: Sequence, scenario_name: str = "paper",
     seeds = [int(s) for s in seeds]
     if not policies or not seeds:
         raise ValueError("need at least one policy and one seed")
+    if isinstance(transient_orbits, bool) or not isinstance(transient_orbits, (int, float)) \
+            or not math.isfinite(transient_orbits) or transient_orbits < 0:
+        raise ValueError(f"transient_orbits={transient_orbits!r}: must be a finite number >= 0")
+    sc = get_scenario(scenario_name)
     if full_state is None:
         full_state = any(_wants_full_state(p) for p in policies)
-    env = make_env(scenario_name, len(policies) * len(seeds), orbits, full_state, **(overrides or {}))
-    cfg = env.unwrapped.config if hasattr(env, "unwrapped") else env.config
-    env_names = tuple(env.unwrapped.observation_names)
-    for p in policies:
-        names = getattr(p, "observation_names", None)
-        if names is not None and tuple(names) != env_names and not set(names) <= set(env_names):
-            raise ValueError(f"policy {p.name!r} expects observations {names}, env gives {env_names}")
-    k, s = len(policies), len(seeds)
-    n = k * s
+    cfg = sc.config(orbits, **(overrides or {}))
     dt = cfg.control_period
     steps = cfg.episode_steps
     transient = transient_orbits * cfg.orbit_period
-    nominal = np.array(cfg.nominal_wheel_momentum)
-    slices = [slice(i * s, (i + 1) * s) for i in range(k)]
+    check_window(steps * dt, transient)
+    for p in policies:
+        check_policy_config(p, cfg)
+    k, s = len(policies), len(seeds)
+    n = k * s
+    env = make_env(sc, n, orbits, full_state, **(overrides or {}))
+    env_names = tuple(env.unwrapped.observation_names)
     # Policies that read observations by name get them reordered to their layout.
     columns = []
     for p in policies:
         names = getattr(p, "observation_names", None)
-        columns = columns + [None if names is None or tuple(names) == env_names
-                             else [env_names.index(x) for x in names]]
+        if names is not None and not set(names) <= set(env_names):
+            raise ValueError(f"policy {p.name!r} expects observations {tuple(names)}, env gives {env_names}")
+        columns.append(None if names is None or tuple(names) == env_names
+                       else [env_names.index(x) for x in names])
+    nominal = np.array(cfg.nominal_wheel_momentum)
+    slices = [slice(i * s, (i + 1) * s) for i in range(k)]
 
-    obs, info = env.reset(seed=seeds * k)
+    obs, info = env.reset(seed=sc.env_seeds(seeds) * k, options=dict(sc.reset_options) or None)
     for p in policies:
         p.reset(seed=seeds[0], num_envs=s)
     active = np.ones(n, dtype=bool)
@@ -156,7 +201,12 @@ def evaluate_many(policies: Sequence, scenario_name: str = "paper",
     sum_sq = np.zeros((n, 3))
     count = np.zeros(n)
     yaw_err_sq = np.zeros(n)
+    yaw_true_sq = np.zeros(n)
     has_yaw = np.zeros(k, dtype=bool)
+    # Yaw-estimate settling: the elapsed time of the first sample after the
+    # last one whose error was at or above the threshold.
+    settled_from = np.zeros(n)
+    last_bad = np.zeros(n, dtype=bool)
     wheel = np.zeros(n)
     coil = np.zeros(n)
     excursion = np.zeros((n, 3))
@@ -165,39 +215,44 @@ def evaluate_many(policies: Sequence, scenario_name: str = "paper",
     traces = [dict(time=[], attitude=[], yaw_estimate=[], wheel_momentum=[], dipole=[])
               for _ in policies] if record_every else None
     action = np.zeros((n, 6), dtype=np.float32)
-    start = time.perf_counter()
-    per_orbit = max(1, int(cfg.orbit_period / dt))
+    bar = tqdm(total=steps, disable=not progress, file=sys.stderr, unit="step", unit_scale=True,
+               desc=f"{sc.name} ({k} controllers x {s} seeds)", leave=False)
     for step in range(steps):
         # A trace stops with its episode (the simulator autoresets after it).
-        record = ([traces is not None and step % record_every == 0 and step < rec_until
-                   and bool(active[sl.start]) for sl in slices] if traces is not None else None)
-        truth_time = info["time"]
-        scored = active & (truth_time > transient)
+        record = ([step % record_every == 0 and step < rec_until and bool(active[sl.start]) for sl in slices]
+                  if traces is not None else None)
+        # The observation and info here are at elapsed time step * dt.
+        scored = active & (step * dt > transient)
         yaw_true = info["attitude"][:, 0]
         for i, (p, sl) in enumerate(zip(policies, slices)):
             o = obs[sl] if columns[i] is None else obs[sl][:, columns[i]]
             action[sl] = p.act(o)
-            est = p.diagnostics().get("yaw_estimate") if hasattr(p, "diagnostics") else None
+            est = p.diagnostics().get("yaw_estimate")
             if est is not None:
                 has_yaw[i] = True
                 err = np.asarray(est, dtype=float) - yaw_true[sl]
                 yaw_err_sq[sl] += np.where(scored[sl], err * err, 0.0)
+                yaw_true_sq[sl] += np.where(scored[sl], yaw_true[sl] ** 2, 0.0)
+                bad = np.abs(err) >= YAW_SETTLE_THRESHOLD_RAD
+                live = active[sl]
+                settled_from[sl] = np.where(live & bad, (step + 1) * dt, settled_from[sl])
+                last_bad[sl] = np.where(live, bad, last_bad[sl])
             if record is not None and record[i]:
                 j = sl.start
-                traces[i]["time"].append(float(truth_time[j]))
+                traces[i]["time"].append(float(info["time"][j]))
                 traces[i]["attitude"].append(info["attitude"][j].copy())
                 traces[i]["yaw_estimate"].append(np.nan if est is None else float(est[0]))
                 traces[i]["wheel_momentum"].append(info["wheel_momentum"][j].copy())
         obs, reward, term, trunc, info = env.step(action)
         att = np.abs(info["attitude"])
-        scored = (active & (info["time"] > transient))[:, None]
+        scored = (active & ((step + 1) * dt > transient))[:, None]
         np.maximum(max_abs, np.where(scored, att, 0.0), out=max_abs)
         sum_sq += np.where(scored, att * att, 0.0)
         count += scored[:, 0]
-        a = active[:, None]
         wheel += np.where(active, np.abs(info["wheel_torque"]).sum(1) * dt, 0.0)
         coil += np.where(active, np.abs(info["dipole"]).sum(1) * dt, 0.0)
-        np.maximum(excursion, np.where(a, np.abs(info["wheel_momentum"] - nominal), 0.0), out=excursion)
+        np.maximum(excursion, np.where(active[:, None], np.abs(info["wheel_momentum"] - nominal), 0.0),
+                   out=excursion)
         ret += np.where(active, reward, 0.0)
         n_steps += active
         if record is not None:
@@ -206,12 +261,20 @@ def evaluate_many(policies: Sequence, scenario_name: str = "paper",
                     traces[i]["dipole"].append(info["dipole"][sl.start].copy())
         terminated |= active & term
         active &= ~(term | trunc)
-        if progress and (step + 1) % per_orbit == 0:
-            print(f"  orbit {(step + 1) // per_orbit}: {time.perf_counter() - start:.0f} s wall,"
-                  f" {int(active.sum())} running", file=sys.stderr, flush=True)
+        bar.update()
         if not active.any():
             break
+    bar.close()
     env.close()
+
+    # A terminated episode scores attitude_limit on every axis from its
+    # termination to the end of the window (steps n_steps+1 .. steps).
+    first_scored = math.floor(transient / dt) + 1
+    missing = np.where(terminated, steps - np.maximum(n_steps, first_scored - 1), 0).clip(0)
+    limit = cfg.attitude_limit
+    sum_sq += (missing * limit * limit)[:, None]
+    count += missing
+    np.maximum(max_abs, np.where((missing > 0)[:, None], limit, 0.0), out=max_abs)
 
     results = []
     for i, (p, sl) in enumerate(zip(policies, slices)):
@@ -222,64 +285,62 @@ def evaluate_many(policies: Sequence, scenario_name: str = "paper",
             trace = None
             if traces is not None and j == sl.start:
                 trace = {key: np.array(v) for key, v in traces[i].items()}
+            yaw_rms = skill = settle = None
+            if has_yaw[i]:
+                yaw_rms = math.sqrt(yaw_err_sq[j] / c)
+                true_rms = math.sqrt(yaw_true_sq[j] / c)
+                skill = 1.0 - yaw_rms / true_rms if true_rms > 0 else None
+                if not terminated[j] and not last_bad[j]:
+                    settle = float(settled_from[j])
             rows.append(EpisodeResult(
-                policy=p.name, scenario=scenario_name, seed=seed, orbits=steps * dt / cfg.orbit_period,
-                max_abs_rad=dict(zip(("yaw", "roll", "pitch"), map(float, max_abs[j]))),
-                rms_rad=dict(zip(("yaw", "roll", "pitch"), map(float, rms))),
-                yaw_estimate_rms_deg=(float(np.degrees(math.sqrt(yaw_err_sq[j] / c)))
-                                      if has_yaw[i] else None),
+                controller=p.name, scenario=sc.name, seed=seed, orbits=steps * dt / cfg.orbit_period,
+                max_abs_rad=dict(zip(_AXES, map(float, max_abs[j]))),
+                rms_rad=dict(zip(_AXES, map(float, rms))),
+                yaw_estimate_rms_deg=None if yaw_rms is None else math.degrees(yaw_rms),
+                yaw_estimate_skill=skill, yaw_estimate_settle_time_s=settle,
                 wheel_effort=float(wheel[j]), coil_effort=float(coil[j]),
                 peak_wheel_excursion=[float(x) for x in excursion[j]], ret=float(ret[j]),
-                terminated=bool(terminated[j]), steps=int(n_steps[j]), trace=trace,
+                terminated=bool(terminated[j]),
+                terminated_at_s=float(n_steps[j] * dt) if terminated[j] else None,
+                steps=int(n_steps[j]), trace=trace,
             ))
         results.append(rows)
     return results
 
 
-def summarize(rows: Sequence[EpisodeResult]) -> dict:
-    """Means over episodes (``terminated``: a count)."""
+def _mean_std(values):
+    values = [v for v in values if v is not None]
+    if not values:
+        return None, None
+    return float(np.mean(values)), float(np.std(values))
+
+
+def summarize(rows: Sequence[EpisodeResult], **extra) -> dict:
+    """One JSON row for the episodes of one controller on one scenario:
+    the mean over seeds of each metric with a ``*_std`` companion (the
+    standard deviation over seeds), ``terminated`` (a count),
+    ``worst_axis_max_rad`` (the mean over seeds of the largest per-axis
+    max), ``peak_wheel_excursion`` (the max), ``yaw_estimate_settled``
+    (how many episodes' yaw estimates settled; the settle time is the mean
+    over those), plus the ``extra`` keys."""
     rows = list(rows)
-    mean = lambda xs: float(np.mean(xs))  # noqa: E731
-    yaw_est = [r.yaw_estimate_rms_deg for r in rows if r.yaw_estimate_rms_deg is not None]
-    return {
-        "policy": rows[0].policy, "scenario": rows[0].scenario, "seeds": len(rows),
-        "orbits": rows[0].orbits,
-        "max_abs_rad": {a: mean([r.max_abs_rad[a] for r in rows]) for a in ("yaw", "roll", "pitch")},
-        "rms_rad": {a: mean([r.rms_rad[a] for r in rows]) for a in ("yaw", "roll", "pitch")},
-        "yaw_estimate_rms_deg": mean(yaw_est) if yaw_est else None,
-        "wheel_effort": mean([r.wheel_effort for r in rows]),
-        "coil_effort": mean([r.coil_effort for r in rows]),
-        "peak_wheel_excursion": max(max(r.peak_wheel_excursion) for r in rows),
-        "return": mean([r.ret for r in rows]),
-        "terminated": int(sum(r.terminated for r in rows)),
-    }
-
-
-def _e(x):
-    return "-" if x is None else f"{x:.3g}"
-
-
-def markdown_table(summaries: Sequence[dict]) -> str:
-    """One row per summary (means over seeds)."""
-    head = ("| policy | scenario | seeds | orbits | max yaw | max roll | max pitch | rms yaw | rms roll "
-            "| rms pitch | yaw est. rms (deg) | wheel effort (N m s) | coil effort (A m² s) "
-            "| peak wheel dh (N m s) | return | terminated |")
-    lines = [head, "|" + "---|" * (head.count("|") - 1)]
-    for s in summaries:
-        m, r = s["max_abs_rad"], s["rms_rad"]
-        lines.append(
-            f"| {s['policy']} | {s['scenario']} | {s['seeds']} | {s['orbits']:.2f} | {_e(m['yaw'])} "
-            f"| {_e(m['roll'])} | {_e(m['pitch'])} | {_e(r['yaw'])} | {_e(r['roll'])} | {_e(r['pitch'])} "
-            f"| {_e(s['yaw_estimate_rms_deg'])} | {_e(s['wheel_effort'])} | {_e(s['coil_effort'])} "
-            f"| {_e(s['peak_wheel_excursion'])} | {s['return']:.1f} | {s['terminated']} |")
-    lines.append("")
-    lines.append("Angles in rad (means over seeds of per-episode max and RMS after the transient window).")
-    return "\n".join(lines)
-
-
-def to_json(obj, path=None) -> str:
-    text = json.dumps(obj, indent=2)
-    if path:
-        with open(path, "w") as f:
-            f.write(text + "\n")
-    return text
+    if not rows:
+        raise ValueError("summarize needs at least one episode")
+    out = {"controller": rows[0].controller, "scenario": rows[0].scenario, "seeds": len(rows),
+           "orbits": rows[0].orbits}
+    for key in ("max_abs_rad", "rms_rad"):
+        out[key], out[key + "_std"] = {}, {}
+        for axis in _AXES:
+            out[key][axis], out[key + "_std"][axis] = _mean_std([getattr(r, key)[axis] for r in rows])
+    for key, attr in (("yaw_estimate_rms_deg",) * 2, ("yaw_estimate_skill",) * 2,
+                      ("yaw_estimate_settle_time_s",) * 2, ("wheel_effort",) * 2, ("coil_effort",) * 2,
+                      ("return", "ret")):
+        out[key], out[key + "_std"] = _mean_std([getattr(r, attr) for r in rows])
+    has_estimate = rows[0].yaw_estimate_rms_deg is not None
+    out["yaw_estimate_settled"] = (sum(r.yaw_estimate_settle_time_s is not None for r in rows)
+                                   if has_estimate else None)
+    out["terminated"] = int(sum(r.terminated for r in rows))
+    out["worst_axis_max_rad"] = float(np.mean([max(r.max_abs_rad.values()) for r in rows]))
+    out["peak_wheel_excursion"] = max(max(r.peak_wheel_excursion) for r in rows)
+    out.update(extra)
+    return out

@@ -10,8 +10,11 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-from concurrent.futures import ProcessPoolExecutor
+import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Callable, Optional, Sequence
+
+from tqdm import tqdm
 
 __all__ = ["run_grid"]
 
@@ -29,7 +32,8 @@ def _one_thread(fn, job):
 
 
 def run_grid(fn: Callable, jobs: Sequence, workers: Optional[int] = None,
-             ray_address: Optional[str] = None, ray_init_kwargs: Optional[dict] = None) -> list:
+             ray_address: Optional[str] = None, ray_init_kwargs: Optional[dict] = None,
+             progress: Optional[bool] = False, desc: str = "jobs") -> list:
     """``[fn(job) for job in jobs]``, in order, computed in parallel.
 
     Args:
@@ -42,8 +46,20 @@ def run_grid(fn: Callable, jobs: Sequence, workers: Optional[int] = None,
             to start a local Ray instance).  A Ray session already
             initialised in this process is reused.
         ray_init_kwargs: extra ``ray.init`` arguments (e.g. ``num_cpus``).
+        progress: a bar of finished jobs on stderr (``None``: only when
+            stderr is a terminal).
+        desc: the bar's label.
     """
     jobs = list(jobs)
+    bar = tqdm(total=len(jobs), desc=desc, unit="job", file=sys.stderr,
+               disable=None if progress is None else not progress)
+    try:
+        return _run(fn, jobs, workers, ray_address, ray_init_kwargs, bar)
+    finally:
+        bar.close()
+
+
+def _run(fn, jobs, workers, ray_address, ray_init_kwargs, bar) -> list:
     if ray_address is not None:
         try:
             import ray
@@ -54,9 +70,21 @@ def run_grid(fn: Callable, jobs: Sequence, workers: Optional[int] = None,
             ray.init(address=address, include_dashboard=False, log_to_driver=False,
                      **(ray_init_kwargs or {}))
         task = ray.remote(num_cpus=1)(_one_thread)
-        return ray.get([task.remote(fn, job) for job in jobs])
+        refs = [task.remote(fn, job) for job in jobs]
+        pending = list(refs)
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            bar.update(len(done))
+        return ray.get(refs)
     workers = min(len(jobs), os.cpu_count() or 1) if workers is None else int(workers)
     if workers <= 1 or len(jobs) <= 1:
-        return [fn(job) for job in jobs]
+        results = []
+        for job in jobs:
+            results.append(fn(job))
+            bar.update()
+        return results
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        return list(pool.map(_one_thread, [fn] * len(jobs), jobs))
+        futures = [pool.submit(_one_thread, fn, job) for job in jobs]
+        for _ in as_completed(futures):
+            bar.update()
+        return [f.result() for f in futures]

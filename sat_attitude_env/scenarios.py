@@ -1,61 +1,165 @@
-"""Named evaluation scenarios: the SatelliteConfig fields of each and the
-vectorised environment that runs it."""
+"""Named evaluation scenarios: a registry of frozen :class:`Scenario`
+records.
+
+A scenario says what is simulated (``SatelliteConfig`` fields, reset
+options, how evaluation seeds map to environment seeds) and what the
+controller is told: ``nominal``, the satellite a controller for this
+scenario is designed for.  The two differ on purpose in ``robust`` and
+``generalization`` (the truth is randomised, the controller keeps the
+paper's model); in ``other_satellite`` the nominal is that satellite, so a
+controller built from it flies at the right orbit rate.  The evaluator
+checks a controller's ``config`` against the simulated control and orbit
+periods (:func:`sat_attitude_env.evaluation.check_policy_config`).
+
+Adding a scenario is one :func:`register_scenario` call.
+"""
 
 from __future__ import annotations
 
 import math
-from typing import Optional
+import types
+from dataclasses import dataclass, field
+from typing import Mapping, Optional
 
 import gymnasium as gym
 
 from . import ENV_ID, FULL_STATE_ENV_ID
 from .config import ONE_DAY, DomainRandomization, SatelliteConfig
+from .task import validate_options
+from .validation import check_choice, check_finite_positive
 
-__all__ = ["SCENARIOS", "ONE_DAY_ORBITS", "scenario", "make_env"]
+__all__ = ["Scenario", "SCENARIOS", "ONE_DAY_ORBITS", "GENERALIZATION_SEED_OFFSET", "register_scenario",
+           "get_scenario", "scenario", "make_env"]
 
 #: One day in paper-orbit periods (12.42).
 ONE_DAY_ORBITS = ONE_DAY / SatelliteConfig().orbit_period
 
-#: Named scenarios: SatelliteConfig fields (``episode_orbits`` is the default
-#: length, overridden by ``orbits``).
-SCENARIOS = {
-    "paper": dict(description="the paper's satellite, disturbances and earth-sensor noise; one day",
-                  fields=dict(episode_orbits=ONE_DAY_ORBITS)),
-    "robust": dict(description="DomainRandomization.robustness_scenario(): inertia +-10 %, "
-                               "disturbance x3, sensor noise x2; one day",
-                   fields=dict(episode_orbits=ONE_DAY_ORBITS,
-                               randomization=DomainRandomization.robustness_scenario())),
-    "noiseless": dict(description="paper satellite and disturbances, no sensor noise; one day",
-                      fields=dict(episode_orbits=ONE_DAY_ORBITS, earth_sensor_sigma=0.0)),
-    "quiet": dict(description="paper satellite, no disturbance, no sensor noise; one day",
-                  fields=dict(episode_orbits=ONE_DAY_ORBITS, earth_sensor_sigma=0.0,
-                              disturbance=False)),
-    "other_satellite": dict(description="a different satellite: inertia (400, 380, 120) kg m^2, "
-                                        "bias 8 N m s, 5700 s polar orbit (97 deg); one day",
-                            fields=dict(episode_orbits=ONE_DAY / 5700.0, inertia=(400.0, 380.0, 120.0),
-                                        bias_momentum=8.0, orbit_period=5700.0,
-                                        inclination_deg=97.0)),
-}
+#: Evaluation seed ``s`` of the ``generalization`` scenario runs environment
+#: seed ``s + GENERALIZATION_SEED_OFFSET``.  Training uses seeds from its
+#: ``--seed`` up to ``--seed + n_envs`` and its periodic evaluation
+#: ``--eval-seed`` (10 000) onwards; 50 000 keeps clear of both for any
+#: budget this project trains with.
+GENERALIZATION_SEED_OFFSET = 50_000
 
-def scenario(name: str, orbits: Optional[float] = None, full_state: bool = False, **overrides) -> tuple:
-    """``(env_id, config_fields)`` for scenario ``name`` (one of
-    :data:`SCENARIOS`): ``gymnasium.make_vec(env_id, num_envs=n,
+
+def _frozen(mapping: Optional[Mapping]) -> Mapping:
+    return types.MappingProxyType(dict(mapping or {}))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One evaluation scenario.
+
+    Attributes:
+        name: registry key.
+        description: one line for tables.
+        fields: ``SatelliteConfig`` fields of the simulated satellite
+            (``episode_orbits`` is the default episode length).
+        nominal: the ``SatelliteConfig`` a controller for this scenario is
+            built from (its model of the satellite).
+        reset_options: ``reset(options=...)`` of every episode (e.g. an exact
+            initial attitude), or empty.
+        seed_offset: evaluation seed ``s`` runs environment seed
+            ``s + seed_offset``.
+        yaw_settling: report the time for a yaw estimate to settle (the
+            scenarios where yaw is observable).
+    """
+
+    name: str
+    description: str
+    fields: Mapping = field(default_factory=dict)
+    nominal: SatelliteConfig = field(default_factory=SatelliteConfig)
+    reset_options: Mapping = field(default_factory=dict)
+    seed_offset: int = 0
+    yaw_settling: bool = False
+
+    def __post_init__(self):
+        object.__setattr__(self, "fields", _frozen(self.fields))
+        object.__setattr__(self, "reset_options", _frozen(self.reset_options))
+        if not isinstance(self.nominal, SatelliteConfig):
+            raise ValueError(f"scenario {self.name!r}: nominal must be a SatelliteConfig, "
+                             f"got {type(self.nominal).__name__}")
+        if isinstance(self.seed_offset, bool) or not isinstance(self.seed_offset, int) or self.seed_offset < 0:
+            raise ValueError(f"scenario {self.name!r}: seed_offset={self.seed_offset!r} must be an int >= 0")
+        validate_options(dict(self.reset_options), self.config())
+
+    def env_fields(self, orbits: Optional[float] = None, **overrides) -> dict:
+        """The ``gymnasium.make`` keywords: the scenario's fields, the episode
+        length ``orbits`` if given, then ``overrides``; validated."""
+        fields = dict(self.fields)
+        if orbits is not None:
+            fields["episode_orbits"] = check_finite_positive("orbits", orbits)
+        fields.update(overrides)
+        SatelliteConfig.from_kwargs(**fields)
+        return fields
+
+    def config(self, orbits: Optional[float] = None, **overrides) -> SatelliteConfig:
+        """The simulated ``SatelliteConfig``."""
+        return SatelliteConfig.from_kwargs(**self.env_fields(orbits, **overrides))
+
+    def env_seeds(self, seeds) -> list:
+        """Environment seeds of evaluation ``seeds``."""
+        return [int(s) + self.seed_offset for s in seeds]
+
+
+#: The registry: name -> :class:`Scenario`.
+SCENARIOS: dict = {}
+
+
+def register_scenario(scenario: Scenario) -> Scenario:
+    """Add ``scenario`` to :data:`SCENARIOS` (``ValueError`` if the name is
+    taken)."""
+    if scenario.name in SCENARIOS:
+        raise ValueError(f"scenario {scenario.name!r} is already registered")
+    SCENARIOS[scenario.name] = scenario
+    return scenario
+
+
+def get_scenario(name) -> Scenario:
+    """The registered scenario ``name`` (a :class:`Scenario` passes through)."""
+    if isinstance(name, Scenario):
+        return name
+    check_choice("scenario", name, SCENARIOS)
+    return SCENARIOS[name]
+
+
+_OTHER = dict(inertia=(400.0, 380.0, 120.0), bias_momentum=8.0, orbit_period=5700.0, inclination_deg=97.0)
+
+register_scenario(Scenario(
+    "paper", "the paper's satellite, disturbances and earth-sensor noise; one day",
+    dict(episode_orbits=ONE_DAY_ORBITS)))
+register_scenario(Scenario(
+    "robust", "DomainRandomization.robustness_scenario(): inertia +-10 %, disturbance x3, "
+              "sensor noise x2; one day",
+    dict(episode_orbits=ONE_DAY_ORBITS, randomization=DomainRandomization.robustness_scenario())))
+register_scenario(Scenario(
+    "noiseless", "paper satellite and disturbances, no sensor noise; one day",
+    dict(episode_orbits=ONE_DAY_ORBITS, earth_sensor_sigma=0.0)))
+register_scenario(Scenario(
+    "quiet", "paper satellite, no disturbance, no sensor noise; one day",
+    dict(episode_orbits=ONE_DAY_ORBITS, earth_sensor_sigma=0.0, disturbance=False)))
+register_scenario(Scenario(
+    "other_satellite", "a different satellite: inertia (400, 380, 120) kg m^2, bias 8 N m s, "
+                       "5700 s polar orbit (97 deg); controllers designed for it; one day",
+    dict(episode_orbits=ONE_DAY / 5700.0, **_OTHER), nominal=SatelliteConfig(**_OTHER)))
+register_scenario(Scenario(
+    "yaw_observable", "yaw starts 0.5 deg off (roll, pitch 0), no disturbance torque: yaw is observable "
+                      "through the gyroscopic coupling; 3 orbits",
+    dict(episode_orbits=3.0, disturbance=False),
+    reset_options=dict(attitude=(math.radians(0.5), 0.0, 0.0)), yaw_settling=True))
+
+
+def scenario(name, orbits: Optional[float] = None, full_state: bool = False, **overrides) -> tuple:
+    """``(env_id, config_fields)`` for scenario ``name``:
+    ``gymnasium.make_vec(env_id, num_envs=n,
     vectorization_mode="vector_entry_point", **config_fields)``.
     ``orbits`` sets the episode length; ``overrides`` replace config
     fields."""
-    if name not in SCENARIOS:
-        raise ValueError(f"unknown scenario {name!r}; known: {sorted(SCENARIOS)}")
-    fields = dict(SCENARIOS[name]["fields"])
-    if orbits is not None:
-        if not isinstance(orbits, (int, float)) or not math.isfinite(orbits) or orbits <= 0:
-            raise ValueError(f"orbits={orbits!r}: must be a finite number > 0")
-        fields["episode_orbits"] = float(orbits)
-    fields.update(overrides)
-    SatelliteConfig.from_kwargs(**fields)  # validates
+    fields = get_scenario(name).env_fields(orbits, **overrides)
     return (FULL_STATE_ENV_ID if full_state else ENV_ID), fields
 
 
-def make_env(name: str, num_envs: int, orbits: Optional[float] = None, full_state: bool = False,
+def make_env(name, num_envs: int, orbits: Optional[float] = None, full_state: bool = False,
              **overrides):
     """The vectorised environment of a scenario (NextStep autoreset)."""
     env_id, fields = scenario(name, orbits, full_state, **overrides)

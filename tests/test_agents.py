@@ -264,7 +264,7 @@ def test_corrupt_files_fail_clearly(tmp_path):
 
 
 def test_cli_train_and_help(tmp_path, capsys):
-    from sat_attitude_env.cli import main
+    from sat_attitude_bench.cli import main
 
     with pytest.raises(SystemExit):
         main(["train", "--help"])

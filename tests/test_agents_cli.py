@@ -8,7 +8,7 @@ import pytest
 def test_help_and_missing_extra(monkeypatch, capsys):
     for name in ("torch", "stable_baselines3", "sb3_contrib"):
         monkeypatch.setitem(sys.modules, name, None)
-    from sat_attitude_env.cli import main
+    from sat_attitude_bench.cli import main
 
     with pytest.raises(SystemExit) as e:
         main(["--help"])

@@ -6,15 +6,14 @@ import numpy as np
 import pytest
 
 import sat_attitude_env
-from baselines.benchmark import _run_scenario
+from sat_attitude_bench.benchmark import BenchmarkJob, run_scenario
 from sat_attitude_env.parallel import run_grid
 from sat_attitude_env.rllib import make_rllib_env
 
 
 def _job(scenario):
-    # One tiny benchmark job (baselines only): scenario, seeds, orbits,
-    # agents, train timesteps, train dir, record_every, transient orbits.
-    return (scenario, [0, 1], 0.01, [], 0, None, 0, 0.0)
+    # One tiny benchmark job (controllers only).
+    return BenchmarkJob(scenario, (0, 1), 0.01, agents=(), record_every=0, transient_orbits=0.0)
 
 
 def _strip(rows):
@@ -23,8 +22,8 @@ def _strip(rows):
 
 def test_local_process_grid_matches_serial():
     jobs = [_job("paper"), _job("robust")]
-    serial = run_grid(_run_scenario, jobs, workers=1)
-    parallel = run_grid(_run_scenario, jobs, workers=2)
+    serial = run_grid(run_scenario, jobs, workers=1)
+    parallel = run_grid(run_scenario, jobs, workers=2)
     assert _strip(parallel[0]) == _strip(serial[0]) and _strip(parallel[1]) == _strip(serial[1])
     assert [r["scenario"] for r in serial[1]] == ["robust"] * 4
     assert all(math.isfinite(r["max_abs_rad"]["yaw"]) for r in serial[0])
@@ -50,8 +49,8 @@ def ray_local():
 
 def test_ray_grid_on_a_local_cluster_matches_local(ray_local):
     jobs = [_job("paper"), _job("robust")]
-    remote = run_grid(_run_scenario, jobs, ray_address="local")
-    local = run_grid(_run_scenario, jobs, workers=1)
+    remote = run_grid(run_scenario, jobs, ray_address="local")
+    local = run_grid(run_scenario, jobs, workers=1)
     assert [_strip(r) for r in remote] == [_strip(r) for r in local]
 
 
@@ -96,7 +95,7 @@ def _final_params(run_dir):
 
 
 def test_multi_seed_training_grid_in_local_processes(tmp_path):
-    from sat_attitude_env.cli import main
+    from sat_attitude_bench.cli import main
 
     args = _tiny_train_args(tmp_path)
     assert main(args + ["--out", str(tmp_path / "grid"), "--seeds", "3", "4", "--workers", "2"]) == 0
@@ -108,7 +107,7 @@ def test_multi_seed_training_grid_in_local_processes(tmp_path):
 
 
 def test_multi_seed_training_grid_on_ray(tmp_path, ray_local):
-    from sat_attitude_env.cli import main
+    from sat_attitude_bench.cli import main
 
     args = _tiny_train_args(tmp_path)
     assert main(args + ["--out", str(tmp_path / "grid"), "--seeds", "5", "6", "--ray-address", "local"]) == 0

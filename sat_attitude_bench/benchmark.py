@@ -1,0 +1,121 @@
+"""The benchmark: every registered controller and every shipped agent in
+one table per scenario, on the same seeds, scored by the one evaluator.
+
+Rows: the controllers of :data:`baselines.registry.CONTROLLERS` (the paper's
+stages 1-4 and any other registered one), each designed from the scenario's
+nominal satellite, and every agent shipped under ``agents/pretrained/`` (or
+retrained with ``train_timesteps``).  All rows of a scenario share one
+batched simulation (:func:`sat_attitude_env.evaluation.evaluate_many`): the
+same initial states, noise draws and disturbances per seed.  Only
+controllers registered with ``sees_yaw`` read the measured yaw; every
+other row gets exactly the ``EarthPointing-v0`` observation.
+
+Scenarios run in parallel worker processes (one torch thread each), or as
+Ray tasks with ``ray_address``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+from baselines.registry import CONTROLLERS, controllers_for
+from sat_attitude_env import FULL_STATE_ENV_ID
+from sat_attitude_env.evaluation import evaluate_many, summarize
+from sat_attitude_env.parallel import run_grid
+from sat_attitude_env.scenarios import SCENARIOS, get_scenario
+from sat_attitude_env.validation import check_choice, check_window
+
+from .policies import check_agent_names, load_agents
+
+__all__ = ["BENCHMARK_SCENARIOS", "BenchmarkJob", "benchmark", "run_scenario"]
+
+#: The default scenarios: the paper's, the robustness scenario, randomised
+#: disturbances on unseen seeds, and the yaw-observable start.
+BENCHMARK_SCENARIOS = tuple(s for s in ("paper", "robust", "generalization", "yaw_observable")
+                            if s in SCENARIOS)
+
+
+@dataclass(frozen=True)
+class BenchmarkJob:
+    """One scenario of the benchmark (a picklable grid job).
+
+    Attributes:
+        scenario: scenario name.
+        seeds: evaluation seeds.
+        orbits: episode length (None: the scenario's).
+        agents: agent names or directories (None: every shipped agent).
+        controllers: registered controller names (None: all).
+        train_timesteps: > 0 retrains every shipped agent first.
+        train_dir: where retraining writes its runs.
+        record_every: trace seed 0 every this many steps (0: no trace).
+        transient_orbits: the window the angle metrics skip.
+        progress: progress bar on stderr (None: when it is a terminal).
+    """
+
+    scenario: str
+    seeds: tuple = (0, 1, 2, 3, 4)
+    orbits: Optional[float] = None
+    agents: Optional[tuple] = None
+    controllers: Optional[tuple] = None
+    train_timesteps: int = 0
+    train_dir: Optional[str] = None
+    record_every: int = 30
+    transient_orbits: float = 1.0
+    progress: Optional[bool] = False
+
+
+def run_scenario(job: BenchmarkJob) -> list:
+    """The summary rows (with seed 0's trace) of one scenario."""
+    names = list(CONTROLLERS) if job.controllers is None else list(job.controllers)
+    policies = controllers_for(job.scenario, names)
+    flags = [CONTROLLERS[n].sees_yaw for n in names]
+    stages = [CONTROLLERS[n].stage for n in names]
+    agents = load_agents(job.agents, job.train_timesteps, job.train_dir)
+    policies += agents
+    flags += [getattr(a, "env_id", None) == FULL_STATE_ENV_ID for a in agents]
+    stages += [None] * len(agents)
+    results = evaluate_many(policies, job.scenario, seeds=job.seeds, orbits=job.orbits, full_state=True,
+                            record_every=job.record_every, transient_orbits=job.transient_orbits,
+                            progress=job.progress)
+    rows = []
+    for policy, sees, stage, res in zip(policies, flags, stages, results):
+        row = summarize(res, stage=stage, sees_yaw=sees)
+        row["trace"] = res[0].trace
+        rows.append(row)
+    return rows
+
+
+def benchmark(scenarios: Sequence[str] = BENCHMARK_SCENARIOS, seeds: Sequence[int] = range(5),
+              orbits: Optional[float] = None, agent_names: Optional[Sequence[str]] = None,
+              train_timesteps: int = 0, train_dir: Optional[str] = None, workers: Optional[int] = None,
+              record_every: int = 30, transient_orbits: float = 1.0, ray_address: Optional[str] = None,
+              controllers: Optional[Sequence[str]] = None, progress: Optional[bool] = False) -> list:
+    """Every row on every scenario; returns the summary rows
+    (:func:`sat_attitude_env.evaluation.summarize` plus ``stage``,
+    ``sees_yaw`` and seed 0's ``trace``), scenario by scenario.
+
+    Scenarios are independent jobs: local processes (``workers``, default
+    one per scenario up to the CPU count) or Ray tasks (``ray_address``).
+    Names are checked and every episode must outlast the transient window
+    before anything runs."""
+    scenarios = list(scenarios)
+    if not scenarios:
+        raise ValueError("scenarios is empty: name at least one")
+    for s in scenarios:
+        check_choice("scenario", s, SCENARIOS)
+        cfg = get_scenario(s).config(orbits)
+        check_window(cfg.episode_steps * cfg.control_period, transient_orbits * cfg.orbit_period)
+    for c in controllers or ():
+        check_choice("controller", c, CONTROLLERS)
+    if agent_names:
+        check_agent_names(agent_names)
+    in_process = ray_address is None and (workers == 1 or len(scenarios) == 1)
+    jobs = [BenchmarkJob(s, tuple(int(x) for x in seeds), orbits,
+                         None if agent_names is None else tuple(agent_names),
+                         None if controllers is None else tuple(controllers), train_timesteps, train_dir,
+                         record_every, transient_orbits, progress if in_process else False)
+            for s in scenarios]
+    grid = run_grid(run_scenario, jobs, workers, ray_address, progress=False if in_process else progress,
+                    desc="scenarios")
+    return [row for rows in grid for row in rows]

@@ -1,0 +1,99 @@
+"""Policies by name for the benchmark and the command line: a registered
+controller (:data:`baselines.registry.CONTROLLERS`) built from a scenario's
+nominal satellite, or a learned agent (a shipped name or a path)."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import json
+import os
+import sys
+from typing import Optional, Sequence
+
+from agents.policy import PRETRAINED_DIR, load_policy, pretrained_names
+from baselines.registry import CONTROLLERS, make_controller
+from sat_attitude_env.scenarios import get_scenario
+
+__all__ = ["AGENTS_EXTRA_HINT", "agents_extra_missing", "check_agent_names", "load_agents", "resolve_policy"]
+
+AGENTS_EXTRA_HINT = 'pip install "sat-attitude-env[agents]"'
+
+
+def agents_extra_missing() -> list:
+    """The modules of the ``agents`` extra that are not installed."""
+    return [m for m in ("torch", "stable_baselines3", "sb3_contrib") if importlib.util.find_spec(m) is None]
+
+
+def check_agent_names(names: Sequence[str]) -> None:
+    """``ValueError`` naming every entry of ``names`` that is neither a
+    shipped agent nor a directory."""
+    shipped = pretrained_names()
+    unknown = sorted(n for n in names if n not in shipped and not os.path.isdir(n))
+    if unknown:
+        raise ValueError(f"unknown shipped agent(s) {unknown}; shipped: {shipped} "
+                         "(or name a model or run directory)")
+
+
+def load_agents(names: Optional[Sequence[str]] = None, train_timesteps: int = 0,
+                train_dir: Optional[str] = None) -> list:
+    """Learned agents as policies, each once, in the order given.
+
+    ``names``: shipped agent names or model/run directories (default: every
+    shipped agent; a shipped name always means the shipped agent, even if a
+    directory of that name exists here).  With ``train_timesteps`` > 0 every
+    *shipped* name is first retrained from scratch with the arguments its
+    manifest records, for that many timesteps, under ``train_dir``, and the
+    new model is scored instead.  Without the ``agents`` extra: ``[]`` for
+    the default (a note on stderr), ``ImportError`` when agents were named.
+    """
+    if names is not None and not names:
+        return []
+    missing = agents_extra_missing()
+    if missing:
+        message = f"learned agents need {', '.join(missing)}: {AGENTS_EXTRA_HINT}"
+        if names is None:
+            print(f"note: no agent rows; {message}", file=sys.stderr)
+            return []
+        raise ImportError(message)
+    shipped = pretrained_names()
+    names = list(dict.fromkeys(shipped if names is None else names))
+    check_agent_names(names)
+    policies = []
+    for name in names:
+        if name not in shipped:
+            policies.append(load_policy(name, name=os.path.normpath(name)))
+        elif train_timesteps > 0:
+            run_dir = _retrain(name, train_timesteps, os.path.join(train_dir or "runs", name))
+            policies.append(load_policy(run_dir, name=f"{name} (retrained, {train_timesteps} timesteps)"))
+        else:
+            policies.append(load_policy(name, name=name))
+    return policies
+
+
+def _retrain(name: str, timesteps: int, out: str) -> str:
+    """Train shipped agent ``name`` again from scratch with the arguments its
+    manifest records (algorithm, environment, seed, hyperparameter file),
+    for ``timesteps``, into ``out``; returns ``out``."""
+    from agents.train import TrainArgs, train
+
+    recorded = json.loads((PRETRAINED_DIR / name / "run.json").read_text())["args"]
+    known = {f.name for f in dataclasses.fields(TrainArgs)}
+    args = TrainArgs(**{k: v for k, v in recorded.items() if k in known})
+    hyperparams = args.hyperparams
+    if hyperparams and not os.path.isabs(hyperparams) and not os.path.exists(hyperparams):
+        # Recorded relative to the repository root; the package sits in it.
+        hyperparams = str(PRETRAINED_DIR.parent.parent / hyperparams)
+    train(dataclasses.replace(args, timesteps=int(timesteps), out=out, resume=False, overwrite=True,
+                              hyperparams=hyperparams, progress_bar=False, verbose=0, stop_after=None,
+                              command=f"sat-attitude benchmark --train (retraining {name})"))
+    return out
+
+
+def resolve_policy(name: str, scenario="paper", observation_names: Optional[Sequence[str]] = None):
+    """The policy ``name`` for ``scenario``: a registered controller designed
+    from the scenario's nominal satellite, else a learned agent (a shipped
+    name or a directory)."""
+    if name in CONTROLLERS:
+        return make_controller(name, get_scenario(scenario).nominal, observation_names=observation_names)
+    return load_agents([name])[0]
