@@ -62,7 +62,7 @@ def limit_wheel_torque(command, h, nominal, span, dt):
 
 
 @njit(cache=True)
-def limit_commands(action, h, bias, phys, torque, dipole):
+def limit_commands(action, h1, h2, h3, bias, phys, torque, dipole):
     """Applied wheel torque (N m) and coil dipole (A m^2) from a normalised
     action, written into ``torque`` and ``dipole`` (3 each).
 
@@ -76,31 +76,33 @@ def limit_commands(action, h, bias, phys, torque, dipole):
     span = phys[P_MAX_WHEEL_MOMENTUM]
     tau_max = phys[P_MAX_WHEEL_TORQUE]
     m = phys[P_MAX_DIPOLE]
+    torque[0] = limit_wheel_torque(action[0] * tau_max, h1, 0.0, span, dt)
+    torque[1] = limit_wheel_torque(action[1] * tau_max, h2, 0.0, span, dt)
+    torque[2] = limit_wheel_torque(action[2] * tau_max, h3, bias, span, dt)
     for k in range(3):
-        nominal = bias if k == 2 else 0.0
-        torque[k] = limit_wheel_torque(action[k] * tau_max, h[k], nominal, span, dt)
         dipole[k] = action[3 + k] * m
 
 
 @njit(cache=True)
-def _environment(t, sat, phys):
+def _environment(t, sat, i, phys):
     """Orbit-frame field (T) and body disturbance torque (N m) at ``t`` (s)."""
     u = phys[P_ORBIT_RATE] * t
     cos_u, sin_u = math.cos(u), math.sin(u)
     bo1, bo2, bo3 = field_orbit(t, cos_u, sin_u, phys)
     if phys[P_DISTURBANCE] != 0.0:
-        d1, d2, d3 = disturbance_torque(sat, cos_u, sin_u)
+        d1, d2, d3 = disturbance_torque(sat, i, cos_u, sin_u)
     else:
         d1 = d2 = d3 = 0.0
     return bo1, bo2, bo3, d1, d2, d3
 
 
 @njit(cache=True)
-def derivatives(q0, q1, q2, q3, w1, w2, w3, h1, h2, h3, tau1, tau2, tau3, m1, m2, m3, env, sat, phys):
+def derivatives(q0, q1, q2, q3, w1, w2, w3, h1, h2, h3, tau1, tau2, tau3, m1, m2, m3, env, sat, i, phys):
     """``(q_dot (4), w_dot (3))`` of the nonlinear model as seven floats;
     ``h_dot`` is the wheel torque ``tau``.  ``env`` is ``(B_o1, B_o2, B_o3,
     T_D1, T_D2, T_D3)``: the orbit-frame field (T) and the body disturbance
-    torque (N m); ``m`` the coil dipole (A m^2)."""
+    torque (N m); ``m`` the coil dipole (A m^2); ``sat[i]`` the satellite's
+    parameters."""
     c11, c12, c13, c21, c22, c23, c31, c32, c33 = dcm_components(q0, q1, q2, q3)
 
     omega = phys[P_ORBIT_RATE]
@@ -110,13 +112,13 @@ def derivatives(q0, q1, q2, q3, w1, w2, w3, h1, h2, h3, tau1, tau2, tau3, m1, m2
     dq2 = 0.5 * (q0 * wr2 + q3 * wr1 - q1 * wr3)
     dq3 = 0.5 * (q0 * wr3 + q1 * wr2 - q2 * wr1)
 
-    a, b, c = sat[S_INERTIA], sat[S_INERTIA + 1], sat[S_INERTIA + 2]
+    a, b, c = sat[i, S_INERTIA], sat[i, S_INERTIA + 1], sat[i, S_INERTIA + 2]
     l1, l2, l3 = a * w1 + h1, b * w2 + h2, c * w3 + h3
     t1 = w3 * l2 - w2 * l3 - tau1
     t2 = w1 * l3 - w3 * l1 - tau2
     t3 = w2 * l1 - w1 * l2 - tau3
     if phys[P_GRAVITY_GRADIENT] != 0.0:
-        g1, g2, g3 = gravity_gradient_torque(sat, c11, c21, c31)
+        g1, g2, g3 = gravity_gradient_torque(sat, i, c11, c21, c31)
         t1, t2, t3 = t1 + g1, t2 + g2, t3 + g3
     if phys[P_FIELD_MODEL] != 0.0:
         bo1, bo2, bo3 = env[0], env[1], env[2]
@@ -129,14 +131,16 @@ def derivatives(q0, q1, q2, q3, w1, w2, w3, h1, h2, h3, tau1, tau2, tau3, m1, m2
         t1, t2, t3 = t1 + n1, t2 + n2, t3 + n3
     if phys[P_DISTURBANCE] != 0.0:
         t1, t2, t3 = t1 + env[3], t2 + env[4], t3 + env[5]
-    return (dq0, dq1, dq2, dq3, t1 * sat[S_INVERSE_INERTIA], t2 * sat[S_INVERSE_INERTIA + 1],
-            t3 * sat[S_INVERSE_INERTIA + 2])
+    return (dq0, dq1, dq2, dq3, t1 * sat[i, S_INVERSE_INERTIA], t2 * sat[i, S_INVERSE_INERTIA + 1],
+            t3 * sat[i, S_INVERSE_INERTIA + 2])
 
 
 @njit(cache=True)
-def rk4_step(x, torque, dipole, t, sat, phys):
-    """Advance ``x`` (10, in place) over one control period from time ``t``
-    (s) with ``substeps`` classical RK4 steps.
+def rk4_step(x, i, torque, dipole, t, sat, phys):
+    """Advance satellite ``i``'s state ``x[i]`` (in place) over one control
+    period from time ``t`` (s) with ``substeps`` classical RK4 steps;
+    ``sat[i]`` holds its parameters.  (Whole arrays and an index rather than
+    row views: a view costs reference counting in compiled code.)
 
     Commands are held (zero-order hold) and must already be limited
     (:func:`limit_commands`).  The wheel momentum integrates the held torque
@@ -148,30 +152,30 @@ def rk4_step(x, torque, dipole, t, sat, phys):
     sixth = dt / 6.0
     tau1, tau2, tau3 = torque[0], torque[1], torque[2]
     m1, m2, m3 = dipole[0], dipole[1], dipole[2]
-    q0, q1, q2, q3 = x[0], x[1], x[2], x[3]
-    w1, w2, w3 = x[4], x[5], x[6]
-    h1, h2, h3 = x[7], x[8], x[9]
-    env_start = _environment(t, sat, phys)
+    q0, q1, q2, q3 = x[i, 0], x[i, 1], x[i, 2], x[i, 3]
+    w1, w2, w3 = x[i, 4], x[i, 5], x[i, 6]
+    h1, h2, h3 = x[i, 7], x[i, 8], x[i, 9]
+    env_start = _environment(t, sat, i, phys)
     for k in range(n_sub):
         t0 = t + k * dt
-        env_mid = _environment(t0 + half, sat, phys)
-        env_end = _environment(t0 + dt, sat, phys)
+        env_mid = _environment(t0 + half, sat, i, phys)
+        env_end = _environment(t0 + dt, sat, i, phys)
         hm1, hm2, hm3 = h1 + half * tau1, h2 + half * tau2, h3 + half * tau3
         he1, he2, he3 = h1 + dt * tau1, h2 + dt * tau2, h3 + dt * tau3
         a0, a1, a2, a3, b1, b2, b3 = derivatives(q0, q1, q2, q3, w1, w2, w3, h1, h2, h3,
-                                                 tau1, tau2, tau3, m1, m2, m3, env_start, sat, phys)
+                                                 tau1, tau2, tau3, m1, m2, m3, env_start, sat, i, phys)
         c0, c1, c2, c3, d1, d2, d3 = derivatives(
             q0 + half * a0, q1 + half * a1, q2 + half * a2, q3 + half * a3,
             w1 + half * b1, w2 + half * b2, w3 + half * b3,
-            hm1, hm2, hm3, tau1, tau2, tau3, m1, m2, m3, env_mid, sat, phys)
+            hm1, hm2, hm3, tau1, tau2, tau3, m1, m2, m3, env_mid, sat, i, phys)
         e0, e1, e2, e3, f1, f2, f3 = derivatives(
             q0 + half * c0, q1 + half * c1, q2 + half * c2, q3 + half * c3,
             w1 + half * d1, w2 + half * d2, w3 + half * d3,
-            hm1, hm2, hm3, tau1, tau2, tau3, m1, m2, m3, env_mid, sat, phys)
+            hm1, hm2, hm3, tau1, tau2, tau3, m1, m2, m3, env_mid, sat, i, phys)
         g0, g1, g2, g3, k1, k2, k3 = derivatives(
             q0 + dt * e0, q1 + dt * e1, q2 + dt * e2, q3 + dt * e3,
             w1 + dt * f1, w2 + dt * f2, w3 + dt * f3,
-            he1, he2, he3, tau1, tau2, tau3, m1, m2, m3, env_end, sat, phys)
+            he1, he2, he3, tau1, tau2, tau3, m1, m2, m3, env_end, sat, i, phys)
         q0 = q0 + sixth * (a0 + 2.0 * (c0 + e0) + g0)
         q1 = q1 + sixth * (a1 + 2.0 * (c1 + e1) + g1)
         q2 = q2 + sixth * (a2 + 2.0 * (c2 + e2) + g2)
@@ -182,9 +186,9 @@ def rk4_step(x, torque, dipole, t, sat, phys):
         h1, h2, h3 = he1, he2, he3
         env_start = env_end
     norm = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
-    x[0], x[1], x[2], x[3] = q0 / norm, q1 / norm, q2 / norm, q3 / norm
-    x[4], x[5], x[6] = w1, w2, w3
-    x[7], x[8], x[9] = h1, h2, h3
+    x[i, 0], x[i, 1], x[i, 2], x[i, 3] = q0 / norm, q1 / norm, q2 / norm, q3 / norm
+    x[i, 4], x[i, 5], x[i, 6] = w1, w2, w3
+    x[i, 7], x[i, 8], x[i, 9] = h1, h2, h3
 
 
 @njit(cache=True)
@@ -192,7 +196,8 @@ def _derivatives_batch(state, torque, dipole, t, sat, phys, out):
     for i in range(state.shape[0]):
         x, tau, m = state[i], torque[i], dipole[i]
         d = derivatives(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9],
-                        tau[0], tau[1], tau[2], m[0], m[1], m[2], _environment(t[i], sat, phys), sat, phys)
+                        tau[0], tau[1], tau[2], m[0], m[1], m[2], _environment(t[i], sat, i, phys),
+                        sat, i, phys)
         for k in range(7):
             out[i, k] = d[k]
         for k in range(3):
@@ -205,8 +210,8 @@ def _step_batch(state, action, t, sat, phys, torque, dipole):
     for i in range(state.shape[0]):
         for k in range(6):
             a[k] = min(1.0, max(-1.0, action[i, k]))
-        limit_commands(a, state[i, 7:10], sat[S_BIAS], phys, torque[i], dipole[i])
-        rk4_step(state[i], torque[i], dipole[i], t[i], sat, phys)
+        limit_commands(a, state[i, 7], state[i, 8], state[i, 9], sat[i, S_BIAS], phys, torque[i], dipole[i])
+        rk4_step(state, i, torque[i], dipole[i], t[i], sat, phys)
 
 
 def _batch(state, t):
@@ -225,7 +230,7 @@ def derivatives_array(state, wheel_torque, dipole, t, p: PhysicsParams) -> np.nd
     tau = np.ascontiguousarray(np.broadcast_to(np.asarray(wheel_torque, dtype=np.float64), (n, 3)))
     m = np.ascontiguousarray(np.broadcast_to(np.asarray(dipole, dtype=np.float64), (n, 3)))
     out = np.empty((n, 10))
-    _derivatives_batch(x, tau, m, t, p.sat, p.phys, out)
+    _derivatives_batch(x, tau, m, t, np.tile(p.sat, (n, 1)), p.phys, out)
     return out
 
 
@@ -237,5 +242,5 @@ def step_array(state, action, t, p: PhysicsParams):
     x, n, t = _batch(state, t)
     a = np.ascontiguousarray(np.broadcast_to(np.asarray(action, dtype=np.float64), (n, 6)))
     torque, dipole = np.empty((n, 3)), np.empty((n, 3))
-    _step_batch(x, a, t, p.sat, p.phys, torque, dipole)
+    _step_batch(x, a, t, np.tile(p.sat, (n, 1)), p.phys, torque, dipole)
     return x, torque, dipole

@@ -139,7 +139,7 @@ def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, 
                     return -1 - i
     dt = phys[P_CONTROL_PERIOD]
     limit = task[T_ATTITUDE_LIMIT]
-    block = noise.shape[1]
+    block = noise.shape[0]
     exhausted = 0
     a = np.empty(6)
     torque = np.empty(3)
@@ -151,8 +151,8 @@ def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, 
         if md == STEP:
             for k in range(6):
                 a[k] = min(1.0, max(-1.0, action[i, k]))
-            limit_commands(a, x[i, 7:10], sat[i, S_BIAS], phys, torque, dipole)
-            rk4_step(x[i], torque, dipole, t0[i] + steps[i] * dt, sat[i], phys)
+            limit_commands(a, x[i, 7], x[i, 8], x[i, 9], sat[i, S_BIAS], phys, torque, dipole)
+            rk4_step(x, i, torque, dipole, t0[i] + steps[i] * dt, sat, phys)
             steps[i] += 1
             for k in range(6):
                 last_action[i, k] = a[k]
@@ -166,7 +166,7 @@ def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, 
                 finite = False
         t = t0[i] + steps[i] * dt
         p = noise_position[i]
-        measure(x[i], t, sat[i], phys, task, noise[i, p], last_action[i], obs[i], truth[i])
+        measure(i, x, t, sat, phys, task, noise, p, last_action, obs, truth)
         noise_position[i] = p + 1
         if p + 1 >= block:
             exhausted += 1

@@ -124,19 +124,22 @@ def _clip(x, lo, hi):
 
 
 @njit(cache=True)
-def measure(x, t, sat, phys, task, noise, last_action, obs, truth):
-    """Measure one satellite at time ``t`` (s): its observation into ``obs``
-    and its truth into ``truth`` (the :data:`TRUTH` columns ``attitude``,
-    ``body_rate``, ``wheel_momentum``, ``magnetic_field``,
-    ``disturbance_torque``, ``time``).
+def measure(i, x, t, sat, phys, task, noise, p, last_action, obs, truth):
+    """Measure satellite ``i`` of a batch at time ``t`` (s): its observation
+    into ``obs[i]`` and its truth into ``truth[i]`` (the :data:`TRUTH`
+    columns ``attitude``, ``body_rate``, ``wheel_momentum``,
+    ``magnetic_field``, ``disturbance_torque``, ``time``).
 
-    ``x`` is the state row (:mod:`sat_attitude_env.dynamics`); ``noise`` a
-    row of standard-normal draws in the order of
-    :meth:`ObservationLayout.noise_channels`; ``last_action`` the previous
+    ``x`` holds the states (:mod:`sat_attitude_env.dynamics`), ``sat`` the
+    satellites' parameter rows; ``noise[p, i]`` is the satellite's row of
+    standard-normal draws in the order of
+    :meth:`ObservationLayout.noise_channels`; ``last_action[i]`` its previous
     clipped action.  Every observed component saturates at its sensor's
-    range, so it lies in the observation space.
+    range, so it lies in the observation space.  (Whole arrays and an index
+    rather than row views: a view costs reference counting in compiled
+    code, as much as the measurement itself.)
     """
-    c11, c12, c13, c21, c22, c23, c31, c32, c33 = dcm_components(x[0], x[1], x[2], x[3])
+    c11, c12, c13, c21, c22, c23, c31, c32, c33 = dcm_components(x[i, 0], x[i, 1], x[i, 2], x[i, 3])
     yaw, roll, pitch, nadir_roll, nadir_pitch = attitude_and_nadir_angles(c11, c12, c13, c21, c23, c31, c33)
     omega = phys[P_ORBIT_RATE]
     u = omega * t
@@ -145,43 +148,43 @@ def measure(x, t, sat, phys, task, noise, last_action, obs, truth):
     fb1 = c11 * bo1 + c12 * bo2 + c13 * bo3
     fb2 = c21 * bo1 + c22 * bo2 + c23 * bo3
     fb3 = c31 * bo1 + c32 * bo2 + c33 * bo3
-    truth[0], truth[1], truth[2] = yaw, roll, pitch
-    truth[_RATE], truth[_RATE + 1], truth[_RATE + 2] = x[4] - omega * c13, x[5] - omega * c23, x[6] - omega * c33
-    truth[_H], truth[_H + 1], truth[_H + 2] = x[7], x[8], x[9]
-    truth[_FIELD], truth[_FIELD + 1], truth[_FIELD + 2] = fb1, fb2, fb3
+    truth[i, 0], truth[i, 1], truth[i, 2] = yaw, roll, pitch
+    truth[i, _RATE], truth[i, _RATE + 1], truth[i, _RATE + 2] = x[i, 4] - omega * c13, x[i, 5] - omega * c23, x[i, 6] - omega * c33
+    truth[i, _H], truth[i, _H + 1], truth[i, _H + 2] = x[i, 7], x[i, 8], x[i, 9]
+    truth[i, _FIELD], truth[i, _FIELD + 1], truth[i, _FIELD + 2] = fb1, fb2, fb3
     if phys[P_DISTURBANCE] != 0.0:
-        truth[_DIST], truth[_DIST + 1], truth[_DIST + 2] = disturbance_torque(sat, cos_u, sin_u)
+        truth[i, _DIST], truth[i, _DIST + 1], truth[i, _DIST + 2] = disturbance_torque(sat, i, cos_u, sin_u)
     else:
-        truth[_DIST], truth[_DIST + 1], truth[_DIST + 2] = 0.0, 0.0, 0.0
-    truth[_TIME] = t
+        truth[i, _DIST], truth[i, _DIST + 1], truth[i, _DIST + 2] = 0.0, 0.0, 0.0
+    truth[i, _TIME] = t
 
     r = task[T_SENSOR_RANGE]
-    sigma = sat[S_SENSOR_SIGMA]
-    obs[0], obs[1] = earth_sensor(nadir_roll, nadir_pitch, noise[0], noise[1], sigma, r)
+    sigma = sat[i, S_SENSOR_SIGMA]
+    obs[i, 0], obs[i, 1] = earth_sensor(nadir_roll, nadir_pitch, noise[p, i, 0], noise[p, i, 1], sigma, r)
     k = 2
     yaw_m = 0.0
     if task[T_FULL_STATE] != 0.0:
-        yaw_m = _clip(yaw + sigma * noise[2], -r, r)
+        yaw_m = _clip(yaw + sigma * noise[p, i, 2], -r, r)
         k = 3
     span = phys[P_MAX_WHEEL_MOMENTUM]
-    bias = sat[S_BIAS]
-    h1, h2, h3 = x[7], x[8], x[9]
+    bias = sat[i, S_BIAS]
+    h1, h2, h3 = x[i, 7], x[i, 8], x[i, 9]
     s = task[T_TACHOMETER_SIGMA]
     if s > 0.0:
-        h1, h2, h3 = h1 + s * noise[k], h2 + s * noise[k + 1], h3 + s * noise[k + 2]
+        h1, h2, h3 = h1 + s * noise[p, i, k], h2 + s * noise[p, i, k + 1], h3 + s * noise[p, i, k + 2]
         k += 3
-    obs[2], obs[3], obs[4] = _clip(h1, -span, span), _clip(h2, -span, span), _clip(h3, bias - span, bias + span)
-    obs[5], obs[6] = cos_u, sin_u
+    obs[i, 2], obs[i, 3], obs[i, 4] = _clip(h1, -span, span), _clip(h2, -span, span), _clip(h3, bias - span, bias + span)
+    obs[i, 5], obs[i, 6] = cos_u, sin_u
     j = 7
     if task[T_FULL_STATE] != 0.0:
-        obs[j] = yaw_m
+        obs[i, j] = yaw_m
         j += 1
     if task[T_LAST_ACTION] != 0.0:
-        for i in range(6):
-            obs[j + i] = last_action[i]
+        for k6 in range(6):
+            obs[i, j + k6] = last_action[i, k6]
         j += 6
     if task[T_MAGNETOMETER] != 0.0:
         s, b = task[T_MAGNETOMETER_SIGMA], task[T_FIELD_RANGE]
-        obs[j] = _clip(fb1 + s * noise[k], -b, b)
-        obs[j + 1] = _clip(fb2 + s * noise[k + 1], -b, b)
-        obs[j + 2] = _clip(fb3 + s * noise[k + 2], -b, b)
+        obs[i, j] = _clip(fb1 + s * noise[p, i, k], -b, b)
+        obs[i, j + 1] = _clip(fb2 + s * noise[p, i, k + 1], -b, b)
+        obs[i, j + 2] = _clip(fb3 + s * noise[p, i, k + 2], -b, b)

@@ -39,10 +39,13 @@ class NoiseBlocks:
     """Standard-normal sensor noise for ``n`` satellites, each from its own
     ``numpy.random.Generator``, drawn ``block`` rows at a time.
 
-    ``buffer[i, position[i]]`` is satellite ``i``'s next row of draws; the
+    ``buffer[position[i], i]`` is satellite ``i``'s next row of draws; the
     compiled episode step reads it and advances ``position``, and
     :meth:`refill` draws the next block of every satellite that used up its
-    own.  Drawing in blocks makes noise cheap for thousands of satellites
+    own.  The buffer is laid out ``(block, n, channels)`` so that one step's
+    draws of all satellites (whose positions mostly agree) sit side by side
+    in memory: read satellite by satellite from ``(n, block, channels)``
+    they would cost a cache miss each.  Drawing in blocks makes noise cheap for thousands of satellites
     while satellite ``i`` still sees exactly the stream a lone satellite
     seeded the same way would, so the single and the vectorised
     environments agree bit for bit.
@@ -53,7 +56,7 @@ class NoiseBlocks:
         # About 32 MB of buffer whatever n: long blocks amortise the
         # per-draw call cost, which dominates for thousands of satellites.
         self.block = block or int(min(4096, max(64, 2**22 // (n * max(channels, 1)))))
-        self.buffer = np.zeros((n, self.block, max(channels, 1)))
+        self.buffer = np.zeros((self.block, n, max(channels, 1)))
         self.position = np.zeros(n, dtype=np.int64)
         self._rngs: list = [None] * n
 
@@ -70,7 +73,7 @@ class NoiseBlocks:
 
     def _fill(self, index: int) -> None:
         if self.channels:
-            self._rngs[index].standard_normal((self.block, self.channels), out=self.buffer[index])
+            self.buffer[:, index, :self.channels] = self._rngs[index].standard_normal((self.block, self.channels))
         self.position[index] = 0
 
     def refill(self) -> None:

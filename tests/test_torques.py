@@ -12,6 +12,7 @@ from sat_attitude_env.params import params_from_config
 from sat_attitude_env.torques import disturbance_torque, gravity_gradient_torque, magnetic_torque
 
 P = params_from_config(SatelliteConfig())
+SAT = P.sat[None]  # one satellite's row, as the kernels index it
 OMEGA = SatelliteConfig().orbit_rate
 
 
@@ -51,9 +52,9 @@ def test_disturbance_is_the_papers_formula():
     u = OMEGA * t
     expected = (np.array([-5, 4, -20]) + np.array([0, 7.07, 5]) * math.cos(u)
                 + np.array([-7.07, 0, -5]) * math.sin(u)) * 1e-6
-    np.testing.assert_allclose(disturbance_torque(P.sat, math.cos(u), math.sin(u)), expected, rtol=1e-12)
+    np.testing.assert_allclose(disturbance_torque(SAT, 0, math.cos(u), math.sin(u)), expected, rtol=1e-12)
     scaled = params_from_config(SatelliteConfig(disturbance_scale=3.0))
-    np.testing.assert_allclose(disturbance_torque(scaled.sat, math.cos(u), math.sin(u)), 3 * expected,
+    np.testing.assert_allclose(disturbance_torque(scaled.sat[None], 0, math.cos(u), math.sin(u)), 3 * expected,
                                rtol=1e-12)
     # Switched off, neither disturbance nor field acts: a body at rest in
     # inertial space with zero wheel momentum stays at rest.
@@ -65,10 +66,10 @@ def test_disturbance_is_the_papers_formula():
 
 
 def test_gravity_gradient_and_magnetic_torque():
-    assert gravity_gradient_torque(P.sat, 1.0, 0.0, 0.0) == (0.0, 0.0, 0.0)
+    assert gravity_gradient_torque(SAT, 0, 1.0, 0.0, 0.0) == (0.0, 0.0, 0.0)
     # Pitch error psi3 puts r = (cos, -sin, 0): with B < A the torque pushes pitch further (unstable).
     psi3 = 1e-3
-    t = gravity_gradient_torque(P.sat, math.cos(psi3), -math.sin(psi3), 0.0)
+    t = gravity_gradient_torque(SAT, 0, math.cos(psi3), -math.sin(psi3), 0.0)
     assert t[2] == pytest.approx(3 * OMEGA**2 * (850 - 860) * -psi3, rel=1e-6)
     assert t[2] > 0
     np.testing.assert_allclose(magnetic_torque(1.0, 0.0, 0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
