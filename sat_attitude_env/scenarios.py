@@ -143,8 +143,16 @@ register_scenario(Scenario(
                        "5700 s polar orbit (97 deg); controllers designed for it; one day",
     dict(episode_orbits=ONE_DAY / 5700.0, **_OTHER), nominal=SatelliteConfig(**_OTHER)))
 register_scenario(Scenario(
-    "yaw_observable", "yaw starts 0.5 deg off (roll, pitch 0), no disturbance torque: yaw is observable "
-                      "through the gyroscopic coupling; 3 orbits",
+    "generalization", "DomainRandomization.generalization_scenario(): every episode draws each axis' "
+                      "constant and orbit-rate disturbance with amplitudes up to 3x the paper's, random "
+                      f"phases and signs; evaluation seeds offset by {GENERALIZATION_SEED_OFFSET}, disjoint "
+                      "from training seeds; one day",
+    dict(episode_orbits=ONE_DAY_ORBITS, randomization=DomainRandomization.generalization_scenario()),
+    seed_offset=GENERALIZATION_SEED_OFFSET))
+register_scenario(Scenario(
+    "yaw_observable", "yaw starts 0.5 deg off (roll, pitch 0) and there is no disturbance torque (whose "
+                      "constant and orbit-rate parts roll and pitch cannot tell from yaw): an estimator can "
+                      "find yaw; 3 orbits",
     dict(episode_orbits=3.0, disturbance=False),
     reset_options=dict(attitude=(math.radians(0.5), 0.0, 0.0)), yaw_settling=True))
 

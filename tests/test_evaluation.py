@@ -1,0 +1,137 @@
+"""The evaluator's metrics and checks, the scenario registry and the
+controller registry (short runs)."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from baselines import FullStateBaseline, PaperBaseline, SteadyStateYawBaseline, design_gains  # noqa: F401
+from baselines.registry import CONTROLLERS, controllers_for, make_controller
+from sat_attitude_bench.report import markdown_table
+from sat_attitude_env.config import SatelliteConfig
+from sat_attitude_env.evaluation import YAW_SETTLE_THRESHOLD_RAD, evaluate, evaluate_many, summarize
+from sat_attitude_env.scenarios import (GENERALIZATION_SEED_OFFSET, SCENARIOS, Scenario, get_scenario,
+                                        register_scenario)
+
+LIMIT = SatelliteConfig().attitude_limit
+
+
+class ZeroAction:
+    """Open loop; reports a constant yaw estimate if given one."""
+
+    def __init__(self, yaw_estimate=None):
+        self.name = "zero"
+        self._yaw = yaw_estimate
+
+    def reset(self, seed=None, num_envs=1):
+        self._n = num_envs
+
+    def act(self, observation):
+        return np.zeros((len(observation), 6), dtype=np.float32)
+
+    def diagnostics(self):
+        return {} if self._yaw is None else {"yaw_estimate": np.full(self._n, self._yaw)}
+
+
+class ReportsZeroYaw(PaperBaseline):
+    """The paper's controller with a yaw estimate of constant zero."""
+
+    def diagnostics(self):
+        return {"yaw_estimate": np.zeros_like(super().diagnostics()["yaw_estimate"])}
+
+
+def test_a_zero_yaw_estimate_has_zero_skill():
+    zero, paper = evaluate_many([ReportsZeroYaw(name="zero estimate"), PaperBaseline()], "paper",
+                                seeds=[0, 1], orbits=0.3, transient_orbits=0.1)
+    for z, p in zip(zero, paper):
+        assert z.yaw_estimate_skill == 0.0
+        # Same flight (the estimate does not feed back here), so RMS error = RMS true yaw.
+        assert z.yaw_estimate_rms_deg == pytest.approx(math.degrees(p.rms_rad["yaw"]), rel=1e-2)
+        assert p.yaw_estimate_skill is not None and p.yaw_estimate_skill != 0.0
+
+
+def test_a_terminated_episode_scores_the_attitude_limit_to_the_end_of_the_window():
+    # Open loop the pitch tumbles out of attitude_limit after ~2600 s.
+    (r,) = evaluate(ZeroAction(), "paper", seeds=[0], orbits=1.0, transient_orbits=0.5)
+    assert r.terminated and r.terminated_at_s < 0.5 * SatelliteConfig().orbit_period
+    # Terminated before the window opened: every scored angle is the limit.
+    assert r.max_abs_rad == {a: LIMIT for a in ("yaw", "roll", "pitch")}
+    assert r.rms_rad["yaw"] == pytest.approx(LIMIT, rel=1e-12)
+    (flown,) = evaluate(ZeroAction(), "paper", seeds=[0], orbits=1.0, transient_orbits=0.0)
+    # Terminated inside the window: never better than the part flown.
+    assert flown.max_abs_rad["yaw"] == LIMIT and flown.max_abs_rad["pitch"] > LIMIT
+    assert flown.rms_rad["yaw"] > math.sqrt(0.5) * LIMIT
+    row = summarize([flown])
+    assert row["terminated"] == 1 and "1/1 †" in markdown_table([row])
+
+
+def test_too_short_windows_are_refused():
+    with pytest.raises(ValueError, match="transient window"):
+        evaluate(PaperBaseline(), "paper", seeds=[0], orbits=1.0, transient_orbits=1.0)
+    with pytest.raises(ValueError, match="transient window"):
+        evaluate(PaperBaseline(), "paper", seeds=[0], orbits=0.5)
+    with pytest.raises(ValueError, match="transient_orbits"):
+        evaluate(PaperBaseline(), "paper", seeds=[0], orbits=0.5, transient_orbits=-1.0)
+
+
+def test_a_controller_built_for_another_orbit_is_refused():
+    with pytest.raises(ValueError, match="orbit_period=6959 s .* orbit_period=5700 s"):
+        evaluate(PaperBaseline(), "other_satellite", seeds=[0], orbits=0.1, transient_orbits=0.0)
+    fast = SatelliteConfig(control_period=0.5)
+    with pytest.raises(ValueError, match="control_period"):
+        evaluate(PaperBaseline(fast), "paper", seeds=[0], orbits=0.1, transient_orbits=0.0)
+    # Built from the scenario's nominal satellite it runs.
+    (policy,) = controllers_for("other_satellite", ["paper"], full_state=False)
+    assert policy.config.orbit_period == 5700.0
+    (r,) = evaluate(policy, "other_satellite", seeds=[0], orbits=0.1, transient_orbits=0.0)
+    assert not r.terminated
+
+
+def test_yaw_estimate_settling_time():
+    paper, never = evaluate_many([make_controller("paper"), ZeroAction(yaw_estimate=1.0)], "yaw_observable",
+                                 seeds=[0], transient_orbits=1.0)
+    (r,) = paper
+    # Starts 0.5 deg off, so the observer needs time; it gets there within the episode.
+    assert 0 < r.yaw_estimate_settle_time_s < 3 * SatelliteConfig().orbit_period
+    assert never[0].yaw_estimate_settle_time_s is None
+    assert YAW_SETTLE_THRESHOLD_RAD == math.radians(0.1)
+    row = summarize(paper)
+    assert row["yaw_estimate_settled"] == 1
+    assert "yaw est. < 0.1 deg after (s)" in markdown_table([row])
+
+
+def test_scenarios_are_frozen_registered_records():
+    sc = get_scenario("yaw_observable")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        sc.name = "x"
+    with pytest.raises(TypeError):
+        sc.fields["disturbance"] = True
+    assert sc.reset_options["attitude"] == (math.radians(0.5), 0.0, 0.0)
+    with pytest.raises(ValueError, match="already registered"):
+        register_scenario(Scenario("paper", "again"))
+    with pytest.raises(ValueError, match="unknown scenario 'moon'"):
+        get_scenario("moon")
+    assert get_scenario("other_satellite").nominal.bias_momentum == 8.0
+    assert all(s.nominal.episode_orbits == 1.0 for s in SCENARIOS.values())
+
+
+def test_generalization_scenario_seeds_are_disjoint_and_reproducible():
+    sc = get_scenario("generalization")
+    assert sc.fields["randomization"].disturbance_coefficients == 3.0
+    assert min(sc.env_seeds(range(5))) == GENERALIZATION_SEED_OFFSET > 10_000 + 1000
+    a = evaluate(PaperBaseline(), "generalization", seeds=[0, 1], orbits=0.05, transient_orbits=0.0)
+    b = evaluate(PaperBaseline(), "generalization", seeds=[0, 1], orbits=0.05, transient_orbits=0.0)
+    assert [r.as_dict() for r in a] == [r.as_dict() for r in b]
+    assert a[0].max_abs_rad != a[1].max_abs_rad
+
+
+def test_controller_registry():
+    assert [CONTROLLERS[n].stage for n in ("full-state", "paper", "steady-state", "steady-state-raised")] \
+        == [1, 2, 3, 4]
+    p = make_controller("steady-state-raised", SatelliteConfig(bias_momentum=15.5))
+    assert isinstance(p, SteadyStateYawBaseline) and p.raised and p.config.bias_momentum == 15.5
+    assert p.name == "stage 4: SteadyStateYawBaseline(raised)"
+    with pytest.raises(ValueError, match="unknown controller 'nope'"):
+        make_controller("nope")
