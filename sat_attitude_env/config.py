@@ -33,6 +33,15 @@ EARTH_ROTATION_RATE = 7.2921159e-5
 ONE_DAY = 86400.0
 
 FIELD_MODELS = ("dipole", "tilted_dipole", None)
+#: Largest orbit radius accepted, m (beyond it the Earth-pointing model has no meaning).
+MAX_ORBIT_RADIUS = 1.0e9
+#: Largest number of RK4 steps per control period.
+MAX_SUBSTEPS = 10_000
+#: Largest RK4 step, as the angle the fastest motion turns through in it,
+#: rad: 0.2 rad keeps RK4's local error ~ 0.2^5 / 120 ~ 3e-6 of the motion.
+MAX_STEP_ANGLE = 0.2
+#: Smallest reward angle scale, rad.
+MIN_REWARD_ANGLE_SCALE = 1e-9
 
 
 def _bad(name, value, why):
@@ -267,7 +276,11 @@ class SatelliteConfig:
         s("inertia", inertia)
         s("bias_momentum", _non_negative("bias_momentum", self.bias_momentum))
         period = _positive("orbit_period", self.orbit_period)
-        radius = (EARTH_MU * (period / (2 * math.pi)) ** 2) ** (1 / 3)
+        radius = (EARTH_MU * (period / (2 * math.pi)) ** 2) ** (1 / 3) if period < 1e12 else math.inf
+        if radius > MAX_ORBIT_RADIUS:
+            raise _bad("orbit_period", self.orbit_period,
+                       f"gives an orbit radius above {MAX_ORBIT_RADIUS / 1e3:.0f} km: no Earth orbit "
+                       "this model describes")
         if radius <= EARTH_RADIUS:
             raise _bad("orbit_period", self.orbit_period,
                        f"gives an orbit radius of {radius / 1e3:.0f} km, inside the Earth")
@@ -303,9 +316,13 @@ class SatelliteConfig:
         if self.initial_attitude_range >= self.attitude_limit:
             raise _bad("initial_attitude_range", self.initial_attitude_range,
                        f"must be below attitude_limit={self.attitude_limit}")
-        if isinstance(self.substeps, bool) or not isinstance(self.substeps, numbers.Integral) or self.substeps < 1:
-            raise _bad("substeps", self.substeps, "must be an integer >= 1")
+        if (isinstance(self.substeps, bool) or not isinstance(self.substeps, numbers.Integral)
+                or not 1 <= self.substeps <= MAX_SUBSTEPS):
+            raise _bad("substeps", self.substeps, f"must be an integer in [1, {MAX_SUBSTEPS}]")
         s("substeps", int(self.substeps))
+        if self.reward_angle_scale < MIN_REWARD_ANGLE_SCALE:
+            raise _bad("reward_angle_scale", self.reward_angle_scale,
+                       f"must be >= {MIN_REWARD_ANGLE_SCALE:g} rad (below the simulator's resolution)")
         if self.initial_wheel_range >= self.max_wheel_momentum:
             raise _bad("initial_wheel_range", self.initial_wheel_range,
                        f"must be below max_wheel_momentum={self.max_wheel_momentum}")
@@ -315,6 +332,15 @@ class SatelliteConfig:
             else:
                 raise _bad("randomization", self.randomization,
                            "must be a DomainRandomization, a dict of its fields, or None")
+        step = self.control_period / self.substeps
+        rate = self.fastest_rate
+        if step * rate > MAX_STEP_ANGLE:
+            need = math.ceil(self.control_period * rate / MAX_STEP_ANGLE)
+            raise _bad("control_period", self.control_period,
+                       f"with substeps={self.substeps} gives RK4 steps of {step:g} s, too long for the "
+                       f"fastest motion ({rate:.3g} rad/s: nutation plus orbit rate); keep "
+                       f"control_period / substeps <= {MAX_STEP_ANGLE / rate:.3g} s "
+                       f"(substeps >= {need})")
 
     # Derived quantities (properties, so they cannot disagree with the fields).
 
@@ -322,6 +348,17 @@ class SatelliteConfig:
     def orbit_rate(self) -> float:
         """``Omega = 2 pi / orbit_period``, rad/s."""
         return 2.0 * math.pi / self.orbit_period
+
+    @property
+    def fastest_rate(self) -> float:
+        """An upper bound of the fastest rigid-body motion, rad/s: the
+        nutation frequency ``H / sqrt(A B)`` (with the largest bias and
+        smallest inertia randomisation can draw) plus twice the orbit rate
+        (the kinematic coupling).  It bounds the RK4 step."""
+        a, b, _ = self.inertia
+        dr = self.randomization
+        spread = (1.0 - dr.inertia, 1.0 + dr.bias_momentum) if dr is not None else (1.0, 1.0)
+        return self.bias_momentum * spread[1] / (math.sqrt(a * b) * spread[0]) + 2.0 * self.orbit_rate
 
     @property
     def orbit_radius(self) -> float:

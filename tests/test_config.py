@@ -34,6 +34,10 @@ BAD = [
     ("control_period", -1.0),
     ("substeps", 0),
     ("substeps", 1.5),
+    ("substeps", 10**9),
+    ("control_period", 300.0),  # one RK4 step of 300 s integrates garbage
+    ("orbit_period", 1e300),
+    ("reward_angle_scale", 1e-200),
     ("episode_orbits", 0.0),
     ("attitude_limit", 2.0),
     ("disturbance_a0", (1.0, 2.0)),

@@ -134,6 +134,10 @@ def test_bad_reset_options_raise_and_keep_state(options):
     np.zeros(5),
     np.zeros((1, 6)),
     "go",
+    ["0.1", "0", "0", "0", "0", "0"],
+    np.ones(6, dtype=bool),
+    np.full(6, 0.1 + 0.2j),
+    [0.1, None, 0, 0, 0, 0],
 ])
 def test_bad_action_raises_and_leaves_state_unchanged(action):
     env, ref = EarthPointingEnv(), EarthPointingEnv()
@@ -284,6 +288,7 @@ def test_domain_randomisation_draws_within_ranges():
 
 VECTOR_CASES = [
     dict(),
+    dict(randomization=DomainRandomization.generalization_scenario()),
     dict(tachometer_sigma=1e-3, observe_magnetometer=True, observe_last_action=True),
     dict(randomization=DomainRandomization.robustness_scenario()),
     dict(full_state=True, magnetic_field="tilted_dipole"),
@@ -366,3 +371,108 @@ def test_vector_env_bad_input():
         EarthPointingVectorEnv(num_envs=2, autoreset_mode="sometimes")
     with pytest.raises(ValueError, match="unknown reset option"):
         venv.reset(options={"spin": 1})
+
+
+def test_step_after_the_end_warns():
+    env = EarthPointingEnv(episode_orbits=0.001)
+    env.reset(seed=0)
+    while not any(env.step(np.zeros(6))[2:4]):
+        pass
+    with pytest.warns(UserWarning, match="after the episode ended"):
+        env.step(np.zeros(6))
+
+
+def test_vector_env_bad_seed_names_it():
+    venv = EarthPointingVectorEnv(num_envs=2)
+    for seed in ("x", [0, "y"], [1], 1.5):
+        with pytest.raises(ValueError, match="seed"):
+            venv.reset(seed=seed)
+
+
+def test_no_success_without_a_settled_window():
+    # An episode no longer than settle_time has nothing to judge.
+    env = EarthPointingEnv(episode_orbits=0.1, settle_time=1000.0, earth_sensor_sigma=0.0)
+    assert env.config.episode_steps * env.config.control_period <= 1000.0
+    env.reset(seed=0, options={"attitude": (0.0, 0.0, 0.0), "body_rate": (0.0, 0.0, 0.0)})
+    while True:
+        _, _, te, tr, info = env.step(np.zeros(6))
+        if te or tr:
+            break
+    assert tr and info["is_success"] is False
+
+
+def test_disturbance_randomisation_is_seeded_and_within_its_ranges():
+    dr = DomainRandomization.generalization_scenario()
+    env = EarthPointingEnv(randomization=dr)
+    cfg = env.config
+    a0, a1, a2 = (np.array(v) for v in (cfg.disturbance_a0, cfg.disturbance_a1, cfg.disturbance_a2))
+    draws = []
+    for seed in range(40):
+        env.reset(seed=seed)
+        sat = env.satellite
+        d0, d1, d2 = (np.array(sat[f"disturbance_a{k}"]) for k in range(3))
+        assert np.all(np.abs(d0) <= 3.0 * np.abs(a0) + 1e-18)
+        assert np.all(np.hypot(d1, d2) <= 3.0 * np.hypot(a1, a2) * (1 + 1e-12))
+        draws.append(np.concatenate([d0, d1, d2]))
+    draws = np.array(draws)
+    # Signs and phases vary: every coefficient takes both signs over 40 episodes.
+    assert np.all(draws.max(0) > 0) and np.all(draws.min(0) < 0)
+    # Same seed, same draw, same trajectory, bit for bit.
+    env2 = EarthPointingEnv(randomization=dr)
+    env.reset(seed=7)
+    env2.reset(seed=7)
+    assert env.satellite == env2.satellite
+    for _ in range(50):
+        a, b = env.step(np.full(6, 0.01)), env2.step(np.full(6, 0.01))
+        np.testing.assert_array_equal(a[0], b[0])
+    # The drawn torque is what acts (info reports the applied disturbance).
+    u = cfg.orbit_rate * env.time
+    sat = env.satellite
+    expected = (np.array(sat["disturbance_a0"]) + np.array(sat["disturbance_a1"]) * np.cos(u)
+                + np.array(sat["disturbance_a2"]) * np.sin(u))
+    np.testing.assert_allclose(a[4]["disturbance_torque"], expected, rtol=1e-12)
+    # Off by default, and the paper's scenario draws nothing extra: its seeds are unchanged.
+    plain = EarthPointingEnv()
+    plain.reset(seed=0)
+    assert plain.satellite["disturbance_a0"] == cfg.disturbance_a0
+
+
+def test_info_keys_select_what_info_holds():
+    env = EarthPointingEnv(info_keys=("attitude",))
+    _, info = env.reset(seed=0)
+    assert set(info) == {"attitude"}
+    _, _, _, _, info = env.step(np.zeros(6))
+    assert set(info) == {"attitude"}
+    full = EarthPointingEnv()
+    full.reset(seed=0)
+    np.testing.assert_array_equal(info["attitude"], full.step(np.zeros(6))[4]["attitude"])
+    venv = EarthPointingVectorEnv(num_envs=2, info_keys=())
+    venv.reset(seed=0)
+    assert venv.step(np.zeros((2, 6)))[4] == {}
+    with pytest.raises(ValueError, match="info_keys"):
+        EarthPointingEnv(info_keys=("yaw",))
+
+
+def test_kernels_run_as_plain_python():
+    # NUMBA_DISABLE_JIT=1 runs the kernels as the Python they are written
+    # in: same numbers (to libm's last bit) on a short case.
+    code = (
+        "import json, numpy as np, sat_attitude_env\n"
+        "env = sat_attitude_env.EarthPointingEnv(magnetic_field='tilted_dipole', observe_magnetometer=True,"
+        " randomization=sat_attitude_env.DomainRandomization.generalization_scenario())\n"
+        "env.reset(seed=3)\n"
+        "rows = [np.r_[o, i['attitude']] for o, _, _, _, i in (env.step(np.full(6, 0.02)) for _ in range(20))]\n"
+        "print(json.dumps(np.array(rows).tolist()))\n"
+    )
+    import json
+    import os
+    import subprocess
+    import sys
+
+    def run(jit_off):
+        env_vars = dict(os.environ, NUMBA_DISABLE_JIT="1" if jit_off else "0")
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                             env=env_vars)
+        return np.array(json.loads(out.stdout))
+
+    np.testing.assert_allclose(run(True), run(False), rtol=1e-12, atol=1e-15)
