@@ -1,0 +1,179 @@
+"""LQGBaseline: design on two satellites, the time-varying filter gains, the
+closed loop in the nonlinear environment, batching, pickling and the
+compiled kernel against plain Python."""
+
+import os
+import pickle
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import scipy.linalg
+
+import sat_attitude_env
+from baselines.limits import yaw_blind_floor
+from baselines.lqg import LQGBaseline, _discretise, design_lqg, removal_dipole
+from baselines.paper import PaperBaseline
+from sat_attitude_env.config import SatelliteConfig
+from sat_attitude_env.evaluation import evaluate_many
+from sat_attitude_env.field import dipole_field
+from sat_attitude_env.policy import Policy
+from sat_attitude_env.scenarios import get_scenario
+
+OTHER = get_scenario("other_satellite").nominal
+
+
+@pytest.fixture(scope="module")
+def paper_design():
+    return design_lqg()
+
+
+@pytest.mark.parametrize("config", [SatelliteConfig(), OTHER])
+def test_design_is_stable(config):
+    design = design_lqg(config)
+    assert np.abs(design.regulator_poles()).max() < 1.0
+    assert np.abs(design.estimator_poles()).max() < 1.0
+    # The nominal closed loop as the kernel wires it (update, feedback and
+    # feed-forward, prediction): separation gives the union of the two sets.
+    closed = np.linalg.eigvals(design.closed_loop_matrix())
+    assert np.abs(closed).max() < 1.0
+    expected = np.concatenate([design.regulator_poles(), design.estimator_poles()])
+    assert np.sort(np.abs(closed)) == pytest.approx(np.sort(np.abs(expected)), abs=1e-9)
+
+
+def test_gain_schedule_is_the_time_varying_kalman_filter(paper_design):
+    """Against the covariance recursion of the time-varying filter (Joseph
+    form), written out here as an independent check of the closed form."""
+    d = paper_design
+    f, h = d.transition, d.measurement
+    _, _, _, qd = _discretise(d.config, d.weights["torque_noise"], d.weights["disturbance_noise"])
+    r = d.sigma**2 * np.eye(2)
+    p_inf = scipy.linalg.solve_discrete_are(f.T, h.T, qd, r)
+    cfg = d.config
+    d0 = np.diag([cfg.initial_attitude_range**2 / 3] * 3 + [cfg.initial_rate_range**2 / 3] * 3
+                 + [d.weights["initial_disturbance_sigma"] ** 2] * 6)
+    p = p_inf + d0
+    eye = np.eye(12)
+    schedule = d.gain_schedule
+    for k in range(schedule.shape[0]):
+        gain = p @ h.T @ np.linalg.inv(h @ p @ h.T + r)
+        if k % 500 == 0 or k == schedule.shape[0] - 1:
+            assert np.abs(schedule[k] - gain).max() <= 1e-6 * np.abs(gain).max(), k
+        post = (eye - gain @ h) @ p @ (eye - gain @ h).T + gain @ r @ gain.T
+        p = f @ post @ f.T + qd
+    # It hands over to the steady-state gain within the design tolerance,
+    # before transient_orbits.
+    assert np.abs(schedule[-1] - d.kalman_gain).max() > d.weights["schedule_tolerance"] * np.abs(d.kalman_gain).max()
+    assert 100 < schedule.shape[0] < d.weights["transient_orbits"] * cfg.orbit_period
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="measurement_sigma"):
+        design_lqg(SatelliteConfig(earth_sensor_sigma=0.0))
+    with pytest.raises(ValueError, match="state_weights"):
+        design_lqg(state_weights=(1.0, 1.0))
+    with pytest.raises(ValueError, match="control_weight"):
+        design_lqg(control_weight=-1.0)
+    with pytest.raises(ValueError, match="design"):
+        LQGBaseline(design="lqg")
+    with pytest.raises(ValueError, match="observation_names"):
+        LQGBaseline(observation_names=("roll_measured",))
+
+
+def test_policy_protocol_batching_and_pickle(paper_design):
+    policy = LQGBaseline(design=paper_design)
+    assert isinstance(policy, Policy)
+    rng = np.random.default_rng(3)
+    obs = np.zeros((40, 4, 7))
+    obs[:, :, 0:2] = 1e-3 * rng.standard_normal((40, 4, 2))
+    obs[:, :, 2:5] = (0.0, 0.0, 12.0) + 0.05 * rng.standard_normal((40, 4, 3))
+    u = 9.0288e-4 * np.arange(40)
+    obs[:, :, 5], obs[:, :, 6] = np.cos(u)[:, None], np.sin(u)[:, None]
+    policy.reset(num_envs=4)
+    batch = np.array([policy.act(o) for o in obs[:20]])
+    clone = pickle.loads(pickle.dumps(policy))
+    batch = np.concatenate([batch, [policy.act(o) for o in obs[20:]]])
+    assert np.array_equal(np.array([clone.act(o) for o in obs[20:]]), batch[20:])
+    assert set(policy.diagnostics()) >= {"yaw_estimate", "yaw_rate_estimate", "disturbance_estimate"}
+    assert policy.diagnostics()["disturbance_estimate"].shape == (4, 3)
+    # One satellite at a time gives the same bits as the batch.
+    single = LQGBaseline(design=paper_design)
+    for j in (0, 3):
+        single.reset()
+        assert np.array_equal(np.array([single.act(o[j]) for o in obs]), batch[:, j])
+    with pytest.raises(ValueError, match="reset"):
+        policy.act(obs[0, :2])
+
+
+def test_removal_is_the_paper_law():
+    """The same dipole as PaperBaseline from the same estimates and field."""
+    paper = PaperBaseline()
+    cfg = paper.config
+    obs = np.array([1e-3, -2e-3, 0.05, -0.03, 12.1, np.cos(0.3), np.sin(0.3)])
+    action = paper.act(obs)
+    est = paper.diagnostics()
+    strength = cfg.earth_magnetic_moment / cfg.orbit_radius**3
+    inc = np.radians(cfg.inclination_deg)
+    bo = dipole_field(strength, np.sin(inc), np.cos(inc), obs[5], obs[6])
+    m = removal_dipole(obs[2], obs[3], obs[4], cfg.bias_momentum, est["yaw_estimate"][0],
+                       est["roll_estimate"][0], est["pitch_estimate"][0], *bo, cfg.orbit_period,
+                       cfg.max_dipole)[:3]
+    assert np.any(action[3:] != 0.0)
+    assert np.array_equal((np.array(m) / cfg.max_dipole).astype(np.float32), action[3:])
+
+
+def test_closed_loop_in_the_environment(paper_design):
+    """Three orbits of the paper scenario: at the yaw-blind floor, roll and
+    pitch well inside 3e-4 rad, with less wheel effort than the paper's method."""
+    lqg, paper = evaluate_many([LQGBaseline(design=paper_design), PaperBaseline()], "paper", [0, 1],
+                               orbits=3.0)
+    floor = yaw_blind_floor()["yaw"]
+    for r in lqg:
+        assert not r.terminated
+        assert r.max_abs_rad["yaw"] <= 1.15 * floor
+        assert r.max_abs_rad["roll"] <= 3e-4 and r.max_abs_rad["pitch"] <= 3e-4
+    assert sum(r.wheel_effort for r in lqg) < sum(r.wheel_effort for r in paper)
+
+
+def test_closed_loop_with_inertia_error():
+    """Designed for the other satellite with every moment 10 % off, it flies it."""
+    nominal = OTHER.replace(inertia=tuple(1.1 * x for x in OTHER.inertia))
+    rows, = evaluate_many([LQGBaseline(nominal)], "other_satellite", [0, 1], orbits=3.0)
+    for r in rows:
+        assert not r.terminated
+        assert max(r.max_abs_rad.values()) < 2.0 * yaw_blind_floor(OTHER)["yaw"]
+
+
+_SCRIPT = """
+import sys
+import numpy as np
+from baselines.lqg import LQGBaseline
+obs = np.load(sys.argv[1])
+policy = LQGBaseline()
+policy.reset(num_envs=obs.shape[1])
+np.save(sys.argv[2], np.array([policy.act(o) for o in obs]))
+"""
+
+
+def test_kernel_equals_plain_python(tmp_path):
+    """The same recorded observations through the compiled kernel and,
+    in a fresh interpreter, through the kernel as plain Python."""
+    env = gym.make_vec(sat_attitude_env.ENV_ID, num_envs=2, vectorization_mode="vector_entry_point")
+    obs, _ = env.reset(seed=[4, 5])
+    policy = LQGBaseline()
+    policy.reset(num_envs=2)
+    recorded, actions = [], []
+    for _ in range(150):
+        recorded.append(obs)
+        actions.append(policy.act(obs))
+        obs, *_ = env.step(actions[-1])
+    env.close()
+    obs_path, out_path = tmp_path / "obs.npy", tmp_path / "python.npy"
+    np.save(obs_path, np.array(recorded))
+    subprocess.run([sys.executable, "-c", _SCRIPT, str(obs_path), str(out_path)], check=True,
+                   env=dict(os.environ, NUMBA_DISABLE_JIT="1"))
+    jit = np.array(actions)
+    assert np.abs(jit).max() > 0.0
+    assert np.array_equal(jit, np.load(out_path))
