@@ -43,13 +43,16 @@ def test_perfect_yaw_floor_by_hand():
 def test_yaw_blind_floor_and_its_scaling_with_bias():
     assert yaw_blind_floor()["yaw"] == pytest.approx(1.221e-3, rel=0.01)
     assert yaw_blind_floor(SatelliteConfig(bias_momentum=15.5))["yaw"] == pytest.approx(9.25e-4, rel=0.01)
-    floor = {h: yaw_blind_floor(SatelliteConfig(bias_momentum=h)) for h in (12.0, 24.0, 192.0, 384.0)}
+    # (substeps only keep the RK4 step valid for the fast nutation of a large
+    # wheel; the linear floors do not depend on it.)
+    floor = {h: yaw_blind_floor(SatelliteConfig(bias_momentum=h, substeps=4))
+             for h in (12.0, 24.0, 192.0, 384.0)}
     for h in floor:
         assert floor[h]["roll"] == 0.0 and floor[h]["pitch"] == 0.0
     # 1 / (Omega H): exact up to the inertia terms of b1 and a2, which fade as H grows.
     assert floor[12.0]["yaw"] * 12.0 / (floor[24.0]["yaw"] * 24.0) == pytest.approx(1.0, abs=0.05)
     assert floor[192.0]["yaw"] * 192.0 / (floor[384.0]["yaw"] * 384.0) == pytest.approx(1.0, abs=0.005)
-    big = SatelliteConfig(bias_momentum=384.0)
+    big = SatelliteConfig(bias_momentum=384.0, substeps=4)
     assert floor[384.0]["yaw"] * big.orbit_rate * 384.0 == pytest.approx(5e-6 + 7.07e-6, rel=0.01)
 
 
