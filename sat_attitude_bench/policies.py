@@ -12,6 +12,7 @@ import sys
 from typing import Optional, Sequence
 
 from agents.policy import PRETRAINED_DIR, load_policy, pretrained_names
+from agents.train import TrainArgs, train
 from baselines.registry import CONTROLLERS, make_controller
 from sat_attitude_env.scenarios import get_scenario
 
@@ -75,8 +76,6 @@ def _retrain(name: str, timesteps: int, out: str) -> str:
     """Train shipped agent ``name`` again from scratch with the arguments its
     manifest records (algorithm, environment, seed, hyperparameter file),
     for ``timesteps``, into ``out``; returns ``out``."""
-    from agents.train import TrainArgs, train
-
     recorded = json.loads((PRETRAINED_DIR / name / "run.json").read_text())["args"]
     known = {f.name for f in dataclasses.fields(TrainArgs)}
     args = TrainArgs(**{k: v for k, v in recorded.items() if k in known})
