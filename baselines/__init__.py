@@ -13,8 +13,9 @@ a nominal :class:`~sat_attitude_env.SatelliteConfig`::
 """
 
 from .gains import design_gains
+from .lqg import LQGBaseline
 from .paper import FullStateBaseline, PaperBaseline, SteadyStateYawBaseline
 from .registry import CONTROLLERS, ControllerSpec, make_controller, register
 
-__all__ = ["PaperBaseline", "FullStateBaseline", "SteadyStateYawBaseline", "design_gains",
+__all__ = ["PaperBaseline", "FullStateBaseline", "SteadyStateYawBaseline", "LQGBaseline", "design_gains",
            "CONTROLLERS", "ControllerSpec", "make_controller", "register"]

@@ -20,6 +20,7 @@ from sat_attitude_env.observation import ObservationLayout
 from sat_attitude_env.scenarios import get_scenario
 from sat_attitude_env.validation import check_choice
 
+from .lqg import LQGBaseline
 from .paper import FullStateBaseline, PaperBaseline, SteadyStateYawBaseline
 
 __all__ = ["ControllerSpec", "CONTROLLERS", "register", "make_controller", "controllers_for",
@@ -107,3 +108,6 @@ register(ControllerSpec("steady-state", "SteadyStateYawBaseline", SteadyStateYaw
 register(ControllerSpec("steady-state-raised", "SteadyStateYawBaseline(raised)",
                         functools.partial(SteadyStateYawBaseline, raised=True), stage=4,
                         description="the steady-state yaw-rate estimate, raised gains"))
+register(ControllerSpec("lqg", "LQGBaseline", LQGBaseline,
+                        description="reference at the yaw-blind limit: Kalman filter with roll/pitch "
+                                    "disturbance states, LQR, disturbance feed-forward"))
