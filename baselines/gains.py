@@ -25,7 +25,8 @@ from dataclasses import dataclass
 from sat_attitude_env.config import SatelliteConfig
 from sat_attitude_env.linear import linear_coefficients
 
-__all__ = ["Gains", "design_gains", "paper_gains", "raised_gains", "check_config"]
+__all__ = ["Gains", "design_gains", "paper_gains", "raised_gains", "check_config",
+           "disturbance_bandwidth"]
 
 
 @dataclass(frozen=True)
@@ -44,6 +45,10 @@ class Gains:
         rate_filter_bandwidth: natural frequency of the steady-state Kalman
             filter that gives roll and pitch rates (and yaw rate in stage 1)
             from the earth-sensor angles (:mod:`baselines.observers`).
+        rate_filter_disturbance_bandwidth: the real pole of that filter's
+            unknown-torque state (``rate_filter="kalman_disturbance"``),
+            rad/s, below ``rate_filter_bandwidth``; unused by the other
+            filter models.
         removal_time_constant: time constant of the magnetic removal of
             wheel momentum towards ``(0, 0, bias)``, s.
         source: where the numbers came from (shown in reports).
@@ -60,6 +65,7 @@ class Gains:
     observer_frequency: float
     observer_damping: float = 0.7
     rate_filter_bandwidth: float = 0.02
+    rate_filter_disturbance_bandwidth: float = 0.002
     removal_time_constant: float = 6959.0
     source: str = "custom"
 
@@ -72,12 +78,16 @@ class Gains:
                 raise ValueError(f"Gains.{f.name}={v!r}: must be a finite real number")
             object.__setattr__(self, f.name, float(v))
         for name in ("k_d1", "k_d2", "k_d3", "observer_frequency", "observer_damping",
-                     "rate_filter_bandwidth", "removal_time_constant"):
+                     "rate_filter_bandwidth", "rate_filter_disturbance_bandwidth",
+                     "removal_time_constant"):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"Gains.{name}={getattr(self, name)!r}: must be > 0")
         for name in ("k_i2", "k_i3"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"Gains.{name}={getattr(self, name)!r}: must be >= 0")
+        if self.rate_filter_disturbance_bandwidth >= self.rate_filter_bandwidth:
+            raise ValueError(f"Gains.rate_filter_disturbance_bandwidth={self.rate_filter_disturbance_bandwidth!r}: "
+                             f"must be below rate_filter_bandwidth={self.rate_filter_bandwidth!r}")
 
     def replace(self, **changes) -> "Gains":
         return dataclasses.replace(self, **changes)
@@ -112,6 +122,20 @@ def check_config(config) -> SatelliteConfig:
         raise ValueError("config.magnetic_field=None: the baselines remove wheel momentum with "
                          "the coils and need an onboard field model")
     return config
+
+
+def disturbance_bandwidth(config: SatelliteConfig, slowest_loop_frequency: float) -> float:
+    """The rate filter's unknown-torque pole, rad/s: the geometric mean of
+    the orbit rate and the slowest attitude loop's natural frequency.
+
+    Above the orbit rate, the filter's unknown-torque state follows the
+    constant and orbit-rate disturbance torques, so the rate estimates are
+    not biased by them (PHYSICS.md §10, "rate-filter bias"); below the
+    loops' frequencies, it leaves the filter's phase there, and so the
+    loops' stability margin, close to the filter without that state
+    (``docs/baselines.md`` gives the measured sweep).
+    """
+    return math.sqrt(config.orbit_rate * slowest_loop_frequency)
 
 
 def _pid(inertia, stiffness, frequency, damping, integral_ratio):
@@ -151,7 +175,9 @@ def design_gains(
             integrators off).
         observer_ratio: yaw-observer error frequency over ``yaw_frequency``.
         observer_damping: its damping.
-        rate_filter_ratio: rate-filter bandwidth over the fastest loop.
+        rate_filter_ratio: rate-filter bandwidth over the fastest loop (its
+            unknown-torque pole: :func:`disturbance_bandwidth` of the
+            slowest loop).
         removal_orbits: momentum-removal time constant in orbit periods
             (slow, as PHYSICS.md §8 requires).
 
@@ -167,8 +193,8 @@ def design_gains(
                     ("rate_filter_ratio", rate_filter_ratio), ("removal_orbits", removal_orbits)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
             raise ValueError(f"{name}={v!r}: must be a finite number > 0")
-    if not (isinstance(integral_ratio, (int, float)) and math.isfinite(integral_ratio)
-            and integral_ratio >= 0):
+    if isinstance(integral_ratio, bool) or not (
+            isinstance(integral_ratio, (int, float)) and math.isfinite(integral_ratio) and integral_ratio >= 0):
         raise ValueError(f"integral_ratio={integral_ratio!r}: must be a finite number >= 0")
     k = linear_coefficients(config)
     a, b, c = config.inertia
@@ -181,6 +207,8 @@ def design_gains(
         k_p1=k_p1, k_d1=k_d1, k_p2=k_p2, k_d2=k_d2, k_i2=k_i2, k_p3=k_p3, k_d3=k_d3, k_i3=k_i3,
         observer_frequency=observer_ratio * yaw_frequency, observer_damping=observer_damping,
         rate_filter_bandwidth=rate_filter_ratio * fastest,
+        rate_filter_disturbance_bandwidth=disturbance_bandwidth(
+            config, min(yaw_frequency, roll_frequency, pitch_frequency)),
         removal_time_constant=removal_orbits * config.orbit_period,
         source="design_gains",
     )
@@ -225,6 +253,7 @@ def paper_gains(config=None, pitch_damping: float = 0.7, integral_ratio: float =
         k_i3=s3 * integral_ratio * w_pitch,
         observer_frequency=observer_ratio * w_yaw, observer_damping=0.7,
         rate_filter_bandwidth=rate_filter_ratio * max(w_yaw, w_roll, w_pitch),
+        rate_filter_disturbance_bandwidth=disturbance_bandwidth(config, min(w_yaw, w_roll, w_pitch)),
         removal_time_constant=removal_orbits * config.orbit_period,
         source="paper stage 2 (pitch/integral designed)",
     )

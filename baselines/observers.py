@@ -29,6 +29,7 @@ satellite.  SI units, radians.
 from __future__ import annotations
 
 import math
+from typing import Optional
 
 import numpy as np
 from numba import njit
@@ -39,7 +40,8 @@ __all__ = ["RATE_FILTERS", "RateFilter", "YawObserver", "pseudo_yaw_rate",
            "yaw_observer_update"]
 
 
-def rate_filter_gain(bandwidth: float, dt: float, model: str = "kalman") -> tuple:
+def rate_filter_gain(bandwidth: float, dt: float, model: str = "kalman",
+                     disturbance_bandwidth: Optional[float] = None) -> tuple:
     """Steady-state Kalman gain of one axis sampled every ``dt`` s.
 
     ``model="kalman"`` (default): states (angle, rate, unknown
@@ -51,24 +53,46 @@ def rate_filter_gain(bandwidth: float, dt: float, model: str = "kalman") -> tupl
     ``model="kalman2"``: (angle, rate) with white acceleration noise,
     ``q dt / r = bandwidth^4``; a constant unmodelled torque biases its rate
     by ``sqrt(2) * (T / I) / bandwidth``.
+    ``model="kalman_disturbance"``: the states of ``"kalman"`` with two
+    noise sources: white acceleration noise ``q_a dt / r = bandwidth^4`` (as
+    ``"kalman2"``) and a slow random walk of the unknown acceleration,
+    ``q_d = q_a disturbance_bandwidth^2``.  The continuous filter then has
+    the second-order Butterworth pair at ``bandwidth`` and a real pole at
+    ``disturbance_bandwidth`` (rad/s, required, below ``bandwidth``): the
+    rate is unbiased under constant torque, while the slow pole keeps the
+    filter's phase near the loops' frequencies close to ``"kalman2"``'s.
     Only ``q / r`` matters, so the gain does not depend on the noise level.
     Returns the gain as a tuple, one entry per state.
     """
     if not (math.isfinite(bandwidth) and bandwidth > 0 and math.isfinite(dt) and dt > 0):
         raise ValueError(f"bandwidth={bandwidth!r} rad/s and dt={dt!r} s must be finite and > 0")
     r = 1.0
+    f3 = np.array([[1.0, dt, dt * dt / 2.0], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+    # Discrete process noise of white jerk (density 1) through f3.
+    jerk = np.array([[dt**5 / 20.0, dt**4 / 8.0, dt**3 / 6.0],
+                     [dt**4 / 8.0, dt**3 / 3.0, dt**2 / 2.0],
+                     [dt**3 / 6.0, dt**2 / 2.0, dt]])
+    # ... and of white acceleration (density 1) on (angle, rate).
+    accel = np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
     if model == "kalman2":
         q = bandwidth**4 * r * dt
-        f = np.array([[1.0, dt], [0.0, 1.0]])
-        qd = q * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
+        f = f3[:2, :2]
+        qd = q * accel
     elif model == "kalman":
         q = bandwidth**6 * r * dt
-        f = np.array([[1.0, dt, dt * dt / 2.0], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
-        qd = q * np.array([[dt**5 / 20.0, dt**4 / 8.0, dt**3 / 6.0],
-                           [dt**4 / 8.0, dt**3 / 3.0, dt**2 / 2.0],
-                           [dt**3 / 6.0, dt**2 / 2.0, dt]])
+        f = f3
+        qd = q * jerk
+    elif model == "kalman_disturbance":
+        if disturbance_bandwidth is None or not (
+                math.isfinite(disturbance_bandwidth) and 0 < disturbance_bandwidth < bandwidth):
+            raise ValueError(f"disturbance_bandwidth={disturbance_bandwidth!r} rad/s: must be finite, "
+                             f"> 0 and below bandwidth={bandwidth!r}")
+        q = bandwidth**4 * r * dt
+        f = f3
+        qd = q * disturbance_bandwidth**2 * jerk
+        qd[:2, :2] += q * accel
     else:
-        raise ValueError(f"model={model!r}: must be 'kalman' or 'kalman2'")
+        raise ValueError(f"model={model!r}: must be 'kalman', 'kalman2' or 'kalman_disturbance'")
     h = np.zeros((1, f.shape[0]))
     h[0, 0] = 1.0
     p = solve_discrete_are(f.T, h.T, qd, np.array([[r]]))
@@ -77,7 +101,7 @@ def rate_filter_gain(bandwidth: float, dt: float, model: str = "kalman") -> tupl
 
 
 #: Rate-filter models :class:`RateFilter` accepts.
-RATE_FILTERS = ("kalman", "kalman2", "derivative")
+RATE_FILTERS = ("kalman_disturbance", "kalman", "kalman2", "derivative")
 
 
 @njit(cache=True)
@@ -123,8 +147,10 @@ class RateFilter:
     the new measured angle (rad).  The first update after :meth:`reset`
     starts from the measurement with zero rate.
 
-    Models (see :func:`rate_filter_gain`): ``"kalman"`` (default, with an
-    unknown-acceleration state), ``"kalman2"`` (without), ``"derivative"``
+    Models (see :func:`rate_filter_gain`): ``"kalman_disturbance"`` (with a
+    slow unknown-acceleration state at ``disturbance_bandwidth``),
+    ``"kalman"`` (with an unknown-acceleration state at ``bandwidth``),
+    ``"kalman2"`` (without), ``"derivative"``
     (no model: the angle low-passed and differentiated by the second-order
     filter ``bandwidth^2 / (s^2 + sqrt(2) bandwidth s + bandwidth^2)``,
     discretised by forward Euler; ignores ``acceleration``).  The
@@ -132,7 +158,8 @@ class RateFilter:
     run.
     """
 
-    def __init__(self, bandwidth: float, dt: float, model: str = "kalman2"):
+    def __init__(self, bandwidth: float, dt: float, model: str = "kalman2",
+                 disturbance_bandwidth: Optional[float] = None):
         if model not in RATE_FILTERS:
             raise ValueError(f"rate filter model={model!r}: must be one of {RATE_FILTERS}")
         self.dt = float(dt)
@@ -142,7 +169,7 @@ class RateFilter:
             rate_filter_gain(bandwidth, dt, "kalman2")  # validates the arguments
             self.gain = None
         else:
-            self.gain = rate_filter_gain(bandwidth, dt, model)
+            self.gain = rate_filter_gain(bandwidth, dt, model, disturbance_bandwidth)
         self.angle = self.rate = self.acceleration = None
         self._started = None
 

@@ -288,7 +288,10 @@ class PaperBaseline:
             ``k = 1 / gains.removal_time_constant``, saturated at
             ``max_dipole`` keeping its direction.
         rate_filter: how roll/pitch (stage 1: and yaw) rates are obtained
-            from the earth sensor: ``"kalman2"`` (default), ``"kalman"`` or
+            from the earth sensor: ``"kalman_disturbance"`` (default: with a
+            slow unknown-torque state at
+            ``gains.rate_filter_disturbance_bandwidth``), ``"kalman2"`` (the
+            earlier default, biased by constant torque), ``"kalman"`` or
             ``"derivative"`` (:class:`~baselines.observers.RateFilter`).
         name: label in reports.
 
@@ -305,7 +308,7 @@ class PaperBaseline:
     def __init__(self, config=None, gains: Optional[Gains] = None, *,
                  observation_names: Optional[Sequence[str]] = None,
                  coil_feedforward: bool = True, momentum_removal: bool = True,
-                 rate_filter: str = "kalman2", name: Optional[str] = None):
+                 rate_filter: str = "kalman_disturbance", name: Optional[str] = None):
         self.config = cfg = check_config(config)
         if gains is None:
             gains = self._default_gains(cfg)
@@ -348,7 +351,8 @@ class PaperBaseline:
         a, b, c = cfg.inertia
         # The momentum-free parts of the §4 coefficients (see linear_coefficients_at).
         k0 = linear_coefficients(cfg, wheel_momentum=(0.0, 0.0, 0.0))
-        gain0, gain1, gain2 = RateFilter(g.rate_filter_bandwidth, self._dt, self.rate_filter).kernel_gain()
+        gain0, gain1, gain2 = RateFilter(g.rate_filter_bandwidth, self._dt, self.rate_filter,
+                                         g.rate_filter_disturbance_bandwidth).kernel_gain()
         inclination = math.radians(cfg.inclination_deg)
         return KernelParams(
             i_roll=ix["roll_measured"], i_pitch=ix["pitch_measured"], i_h1=ix["wheel_momentum_1"],

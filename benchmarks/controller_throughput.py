@@ -17,7 +17,17 @@ import time
 
 import numpy as np
 
-from baselines.reproduce import stage_policies
+from baselines.paper import FullStateBaseline, PaperBaseline, SteadyStateYawBaseline
+from sat_attitude_env.observation import ObservationLayout
+
+
+def stage_policies() -> list:
+    """The four stages' controllers on the full-state layout."""
+    names = ObservationLayout(full_state=True).names()
+    return [FullStateBaseline(observation_names=names), PaperBaseline(observation_names=names),
+            SteadyStateYawBaseline(observation_names=names),
+            SteadyStateYawBaseline(raised=True, observation_names=names,
+                                   name="SteadyStateYawBaseline(raised)")]
 
 
 def observations(n: int, count: int, seed: int = 0) -> np.ndarray:
@@ -57,7 +67,7 @@ def main(argv=None) -> None:
         parser.error(f"--calls={args.calls}: must be >= 1")
     print("| controller | n | act() (us/call) | satellite-steps/s |")
     print("|---|---|---|---|")
-    for _, policy in stage_policies():
+    for policy in stage_policies():
         for n in (1, 20):
             t = time_act(policy, n, args.calls)
             print(f"| {policy.name} | {n} | {t * 1e6:.1f} | {n / t:,.0f} |", flush=True)

@@ -31,11 +31,12 @@ from sat_attitude_env.scenarios import scenario
 CFG = SatelliteConfig()
 
 
-def linear_run(policy, x0, steps, config=CFG):
+def linear_run(policy, x0, steps, config=CFG, disturbance=(0.0, 0.0, 0.0)):
     """Closed loop of ``policy`` on the linear model of PHYSICS.md §4 at the
-    nominal wheel momenta, noise- and disturbance-free, zero-order hold at
-    the control period.  Coil dipoles act through the orbit-frame field.
-    Returns states (steps+1, 6) and the policy's diagnostics per step."""
+    nominal wheel momenta, noise-free, zero-order hold at the control
+    period, with a constant body ``disturbance`` torque (N m).  Coil dipoles
+    act through the orbit-frame field.  Returns states (steps+1, 6) and the
+    policy's diagnostics per step."""
     from sat_attitude_env.field import dipole_field
 
     assert config.magnetic_field == "dipole"
@@ -55,14 +56,15 @@ def linear_run(policy, x0, steps, config=CFG):
     for k in range(steps):
         t = k * dt
         u = config.orbit_rate * t
-        obs = np.array([x[1], x[2], h[0], h[1], h[2], math.cos(u), math.sin(u)])
+        obs = np.array([x[1], x[2], h[0], h[1], h[2], math.cos(u), math.sin(u), x[0]])
+        obs = obs[:policy.obs_dim]
         a = policy.act(obs)
         diags.append({key: float(v[0]) for key, v in policy.diagnostics().items()})
         hdot = a[:3].astype(float) * config.max_wheel_torque
         m = a[3:].astype(float) * config.max_dipole
         b = np.array(dipole_field(strength, math.sin(inclination), math.cos(inclination),
                                   math.cos(u), math.sin(u)))
-        torque = np.cross(m, b) - hdot
+        torque = np.cross(m, b) - hdot + np.asarray(disturbance)
         x = f @ x + g @ torque
         xs.append(x.copy())
     return np.array(xs), diags
@@ -155,8 +157,15 @@ def test_pseudo_measurement_is_true_yaw_rate_plus_the_dropped_term():
     assert 0.3 * peak < gap < 1.5 * peak  # the documented size of the approximation error
 
 
-def test_observer_converges_from_half_a_degree():
-    xs, diags = linear_run(PaperBaseline(QUIET), [math.radians(0.5), 0, 0, 0, 0, 0], 4000, QUIET)
+@pytest.mark.parametrize("rate_filter,steps", [("kalman2", 4000), ("kalman_disturbance", 8000)])
+def test_observer_converges_from_half_a_degree(rate_filter, steps):
+    # With the unknown-torque state in the roll filter the last 2 % of the
+    # error decays with that state's slow pole (1.8e-3 rad/s): measured,
+    # the error is under 0.1 deg after ~2000 s with either filter, under 2 %
+    # of 0.5 deg after ~4000 s with kalman2 and ~6000 s with
+    # kalman_disturbance.
+    xs, diags = linear_run(PaperBaseline(QUIET, rate_filter=rate_filter),
+                           [math.radians(0.5), 0, 0, 0, 0, 0], steps, QUIET)
     err = np.array([d["yaw_estimate"] for d in diags]) - xs[:-1, 0]
     assert abs(err[0]) == pytest.approx(math.radians(0.5), rel=1e-6)
     assert np.abs(err[-500:]).max() < 0.02 * math.radians(0.5)
@@ -193,8 +202,8 @@ def test_yaw_observer_error_decays_at_its_design_poles():
 
 
 def test_rate_filter_tracks_a_ramp_and_rejects_noise():
-    for model in ("kalman", "kalman2", "derivative"):
-        f = RateFilter(0.03, 1.0, model)
+    for model in ("kalman_disturbance", "kalman", "kalman2", "derivative"):
+        f = RateFilter(0.03, 1.0, model, disturbance_bandwidth=0.003)
         f.reset(2)
         rng = np.random.default_rng(0)
         for k in range(2000):
@@ -403,3 +412,97 @@ def test_kernel_coefficients_are_linear_coefficients():
         for h1, h2, h3 in rng.normal([0.0, 0.0, 12.0], [0.5, 0.5, 3.0], (20, 3)):
             k = linear_coefficients(config, wheel_momentum=(h1, h2, h3))
             assert linear_coefficients_at(params, h2, h3) == (k["b1"], k["a2"], k["c2"], k["a3"], k["c3"])
+
+
+def test_kalman_disturbance_filter_poles():
+    # The Butterworth pair at the bandwidth (as kalman2) and a real pole at
+    # the unknown-torque bandwidth, read from the discrete error dynamics.
+    bandwidth, slow, dt = 0.0274, 1.8e-3, 1.0
+    k = np.array(rate_filter_gain(bandwidth, dt, "kalman_disturbance", slow))
+    f = np.array([[1.0, dt, dt * dt / 2], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+    poles = np.log(np.linalg.eigvals((np.eye(3) - np.outer(k, [1.0, 0.0, 0.0])) @ f).astype(complex)) / dt
+    real = poles[np.abs(poles.imag) < 1e-9]
+    pair = poles[np.abs(poles.imag) >= 1e-9]
+    assert real.real == pytest.approx([-slow], rel=0.01)
+    np.testing.assert_allclose(np.abs(pair), bandwidth, rtol=0.05)
+    np.testing.assert_allclose(-pair.real / np.abs(pair), math.sqrt(0.5), rtol=0.05)
+    for bad in (None, 0.0, bandwidth, math.inf):
+        with pytest.raises(ValueError, match="disturbance_bandwidth"):
+            rate_filter_gain(bandwidth, dt, "kalman_disturbance", bad)
+
+
+def test_rate_filter_bias_under_constant_unknown_torque():
+    # A constant acceleration the filter is not told of: kalman2's rate is
+    # biased by sqrt(2) a / bandwidth (its documented bias), the filter with
+    # an unknown-torque state is not.
+    a, bandwidth = 1e-8, 0.0274
+    t = np.arange(20000.0)
+    for model, bias in (("kalman2", math.sqrt(2) * a / bandwidth), ("kalman_disturbance", 0.0)):
+        f = RateFilter(bandwidth, 1.0, model, disturbance_bandwidth=1.8e-3)
+        f.reset(1)
+        for tk in t:
+            f.update(np.array([0.5 * a * tk * tk]), np.zeros(1))
+        assert f.rate[0] - a * t[-1] == pytest.approx(-bias, abs=0.02 * math.sqrt(2) * a / bandwidth), model
+
+
+def test_stage1_yaw_offset_under_constant_torque_is_the_loop_stiffness_one():
+    # Linear model, constant yaw torque T1 = -5e-6 N m (the paper's a0):
+    # with the unknown-torque state in the rate filters the steady yaw is
+    # T1 / (b1 + K_P1) (PHYSICS.md §10); kalman2's rate bias, through K_D1,
+    # makes it about 25 % larger.
+    from sat_attitude_env.linear import linear_coefficients
+    quiet = QUIET
+    k, g = linear_coefficients(quiet), paper_gains(quiet)
+    expected = -5e-6 / (k["b1"] + g.k_p1)
+    names = ObservationLayout(full_state=True).names()
+    offsets = {}
+    for model in ("kalman_disturbance", "kalman2"):
+        xs, _ = linear_run(FullStateBaseline(quiet, observation_names=names, rate_filter=model,
+                                             momentum_removal=False),
+                           np.zeros(6), 12000, quiet, disturbance=(-5e-6, 0.0, 0.0))
+        offsets[model] = xs[-2000:, 0].mean()
+    assert offsets["kalman_disturbance"] == pytest.approx(expected, rel=0.02)
+    assert offsets["kalman2"] / expected > 1.15
+
+
+def test_design_gains_rejects_a_bool_integral_ratio():
+    with pytest.raises(ValueError, match="integral_ratio=True"):
+        design_gains(integral_ratio=True)
+    with pytest.raises(ValueError, match="integral_ratio=False"):
+        design_gains(integral_ratio=False)
+    assert design_gains(integral_ratio=0).k_i2 == 0.0
+
+
+def test_closed_loop_matrix_predicts_the_linear_run():
+    # The linear map from the kernel's own finite differences against the
+    # step-by-step closed loop of linear_run (whose actions are float32).
+    from baselines.margins import closed_loop_matrix
+    names = ObservationLayout(full_state=True).names()
+    for cls in (PaperBaseline, FullStateBaseline):
+        policy = cls(QUIET, observation_names=names, momentum_removal=False)
+        m, states = closed_loop_matrix(policy)
+        x0 = np.array([2e-3, 1e-3, -1e-3, 0.0, 0.0, 0.0])
+        # The map holds once the filters have started: from the first step on.
+        first, _ = linear_run(policy, x0, 1, QUIET)
+        z = np.r_[first[1], policy._state[0]][states]
+        xs, _ = linear_run(policy, x0, 301, QUIET)
+        for _ in range(300):
+            z = m @ z
+        np.testing.assert_allclose(z[:6], xs[301], rtol=0, atol=1e-6 * np.abs(xs).max())  # measured 1.2e-8
+
+
+def test_rate_filters_keep_the_loop_stability_margin():
+    # Linear analysis (baselines.margins), stage 2 without removal: the
+    # default filter is stable at the design bandwidth with a wheel-torque
+    # gain margin within a few percent of kalman2's, and, like kalman2, not
+    # at 4x the bandwidth (docs/baselines.md: the sweep).
+    from baselines.margins import wheel_torque_gain_margin
+    g = paper_gains()
+    new = wheel_torque_gain_margin(PaperBaseline(momentum_removal=False))
+    old = wheel_torque_gain_margin(PaperBaseline(momentum_removal=False, rate_filter="kalman2"))
+    assert new[0] < 1.0 < new[1] and old[0] < 1.0 < old[1]
+    assert new[1] - 1.0 > 0.85 * (old[1] - 1.0)
+    fast = g.replace(rate_filter_bandwidth=4 * g.rate_filter_bandwidth)
+    for model in ("kalman_disturbance", "kalman2"):
+        assert wheel_torque_gain_margin(PaperBaseline(gains=fast, momentum_removal=False,
+                                                      rate_filter=model)) is None
