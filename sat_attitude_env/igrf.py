@@ -46,6 +46,8 @@ IGRF_REFERENCE_RADIUS = 6371.2e3
 
 
 def _coefficient_table():
+    # Imported here: ppigrf brings pandas, needed only at config time, never
+    # by the kernels (importing this module stays light).
     from ppigrf import ppigrf as _ppigrf
 
     g, h = _ppigrf.read_shc(_ppigrf.shc_fn_igrf14)
