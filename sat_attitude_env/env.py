@@ -216,8 +216,8 @@ class EarthPointingEnv(gym.Env):
         self._history.clear()
         self._started = True
         self._ended = False
-        obs, _, _, truth = episode_step(self._params, self._state, self._state.last_action,
-                                        self._observe_mode)
+        obs, _, _, truth, _ = episode_step(self._params, self._state, self._state.last_action,
+                                           self._observe_mode)
         return self._finish(obs, truth, False)
 
     def step(self, action):
@@ -227,15 +227,16 @@ class EarthPointingEnv(gym.Env):
             gym.logger.warn("step() called after the episode ended (terminated or truncated); "
                             "call reset() first: the state keeps evolving past the end")
         a = validate_action(action)
-        obs, reward, flags, truth = episode_step(self._params, self._state, a[None], self._step_mode)
+        obs, reward, flags, truth, (ended, not_finite) = episode_step(self._params, self._state, a[None],
+                                                                     self._step_mode)
         obs, info = self._finish(obs, truth, True)
-        terminated, truncated = bool(flags[0, 0]), bool(flags[0, 1])
-        if truth[0, TRUTH["state_finite"][0]] == 0.0:
+        if not_finite:
             info["state_finite"] = False
-        if terminated or truncated:
-            info["is_success"] = bool(flags[0, 2])
+        if ended:
+            info["is_success"] = bool(flags[2, 0])
             self._ended = True
-        return obs, float(reward[0]), terminated, truncated, info
+            return obs, float(reward[0]), bool(flags[0, 0]), bool(flags[1, 0]), info
+        return obs, float(reward[0]), False, False, info
 
     def render(self):
         if self.render_mode is None:

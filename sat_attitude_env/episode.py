@@ -136,11 +136,11 @@ def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, 
         if mode[i] == STEP:
             for k in range(6):
                 if not math.isfinite(action[i, k]):
-                    return -1 - i
+                    return i, 0, 0, 0
     dt = phys[P_CONTROL_PERIOD]
     limit = task[T_ATTITUDE_LIMIT]
     block = noise.shape[0]
-    exhausted = 0
+    exhausted = ended = not_finite = 0
     a = np.empty(6)
     torque = np.empty(3)
     dipole = np.empty(3)
@@ -176,6 +176,8 @@ def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, 
             truth[i, _TORQUE + k] = torque[k]
             truth[i, _DIPOLE + k] = dipole[k]
         truth[i, _FINITE] = 1.0 if finite else 0.0
+        if not finite:
+            not_finite += 1
         terminated = truncated = success = False
         r1 = r2 = r3 = 0.0
         if md == STEP:
@@ -192,8 +194,10 @@ def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, 
             success = truncated and settled and worst[i] <= task[T_SUCCESS_TOLERANCE]
         truth[i, _TERMS], truth[i, _TERMS + 1], truth[i, _TERMS + 2] = r1, r2, r3
         reward[i] = r1 + r2 + r3
-        flags[i, 0], flags[i, 1], flags[i, 2] = terminated, truncated, success
-    return exhausted
+        flags[0, i], flags[1, i], flags[2, i] = terminated, truncated, success
+        if terminated or truncated:
+            ended += 1
+    return -1, exhausted, ended, not_finite
 
 
 def episode_step(params: EpisodeParams, state: EpisodeState, action: np.ndarray, mode: np.ndarray):
@@ -201,26 +205,29 @@ def episode_step(params: EpisodeParams, state: EpisodeState, action: np.ndarray,
     :data:`OBSERVE` or :data:`SKIP` per satellite).
 
     ``action`` is ``(n, 6)`` float64 (rows of satellites not stepped are
-    ignored).  Returns ``(obs, reward, flags, truth)``: new arrays ``(n,
-    obs_dim)`` float32, ``(n,)``, ``(n, 3)`` bool (terminated, truncated,
-    is_success) and ``(n, N_TRUTH)`` (:data:`~sat_attitude_env.observation.TRUTH`).
-    Rows of skipped satellites are not filled.  A non-finite action of a
-    stepped satellite raises ``ValueError`` and changes nothing.
+    ignored).  Returns ``(obs, reward, flags, truth, counts)``: new arrays
+    ``(n, obs_dim)`` float32, ``(n,)``, ``(3, n)`` bool (terminated,
+    truncated, is_success) and ``(n, N_TRUTH)``
+    (:data:`~sat_attitude_env.observation.TRUTH`).
+    Rows of skipped satellites are not filled.  ``counts`` is ``(ended,
+    not_finite)``: how many stepped satellites' episodes ended, and how many
+    states are no longer finite, so that callers test flags only when there
+    is something to find.  A non-finite action of a stepped satellite
+    raises ``ValueError`` and changes nothing.
     """
     n = state.num_envs
     obs = np.empty((n, params.obs_dim), dtype=np.float32)
     truth = np.empty((n, N_TRUTH))
     reward = np.zeros(n)
-    flags = np.zeros((n, 3), dtype=np.bool_)
+    flags = np.zeros((3, n), dtype=np.bool_)
     noise = state.noise
-    code = _episode_step(state.x, state.t0, state.steps, state.worst, state.last_action, state.sat,
-                         noise.buffer, noise.position, params.phys, params.task, params.standin,
-                         action, mode, obs, truth, reward, flags)
-    if code < 0:
-        i = -1 - code
-        k = int(np.flatnonzero(~np.isfinite(action[i]))[0])
-        where = f"at index {k}" if n == 1 else f"at index ({i}, {k})"
-        raise ValueError(f"action must be finite, got {action[i, k]!r} {where}")
-    if code:
+    bad, exhausted, ended, not_finite = _episode_step(
+        state.x, state.t0, state.steps, state.worst, state.last_action, state.sat, noise.buffer,
+        noise.position, params.phys, params.task, params.standin, action, mode, obs, truth, reward, flags)
+    if bad >= 0:
+        k = int(np.flatnonzero(~np.isfinite(action[bad]))[0])
+        where = f"at index {k}" if n == 1 else f"at index ({bad}, {k})"
+        raise ValueError(f"action must be finite, got {action[bad, k]!r} {where}")
+    if exhausted:
         noise.refill()
-    return obs, reward, flags, truth
+    return obs, reward, flags, truth, (ended, not_finite)

@@ -84,7 +84,10 @@ class EarthPointingVectorEnv(VectorEnv):
         self._step_all = np.full(n, STEP, dtype=np.int8)
         self._options: dict = {}
         self._started = False
+        # NextStep autoreset: which sub-environments reset on the next step,
+        # and whether any does (the common case, none, costs no array test).
         self._autoreset = np.zeros(n, dtype=bool)
+        self._pending = False
 
     # Gymnasium API
 
@@ -105,9 +108,9 @@ class EarthPointingVectorEnv(VectorEnv):
         for i in range(n):
             self._start_episode(i)
         self._started = True
-        self._autoreset[:] = False
-        obs, _, _, truth = episode_step(self._params, self._state, self._state.last_action,
-                                        np.full(n, OBSERVE, dtype=np.int8))
+        self._pending = False
+        obs, _, _, truth, _ = episode_step(self._params, self._state, self._state.last_action,
+                                           np.full(n, OBSERVE, dtype=np.int8))
         return obs, self._info(truth, None)
 
     def step(self, actions):
@@ -115,33 +118,32 @@ class EarthPointingVectorEnv(VectorEnv):
         if not self._started:
             raise RuntimeError("call reset() before step()")
         a = validate_action(actions, batch=n)
-        resetting = self._autoreset if self.autoreset_mode is AutoresetMode.NEXT_STEP else None
-        if resetting is not None and resetting.any():
+        resetting = self._autoreset if self._pending else None
+        if resetting is not None:
             if not np.isfinite(a[~resetting]).all():
                 episode_step(self._params, self._state, a, np.where(resetting, SKIP, STEP).astype(np.int8))
             for i in np.flatnonzero(resetting):
                 self._start_episode(i)
             mode = np.where(resetting, OBSERVE, STEP).astype(np.int8)
         else:
-            resetting = None
             mode = self._step_all
-        obs, reward, flags, truth = episode_step(self._params, self._state, a, mode)
-        terminated, truncated = flags[:, 0], flags[:, 1]
-        stepped = self._all if resetting is None else ~resetting
-        info = self._info(truth, stepped)
-        finite = truth[:, TRUTH["state_finite"][0]] != 0.0
-        if not finite.all():
+        obs, reward, flags, truth, (ended_count, not_finite) = episode_step(self._params, self._state, a, mode)
+        terminated, truncated = flags[0], flags[1]
+        info = self._info(truth, self._all if resetting is None else ~resetting)
+        if not_finite:
+            finite = truth[:, TRUTH["state_finite"][0]] != 0.0
             info["state_finite"], info["_state_finite"] = finite, ~finite
-        ended = terminated | truncated
-        if ended.any():
-            info["is_success"] = flags[:, 2].copy()
-            info["_is_success"] = ended.copy()
-        if self.autoreset_mode is AutoresetMode.SAME_STEP and ended.any():
-            obs, info = self._reset_same_step(ended, obs, info, truth)
-            self._autoreset = np.zeros(n, dtype=bool)
-        else:
-            self._autoreset = ended
-        return obs, reward, terminated.copy(), truncated.copy(), info
+        self._pending = False
+        if ended_count:
+            ended = terminated | truncated
+            info["is_success"] = flags[2]
+            info["_is_success"] = ended
+            if self.autoreset_mode is AutoresetMode.SAME_STEP:
+                obs, info = self._reset_same_step(ended, obs, info, truth)
+            else:
+                self._autoreset = ended
+                self._pending = True
+        return obs, reward, terminated, truncated, info
 
     @property
     def state(self) -> np.ndarray:
@@ -200,8 +202,8 @@ class EarthPointingVectorEnv(VectorEnv):
                 final_info[key] = ended.copy()
         for i in idx:
             self._start_episode(i)
-        new_obs, _, _, new_truth = episode_step(self._params, self._state, self._state.last_action,
-                                                np.where(ended, OBSERVE, SKIP).astype(np.int8))
+        new_obs, _, _, new_truth, _ = episode_step(self._params, self._state, self._state.last_action,
+                                                   np.where(ended, OBSERVE, SKIP).astype(np.int8))
         obs = obs.copy()
         obs[idx] = new_obs[idx]
         truth = truth.copy()
