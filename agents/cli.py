@@ -41,7 +41,7 @@ def train_job(fields: dict) -> str:
 
 def _train(args) -> int:
     require_agents_extra()
-    from .train import ChecksumError, RunDirError
+    from .errors import USER_ERRORS, TrainingInterrupted
 
     grid = {k: vars(args).pop(k) for k in ("seeds", "workers", "ray_address")}
     fields = {k: v for k, v in vars(args).items() if k not in ("func", "command")}
@@ -52,13 +52,23 @@ def _train(args) -> int:
 
             jobs = [dict(fields, seed=s, out=os.path.join(fields["out"], f"seed_{s}"), progress_bar=False)
                     for s in grid["seeds"]]
-            for out in run_grid(train_job, jobs, grid["workers"], grid["ray_address"]):
-                print(out)
+            outs = run_grid(train_job, jobs, grid["workers"], grid["ray_address"])
         else:
-            train_job(fields)
-    except (RunDirError, ChecksumError, ValueError) as e:
+            outs = [train_job(fields)]
+    except TrainingInterrupted as e:
+        print(f"sat-attitude train: {e}", file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:
+        print("sat-attitude train: interrupted", file=sys.stderr)
+        return 130
+    except (*USER_ERRORS, ValueError, OSError) as e:
         print(f"sat-attitude train: {e}", file=sys.stderr)
         return 2
+    for out in outs:
+        # A bare name would read as a shipped agent's: say it as a path.
+        ref = out if os.sep in out or "/" in out else os.path.join(".", out)
+        print(f"sat-attitude train: model in {os.path.join(ref, 'final')}; load it with "
+              f"agents.load_policy({ref!r}) or score it with sat-attitude benchmark --agents {ref}")
     return 0
 
 
@@ -66,12 +76,15 @@ def register(sub) -> None:
     """Add the agents' subcommands to the ``sat-attitude`` parser."""
     from sat_attitude_env import ENV_ID
 
+    from .algorithms import ALGORITHMS
+
     p = sub.add_parser(
-        "train", help="train a PPO, SAC or RecurrentPPO agent (Stable-Baselines3)",
+        "train", help="train an agent: " + ", ".join(a.summary for a in ALGORITHMS.values()),
         description="Train an agent; hyperparameters from agents/hyperparams/<algo>.yml "
-                    "(RL Zoo format). Needs the agents extra: " + _EXTRA_HINT,
+                    "(RL Zoo format). Ctrl-C checkpoints at the next rollout boundary; --resume "
+                    "continues. Needs the agents extra: " + _EXTRA_HINT,
     )
-    p.add_argument("--algo", choices=("ppo", "sac", "recurrent_ppo"), default="ppo")
+    p.add_argument("--algo", choices=tuple(ALGORITHMS), default="ppo", help="algorithm (default %(default)s)")
     p.add_argument("--env", default=ENV_ID, help="environment id (default %(default)s)")
     p.add_argument("--timesteps", type=int, default=None,
                    help="total agent decisions over all envs (default: the file's n_timesteps)")
@@ -79,13 +92,19 @@ def register(sub) -> None:
     p.add_argument("--n-envs", type=int, default=None, help="parallel satellites (default: the file's)")
     p.add_argument("--out", required=True, help="run directory")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
-    p.add_argument("--overwrite", action="store_true", help="replace another run in --out")
-    p.add_argument("--hyperparams", default=None, help="RL Zoo YAML file (default agents/hyperparams/<algo>.yml)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the run in --out (only a directory holding a training run is ever deleted)")
+    p.add_argument("--hyperparams", default=None,
+                   help="RL Zoo YAML file, or a packaged one by name from any directory (ppo_residual, "
+                        "agents/hyperparams/ppo_residual.yml); default agents/hyperparams/<algo>.yml")
     p.add_argument("--checkpoint-freq", type=int, default=200_000, help="timesteps between checkpoints")
     p.add_argument("--keep-checkpoints", type=int, default=2)
     p.add_argument("--eval-freq", type=int, default=200_000, help="timesteps between evaluations (0: none)")
     p.add_argument("--eval-episodes", type=int, default=4)
-    p.add_argument("--eval-orbits", type=float, default=1.0)
+    p.add_argument("--eval-orbits", type=float, default=1.0, help="evaluation episode length, orbits")
+    p.add_argument("--eval-transient-orbits", type=float, default=None,
+                   help="evaluation angles are scored after this many orbits (default: the environment's "
+                        "settle_time, 2000 s)")
     p.add_argument("--eval-seed", type=int, default=10_000)
     p.add_argument("--no-progress-bar", dest="progress_bar", action="store_false")
     p.add_argument("--torch-threads", type=int, default=1)

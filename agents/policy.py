@@ -1,50 +1,58 @@
-"""A trained Stable-Baselines3 model as a :class:`baselines.policy.Policy`.
+"""A trained Stable-Baselines3 model as a :class:`sat_attitude_env.policy.Policy`.
 
 :func:`load_policy` finds the model, its observation-normalisation
 statistics and the run manifest (``run.json``: algorithm, environment id,
 agent spec), verifies SHA-256 checksums *before* anything is unpickled, checks
-the spaces, and returns an :class:`AgentPolicy` that the evaluation harness
-drives at the environment's 1-s control period: it replays the agent's
-decision period (holding each action), history and action scaling exactly
-as :mod:`agents.wrappers` applied them in training.
+the spaces, and returns an :class:`AgentPolicy` that the evaluator drives
+at the environment's 1-s control period: it replays the agent's decision
+period (holding each action), history and action scaling exactly as
+:mod:`agents.wrappers` applied them in training.
 
-Where a model comes from:
+What ``source`` names (one rule, so a directory can never stand in for a
+shipped agent):
 
-* a shipped agent, by name: ``load_policy("ppo")`` reads
-  ``agents/pretrained/ppo/`` and checks every file against
-  ``agents/pretrained/SHA256SUMS``;
-* a path the user names: a run directory (its ``final/`` model, or
-  ``best/`` with ``which="best"``) or a directory holding ``model.zip``;
-  checked against that directory's ``SHA256SUMS`` (written by training).
+* a ``str`` without a path separator (``"ppo"``, ``"ppo_residual"``) is
+  the *name* of a shipped agent, ``agents/pretrained/<name>/``, whatever
+  the working directory holds; a name that is not shipped is an error
+  (give a directory of that name as ``"./ppo"``);
+* anything else is a *path*: a ``pathlib.Path``, ``"."``/``".."``, or a
+  string with a separator (``"runs/ppo"``, ``"./ppo"``): a run directory
+  (its ``final/`` model, or ``best/`` with ``which="best"``), or a
+  directory holding ``model.zip``.
 
-Model archives can carry pickled objects, so nothing else is loaded:
-missing, corrupt or unlisted files raise :class:`AgentLoadError`.
+Trust: model files are pickles, and unpickling a file can run any code
+its author put in it.  A shipped agent is checked against the package's
+own manifest, ``agents/pretrained/SHA256SUMS`` (as trustworthy as the
+installed package).  A path is checked against the ``SHA256SUMS`` in the
+model's own directory, written by training: that detects corruption (a
+truncated copy, a changed byte), *not* tampering, since whoever can change
+a file can re-hash it.  Load a run directory only if you trust whoever
+could write to it.  Missing, corrupt or unlisted files raise
+:class:`AgentLoadError`; so do files that do not decode.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import pickle
-import zipfile
 from pathlib import Path
 from typing import Optional
 
 import numpy as np
 
-from .wrappers import ACTION_DIM, AgentSpec, HistoryBuffer
+from .checksums import SUMS_NAME, verify_checksums
+from .errors import AgentLoadError, ChecksumError
+from .spec import ACTION_DIM, AgentSpec, HistoryBuffer
 
-__all__ = ["AgentPolicy", "AgentLoadError", "load_policy", "PRETRAINED_DIR", "pretrained_names"]
+__all__ = ["AgentPolicy", "AgentLoadError", "load_policy", "policy_for_model", "PRETRAINED_DIR", "pretrained_names",
+           "is_shipped_name"]
 
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 
 
-class AgentLoadError(RuntimeError):
-    """A model, normalisation or manifest file is missing, corrupt, unverified
-    or made for another observation/action space."""
-
-
 class AgentPolicy:
-    """A trained agent behind the :class:`~baselines.policy.Policy` interface.
+    """A trained agent behind the :class:`~sat_attitude_env.policy.Policy` interface.
 
     Arguments:
         model: the SB3 model (``PPO``, ``SAC`` or ``RecurrentPPO``).
@@ -147,16 +155,42 @@ def pretrained_names() -> list:
     return sorted(p.name for p in PRETRAINED_DIR.iterdir() if (p / "model.zip").is_file())
 
 
+def is_shipped_name(source) -> bool:
+    """Whether :func:`load_policy` reads ``source`` as a shipped agent's name
+    (a ``str`` without a path separator, other than ``"."`` and ``".."``)
+    rather than as a path; see the module docstring."""
+    if not isinstance(source, str) or source in ("", ".", ".."):
+        return False
+    separators = {"/", os.sep} | ({os.altsep} if os.altsep else set())
+    return not any(sep in source for sep in separators)
+
+
+def _run_dir_of(model_dir: Path) -> Optional[Path]:
+    """The run directory a model directory sits in (``final/``, ``best/``,
+    ``checkpoints/step_<N>/``), else ``None``."""
+    for up in (model_dir.parent, model_dir.parent.parent):
+        if (up / "run.json").is_file() and up != model_dir:
+            return up
+    return None
+
+
 def _resolve(source, which: str):
-    """``(model_dir, manifest_path, checksum_root, prefix)``."""
-    path = Path(source)
-    if not path.exists() and PRETRAINED_DIR.joinpath(str(source)).is_dir() and "/" not in str(source):
-        model_dir = PRETRAINED_DIR / str(source)
-        return model_dir, model_dir / "run.json", PRETRAINED_DIR, f"{source}/"
-    if not path.exists():
+    """``(model_dir, manifest_path, checksum_root, prefix, name)``."""
+    if not is_shipped_name(source):
+        path = Path(source).expanduser()
+        if path.is_dir() and path.resolve().parent == PRETRAINED_DIR.resolve():
+            # A shipped agent's own directory: checked against the package's manifest.
+            source = path.resolve().name
+    if is_shipped_name(source):
         shipped = pretrained_names()
-        raise AgentLoadError(f"no agent at {source!r}: not a directory, and not a shipped agent "
-                             f"(shipped: {shipped or 'none'})")
+        if source not in shipped:
+            hint = (f"; for the directory {source!r} here, write './{source}'" if Path(source).is_dir() else "")
+            raise AgentLoadError(f"{source!r} is not a shipped agent (shipped: {', '.join(shipped) or 'none'}){hint}")
+        model_dir = PRETRAINED_DIR / source
+        return model_dir, model_dir / "run.json", PRETRAINED_DIR, f"{source}/", source
+    path = Path(source).expanduser()
+    if not path.exists():
+        raise AgentLoadError(f"no agent at {str(source)!r}: no such file or directory")
     if path.is_file():
         path = path.parent
     if not (path / "model.zip").is_file() and (path / which / "model.zip").is_file():
@@ -164,81 +198,119 @@ def _resolve(source, which: str):
     if not (path / "model.zip").is_file():
         raise AgentLoadError(f"{path} holds no model.zip (a run directory has {which}/model.zip "
                              "once training has finished)")
-    # run.json sits beside model.zip (shipped), or in the run directory above
-    # final/, best/ or checkpoints/step_<N>/.
-    candidates = [path / "run.json", path.parent / "run.json", path.parent.parent / "run.json"]
-    manifest = next((c for c in candidates if c.is_file()), candidates[0])
-    return path, manifest, path, ""
+    # run.json sits beside model.zip, or in the run directory above final/,
+    # best/ or checkpoints/step_<N>/.
+    run_dir = path if (path / "run.json").is_file() else _run_dir_of(path)
+    manifest = (run_dir or path) / "run.json"
+    resolved = path.resolve()
+    if run_dir is None or run_dir.resolve() == resolved:
+        name = resolved.name
+    elif resolved.name == "final":
+        name = run_dir.resolve().name
+    else:
+        name = f"{run_dir.resolve().name}/{resolved.name}"
+    return path, manifest, path, "", name
 
 
 def _verify(root: Path, prefix: str, names) -> None:
-    from .train import ChecksumError, verify_checksums
-
-    sums_path = root / "SHA256SUMS"
     try:
-        sums = verify_checksums(root) if sums_path.is_file() else None
+        sums = verify_checksums(root)
     except ChecksumError as e:
-        raise AgentLoadError(str(e)) from None
-    if sums is None:
-        raise AgentLoadError(f"{sums_path} is missing: refusing to unpickle unverified files "
-                             "(pass verify=False to load files you trust)")
+        hint = " (pass verify=False to load files you produced and trust)" if "missing" in str(e) else ""
+        raise AgentLoadError(f"{e}{hint}") from None
     for name in names:
         if prefix + name not in sums:
-            raise AgentLoadError(f"{root / (prefix + name)} is not listed in {sums_path}: refusing to load it")
+            raise AgentLoadError(f"{root / (prefix + name)} is not listed in {root / SUMS_NAME}: refusing to load it")
 
 
-def load_policy(source, name: Optional[str] = None, which: str = "final", verify: bool = True,
-                deterministic: bool = True) -> AgentPolicy:
-    """Load a trained agent as an :class:`AgentPolicy` (see the module docstring).
-
-    Args:
-        source: a shipped agent's name, a run directory, or a directory
-            holding ``model.zip`` (and ``vecnormalize.pkl``).
-        name: the policy's display name (default: the manifest's algorithm).
-        which: inside a run directory, ``"final"`` or ``"best"``.
-        verify: check SHA-256 sums before unpickling (never skip for
-            files you did not produce).
-        deterministic: act with the policy's mean action.
-    """
+def _env_layout(env_id: str):
+    """The observation space and observation names of ``env_id``."""
     import gymnasium as gym
-
-    from .train import algorithm_class
-
-    model_dir, manifest_path, root, prefix = _resolve(source, which)
-    if not manifest_path.is_file():
-        raise AgentLoadError(f"{manifest_path} is missing: the run manifest says how the agent was trained")
-    try:
-        manifest = json.loads(manifest_path.read_text())
-        algo, env_id = manifest["algo"], manifest["env"]
-        spec = AgentSpec.from_dict(manifest.get("agent", {}))
-    except (ValueError, KeyError) as e:
-        raise AgentLoadError(f"{manifest_path} is not a valid run manifest: {e}") from None
-    has_norm = (model_dir / "vecnormalize.pkl").is_file()
-    if manifest.get("normalize") is not None and not has_norm:
-        raise AgentLoadError(f"{model_dir / 'vecnormalize.pkl'} is missing: the agent was trained with "
-                             "observation normalisation and cannot act without its statistics")
-    if verify:
-        files = ["model.zip"] + (["vecnormalize.pkl"] if has_norm else [])
-        if root is PRETRAINED_DIR:
-            files.append("run.json")
-        _verify(root, prefix, files)
 
     import sat_attitude_env  # noqa: F401  (registers the ids)
     from .vec_env import env_kwargs_for
 
+    env = gym.make(env_id, **env_kwargs_for(env_id, {}))
     try:
-        kwargs = env_kwargs_for(env_id, {})
+        return env.observation_space, env.unwrapped.observation_names
+    finally:
+        env.close()
+
+
+def policy_for_model(model, spec: AgentSpec, env_id: str, name: str = "agent",
+                     deterministic: bool = True) -> AgentPolicy:
+    """An :class:`AgentPolicy` acting with a model being trained, with the
+    current statistics of its environment's ``VecNormalize`` (if any)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from .rundir import find_layer
+
+    space, names = _env_layout(env_id)
+    norm = find_layer(model.get_env(), VecNormalize)
+    stats = {}
+    if norm is not None and norm.norm_obs:
+        stats = dict(obs_mean=norm.obs_rms.mean.copy(), obs_var=norm.obs_rms.var.copy(), clip_obs=norm.clip_obs,
+                     epsilon=norm.epsilon)
+    return AgentPolicy(model, spec, env_id, space.shape[0], name=name, deterministic=deterministic,
+                       observation_names=names, **stats)
+
+
+def load_policy(source, name: Optional[str] = None, which: str = "final", verify: bool = True,
+                deterministic: bool = True) -> AgentPolicy:
+    """Load a trained agent as an :class:`AgentPolicy`.
+
+    Args:
+        source: a shipped agent's name (``"ppo_residual"``), or a path: a run
+            directory or a directory holding ``model.zip`` (and
+            ``vecnormalize.pkl``).  A ``str`` without a path separator is
+            always a name; write ``"./ppo"`` for a directory called ``ppo``.
+        name: the policy's display name (default: the shipped name, or the
+            run directory's name for a path; ``<run>/best`` for its best model).
+        which: inside a run directory, ``"final"`` or ``"best"``.
+        verify: check SHA-256 sums before unpickling.  For a path this
+            detects corruption, not tampering (the sums sit beside the
+            files): unpickling runs code, so load only directories whose
+            writers you trust.  Shipped agents are checked against the
+            package's own ``agents/pretrained/SHA256SUMS``.
+        deterministic: act with the policy's mean action.
+
+    Raises :class:`AgentLoadError` (one line, naming the file) for anything
+    that cannot be loaded.
+    """
+    from .algorithms import get_algorithm
+
+    if which not in ("final", "best"):
+        raise ValueError(f"which={which!r}: must be 'final' or 'best'")
+    model_dir, manifest_path, root, prefix, default_name = _resolve(source, which)
+    if not manifest_path.is_file():
+        raise AgentLoadError(f"{manifest_path} is missing: the run manifest says how the agent was trained")
+    has_norm = (model_dir / "vecnormalize.pkl").is_file()
+    files = ["model.zip"] + (["vecnormalize.pkl"] if has_norm else [])
+    shipped = root is PRETRAINED_DIR
+    if verify and shipped:
+        # The package's manifest covers run.json too: checked before it is read.
+        _verify(root, prefix, files + ["run.json"])
+    try:
+        manifest = json.loads(manifest_path.read_text())
+        algo, env_id = manifest["algo"], manifest["env"]
+        spec = AgentSpec.from_dict(manifest.get("agent", {}))
+        model_cls = get_algorithm(algo).load_class()
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError, AttributeError) as e:
+        raise AgentLoadError(f"{manifest_path} is not a valid run manifest: {type(e).__name__}: {e}") from None
+    if manifest.get("normalize") is not None and not has_norm:
+        raise AgentLoadError(f"{model_dir / 'vecnormalize.pkl'} is missing: the agent was trained with "
+                             "observation normalisation and cannot act without its statistics")
+    if verify and not shipped:
+        _verify(root, prefix, files)
+    try:
+        env_space, observation_names = _env_layout(env_id)
     except ValueError as e:
         raise AgentLoadError(f"{manifest_path}: {e}") from None
-    env = gym.make(env_id, **kwargs)
-    env_space = env.observation_space
-    observation_names = env.unwrapped.observation_names
-    env.close()
     expected = spec.observation_space(env_space)
 
     try:
-        model = algorithm_class(algo).load(model_dir / "model.zip", device="cpu")
-    except (zipfile.BadZipFile, EOFError, KeyError, ValueError, RuntimeError, pickle.UnpicklingError) as e:
+        model = model_cls.load(model_dir / "model.zip", device="cpu")
+    except Exception as e:  # noqa: BLE001  whatever a damaged archive raises, it is this file
         raise AgentLoadError(f"{model_dir / 'model.zip'} could not be loaded as a {algo} model: "
                              f"{type(e).__name__}: {e}") from None
     if model.observation_space.shape != expected.shape:
@@ -248,22 +320,20 @@ def load_policy(source, name: Optional[str] = None, which: str = "final", verify
     if getattr(model.action_space, "shape", None) != (ACTION_DIM,):
         raise AgentLoadError(f"{model_dir / 'model.zip'} has action space {model.action_space}, "
                              f"expected Box(-1, 1, ({ACTION_DIM},))")
-    mean = var = None
-    clip_obs, epsilon = 10.0, 1e-8
+    stats = {}
     if has_norm:
         try:
             with open(model_dir / "vecnormalize.pkl", "rb") as f:
                 vn = pickle.load(f)
             mean, var = vn.obs_rms.mean, vn.obs_rms.var
-            clip_obs, epsilon = vn.clip_obs, vn.epsilon
-            norm_obs = vn.norm_obs
-        except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, TypeError) as e:
+            clip_obs, epsilon, norm_obs = vn.clip_obs, vn.epsilon, vn.norm_obs
+        except Exception as e:  # noqa: BLE001  whatever a damaged pickle raises, it is this file
             raise AgentLoadError(f"{model_dir / 'vecnormalize.pkl'} is not a VecNormalize file: "
                                  f"{type(e).__name__}: {e}") from None
         if np.shape(mean) != expected.shape:
             raise AgentLoadError(f"{model_dir / 'vecnormalize.pkl'} holds statistics of shape "
                                  f"{np.shape(mean)}, but the model expects {expected.shape}")
-        if not norm_obs:
-            mean = var = None
-    return AgentPolicy(model, spec, env_id, env_space.shape[0], mean, var, clip_obs, epsilon,
-                       name=name or algo, deterministic=deterministic, observation_names=observation_names)
+        if norm_obs:
+            stats = dict(obs_mean=mean, obs_var=var, clip_obs=clip_obs, epsilon=epsilon)
+    return AgentPolicy(model, spec, env_id, env_space.shape[0], name=name or default_name,
+                       deterministic=deterministic, observation_names=observation_names, **stats)

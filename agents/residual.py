@@ -8,7 +8,7 @@ on the raw observation; the agent adds its held, scaled action every
 Training steps many satellites in one batch and restarts each when its own
 episode ends, so the base controller must restart single rows of its
 batched state: :class:`RowResetController` does that for any batched
-:class:`~baselines.policy.Policy` whose state is numpy arrays with one row
+:class:`~sat_attitude_env.policy.Policy` whose state is numpy arrays with one row
 per satellite (plain attributes, tuples of them, or nested objects), by
 running a fresh instance on the restarted rows and copying its state in.
 """

@@ -17,14 +17,16 @@ import json
 import shutil
 from pathlib import Path
 
-from .policy import PRETRAINED_DIR, AgentLoadError, load_policy
-from .train import verify_checksums, write_checksums
+from .policy import PRETRAINED_DIR, AgentLoadError, is_shipped_name, load_policy
+from .checksums import verify_checksums, write_checksums
 
 __all__ = ["ship"]
 
 
 def ship(run_dir, name: str, which: str = "final", pretrained=PRETRAINED_DIR) -> Path:
     """Ship ``run_dir``'s ``which`` model as ``name``; returns its directory."""
+    if not is_shipped_name(name):
+        raise ValueError(f"name={name!r}: a shipped agent's name has no path separator")
     run_dir, pretrained = Path(run_dir), Path(pretrained)
     source = run_dir / which
     verify_checksums(source, ["model.zip"])
@@ -56,7 +58,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         target = ship(args.run_dir, args.name, args.which, Path(args.pretrained))
-    except (AgentLoadError, RuntimeError, FileNotFoundError) as e:
+    except (AgentLoadError, RuntimeError, ValueError, OSError) as e:
         raise SystemExit(f"agents.ship: {e}")
     print(f"shipped {args.run_dir}/{args.which} as {target}")
     return 0

@@ -24,9 +24,12 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 from sat_attitude_env import ENV_ID, EarthPointingVectorEnv
 
+from .spec import AgentSpec, training_env_kwargs
+from .wrappers import VecAgentWrapper
+
 __all__ = ["SatVecEnv", "env_kwargs_for", "make_training_env", "agent_sat_vec_env", "vec_env_state", "set_vec_env_state"]
 
-#: Seeds drawn for automatic re-seeding live below this bound (2**31 - 1).
+#: SB3's bound for a seed drawn when none is given (2**31 - 1).
 _SEED_SPACE = 2**31 - 1
 
 
@@ -70,10 +73,10 @@ class SatVecEnv(VecEnv):
 
     Seeding follows SB3: :meth:`seed` stores ``seed + i`` for
     sub-environment ``i``, used by the next :meth:`reset` only.  A reset
-    without stored seeds continues deterministically: new seeds are drawn
-    from a generator seeded by the last explicit seed, and that generator
-    is part of the checkpointed state, so a resumed run re-seeds exactly as
-    an uninterrupted one.
+    without stored seeds continues each satellite's own generator (as a
+    Gymnasium environment's unseeded reset does); the generators are part
+    of the simulator, which is the checkpointed state, so a resumed run
+    continues exactly as an uninterrupted one.
     """
 
     def __init__(self, num_envs: int = 8, env_id: str = ENV_ID, info_keys: Iterable[str] = (),
@@ -85,7 +88,6 @@ class SatVecEnv(VecEnv):
         self.sim = EarthPointingVectorEnv(num_envs, autoreset_mode="SameStep", **kwargs)
         self.info_keys = tuple(info_keys)
         self.render_mode = None
-        self._reseed_rng: Optional[np.random.Generator] = None
         self._actions: Optional[np.ndarray] = None
         self.residual, self.hold = residual, int(hold)
         if residual:
@@ -109,14 +111,9 @@ class SatVecEnv(VecEnv):
     def reset(self):
         seeds = list(self._seeds)
         if all(s is None for s in seeds):
-            if self._reseed_rng is not None:
-                seeds = [int(s) for s in self._reseed_rng.integers(0, _SEED_SPACE, self.num_envs)]
-            else:
-                seeds = None
+            seeds = None
         elif any(s is None for s in seeds):
             raise ValueError(f"seed() must seed every sub-environment, got {seeds}")
-        if seeds is not None:
-            self._reseed_rng = np.random.default_rng(seeds[0])
         options = self._options[0] if self._options and self._options[0] else None
         obs, info = self.sim.reset(seed=seeds, options=options)
         if self.residual:
@@ -227,7 +224,7 @@ class SatVecEnv(VecEnv):
 
     def get_state(self) -> dict:
         """Everything needed to continue bit for bit (see :func:`vec_env_state`)."""
-        state = {"sim": self.sim, "reseed_rng": self._reseed_rng}
+        state = {"sim": self.sim}
         if self.residual:
             state |= {"base": self._base.controller, "restart": self._restart.copy(), "obs": self._obs}
         return state
@@ -238,7 +235,6 @@ class SatVecEnv(VecEnv):
             raise ValueError("checkpointed simulator does not match this environment "
                              f"(num_envs {sim.num_envs} vs {self.num_envs}, or another config)")
         self.sim = sim
-        self._reseed_rng = state["reseed_rng"]
         if self.residual:
             self._base.controller = state["base"]
             self._restart = state["restart"].copy()
@@ -318,8 +314,6 @@ def agent_sat_vec_env(n_envs: int, env_id: str, env_kwargs: Optional[dict], spec
     """The :class:`SatVecEnv` an agent with ``spec`` steps: the decision
     period as the simulator's control period, or, for a residual agent,
     held over 1-s periods of the base controller."""
-    from .wrappers import training_env_kwargs
-
     kwargs = training_env_kwargs(env_kwargs_for(env_id, env_kwargs), spec)
     if spec.residual:
         return SatVecEnv(n_envs, env_id, info_keys=info_keys, residual=spec.residual,
@@ -348,8 +342,6 @@ def make_training_env(
     ``agent`` holds the agent settings of :class:`agents.wrappers.AgentSpec`
     (as a dict).  Returns the outermost VecEnv.
     """
-    from .wrappers import AgentSpec, VecAgentWrapper
-
     spec = AgentSpec.from_dict(agent or {})
     info_keys = ("attitude", "effort_reward") if spec.reward_scales else ()
     venv = VecAgentWrapper(agent_sat_vec_env(n_envs, env_id, env_kwargs, spec, info_keys), spec)

@@ -3,7 +3,12 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import signal
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,8 +22,10 @@ import gymnasium as gym  # noqa: E402
 import torch  # noqa: E402
 from stable_baselines3.common.env_checker import check_env  # noqa: E402
 
+from agents.errors import ChecksumError, HyperparamsError, RunDirError, TrainingInterrupted  # noqa: E402
+from agents.hyperparameters import HYPERPARAMS_DIR, load_hyperparams, parse_policy_kwargs  # noqa: E402
 from agents.policy import AgentLoadError, load_policy  # noqa: E402
-from agents.train import ChecksumError, RunDirError, TrainArgs, load_hyperparams, train  # noqa: E402
+from agents.train import TrainArgs, train  # noqa: E402
 from agents.vec_env import SatVecEnv  # noqa: E402
 from agents.wrappers import AgentSpec, AgentWrapper, VecAgentWrapper, training_env_kwargs  # noqa: E402
 from sat_attitude_env import ENV_ID, FULL_STATE_ENV_ID, EarthPointingEnv  # noqa: E402
@@ -54,7 +61,7 @@ def tiny_hyperparams(tmp_path, algo, normalize="{'norm_obs': True, 'norm_reward'
 def tiny_args(tmp_path, algo, out="run", **kw):
     base = dict(algo=algo, out=str(tmp_path / out), hyperparams=tiny_hyperparams(tmp_path, algo),
                 timesteps=400, checkpoint_freq=128, eval_freq=128, eval_episodes=2, eval_orbits=0.01,
-                progress_bar=False)
+                eval_transient_orbits=0.0, progress_bar=False)
     return TrainArgs(**(base | kw))
 
 
@@ -85,11 +92,14 @@ def test_vec_env_matches_single_env_and_reseeds_deterministically():
     for i in range(3):
         single, _ = EarthPointingEnv(**ENV_KWARGS).reset(seed=7 + i)
         np.testing.assert_array_equal(obs[i], single)
-    # A reset without a new seed continues deterministically (not from OS entropy).
+    # A reset without a new seed continues each satellite's generator
+    # deterministically (not from OS entropy, not the same draw again).
     again = SatVecEnv(3, **ENV_KWARGS)
     again.seed(7)
     again.reset()
-    np.testing.assert_array_equal(venv.reset(), again.reset())
+    second = venv.reset()
+    np.testing.assert_array_equal(second, again.reset())
+    assert not np.array_equal(second, obs)
 
 
 def test_vec_env_autoreset_truncation_and_termination():
@@ -191,33 +201,151 @@ def test_learn_save_load_round_trip(tmp_path, algo):
         np.testing.assert_array_equal(again.act(obs), a)
     with pytest.raises(ValueError, match="finite"):
         again.act(np.full_like(obs, np.nan))
+    # Rows are labelled by the directory, not the algorithm.
+    assert policy.name == "run" and load_policy(run, which="best").name == "run/best"
+    if algo == "ppo":
+        # Training-time evaluation is the evaluator's score of the best model.
+        from sat_attitude_env.evaluation import evaluate_many
+
+        rows = evaluate_many([load_policy(run, which="best")], "paper", seeds=[10_000, 10_001], orbits=0.01,
+                             transient_orbits=0.0)[0]
+        score = np.mean([max(r.max_abs_rad.values()) for r in rows]) + sum(r.terminated for r in rows)
+        assert score == manifest["progress"]["best_score"]
 
 
-def test_resume_repeats_an_uninterrupted_run(tmp_path):
-    whole = train(tiny_args(tmp_path, "ppo", out="whole", timesteps=512))
-    train(tiny_args(tmp_path, "ppo", out="killed", timesteps=512, stop_after=400))
+def count_env_steps(monkeypatch) -> dict:
+    """Count the training simulator's steps from now on."""
+    counter = {"steps": 0}
+    original = SatVecEnv.step_wait
+
+    def counted(self):
+        counter["steps"] += 1
+        return original(self)
+
+    monkeypatch.setattr(SatVecEnv, "step_wait", counted)
+    return counter
+
+
+def assert_resume_repeats(tmp_path, monkeypatch, algo, timesteps, stop_after):
+    """Stop a run, resume it, and check it is the uninterrupted run: the same
+    parameters, reached by simulating only the timesteps after the
+    checkpoint (a fresh model with the same seed would simulate them all)."""
+    whole = train(tiny_args(tmp_path, algo, out="whole", timesteps=timesteps))
+    train(tiny_args(tmp_path, algo, out="killed", timesteps=timesteps, stop_after=stop_after))
     manifest = json.loads((tmp_path / "killed" / "run.json").read_text())
     assert manifest["status"] == "interrupted"
-    resumed = train(tiny_args(tmp_path, "ppo", out="killed", timesteps=512, resume=True))
+    saved = manifest["progress"]["checkpoint_timesteps"]
+    assert 0 < saved < stop_after
+    steps = count_env_steps(monkeypatch)
+    resumed = train(tiny_args(tmp_path, algo, out="killed", timesteps=timesteps, resume=True))
     assert resumed.num_timesteps == whole.num_timesteps
+    assert steps["steps"] == (whole.num_timesteps - saved) // 2  # two satellites
+    np.testing.assert_allclose(params(resumed), params(whole), rtol=0, atol=1e-6)
+    return resumed
+
+
+def test_resume_repeats_an_uninterrupted_run(tmp_path, monkeypatch):
+    assert_resume_repeats(tmp_path, monkeypatch, "ppo", 512, 400)
+
+
+def test_sac_resume_restores_replay_buffer(tmp_path, monkeypatch):
+    resumed = assert_resume_repeats(tmp_path, monkeypatch, "sac", 300, 250)
+    assert resumed.replay_buffer.size() == 150  # 300 timesteps of two satellites, none lost
+
+
+def test_recurrent_ppo_resume_restores_lstm_state(tmp_path, monkeypatch):
+    resumed = assert_resume_repeats(tmp_path, monkeypatch, "recurrent_ppo", 256, 200)
+    assert resumed._last_lstm_states is not None
+
+
+def test_ctrl_c_checkpoints_at_the_next_rollout_and_resumes(tmp_path, monkeypatch, capsys):
+    whole = train(tiny_args(tmp_path, "ppo", out="whole", timesteps=512))
+    calls = {"n": 0}
+    original = SatVecEnv.step_wait
+
+    def interrupted_at_step_100(self):
+        calls["n"] += 1
+        if calls["n"] == 100:  # 200 timesteps: inside the rollout of timesteps 192-255
+            os.kill(os.getpid(), signal.SIGINT)
+        return original(self)
+
+    monkeypatch.setattr(SatVecEnv, "step_wait", interrupted_at_step_100)
+    # No periodic checkpoint: the only one is the interrupt's.
+    args = tiny_args(tmp_path, "ppo", timesteps=512, checkpoint_freq=10**6)
+    with pytest.raises(TrainingInterrupted, match=r"checkpoint at 256 timesteps.*--resume|resume"):
+        train(args)
+    assert "stopping at the next rollout boundary" in capsys.readouterr().err
+    manifest = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert manifest["status"] == "interrupted" and manifest["progress"]["checkpoint_timesteps"] == 256
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    monkeypatch.setattr(SatVecEnv, "step_wait", original)
+    resumed = train(tiny_args(tmp_path, "ppo", timesteps=512, checkpoint_freq=10**6, resume=True))
     np.testing.assert_allclose(params(resumed), params(whole), rtol=0, atol=1e-6)
 
 
-def test_sac_resume_restores_replay_buffer(tmp_path):
-    whole = train(tiny_args(tmp_path, "sac", out="whole", timesteps=300))
-    train(tiny_args(tmp_path, "sac", out="killed", timesteps=300, stop_after=250))
-    latest = (tmp_path / "killed" / "checkpoints" / "latest.txt").read_text().strip()
-    assert (tmp_path / "killed" / "checkpoints" / latest / "replay_buffer.pkl").is_file()
-    resumed = train(tiny_args(tmp_path, "sac", out="killed", timesteps=300, resume=True))
+def test_hard_interrupt_marks_the_run_and_cli_prints_one_line(tmp_path, monkeypatch, capsys):
+    from sat_attitude_bench.cli import main
+
+    original = SatVecEnv.step_wait
+    calls = {"n": 0}
+
+    def interrupt(self):
+        calls["n"] += 1
+        if calls["n"] == 100:  # a second Ctrl-C: no time for a checkpoint
+            raise KeyboardInterrupt
+        return original(self)
+
+    monkeypatch.setattr(SatVecEnv, "step_wait", interrupt)
+    out = tmp_path / "run"
+    rc = main(["train", "--algo", "ppo", "--timesteps", "512", "--out", str(out), "--no-progress-bar",
+               "--hyperparams", tiny_hyperparams(tmp_path, "ppo"), "--eval-freq", "0", "--checkpoint-freq", "128"])
+    err = capsys.readouterr().err
+    assert rc == 130 and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert "resumes from the checkpoint at 128 timesteps" in err and "--resume" in err
+    assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
+
+
+def test_corrupt_latest_checkpoint_falls_back_to_the_previous(tmp_path, monkeypatch, capsys):
+    from agents.checksums import write_checksums
+
+    whole = train(tiny_args(tmp_path, "ppo", out="whole", timesteps=512))
+    train(tiny_args(tmp_path, "ppo", out="killed", timesteps=512, stop_after=400))
+    root = tmp_path / "killed" / "checkpoints"
+    latest = root / (root / "latest.txt").read_text().strip()
+    assert latest.name == "step_000000000384"
+    # Garbage re-hashed: the checksums pass, unpickling fails.
+    (latest / "state.pkl").write_bytes(b"garbage")
+    write_checksums(latest, ["model.zip", "state.pkl", "vecnormalize.pkl"])
+    resumed = train(tiny_args(tmp_path, "ppo", out="killed", timesteps=512, resume=True))
+    err = capsys.readouterr().err
+    assert "warning: checkpoint step_000000000384 is unusable" in err and "resuming from step_000000000256" in err
+    assert (root / "step_000000000384.unusable").is_dir()
     np.testing.assert_allclose(params(resumed), params(whole), rtol=0, atol=1e-6)
 
 
-def test_output_dir_rules(tmp_path):
+def test_overwrite_deletes_only_a_run(tmp_path):
     args = tiny_args(tmp_path, "ppo", timesteps=64, eval_freq=0)
     train(args)
     with pytest.raises(RunDirError, match="not empty"):
         train(args)
-    train(tiny_args(tmp_path, "ppo", timesteps=64, eval_freq=0, overwrite=True))
+    train(tiny_args(tmp_path, "ppo", timesteps=64, eval_freq=0, overwrite=True))  # a run of ours: replaced
+    # Not a run: nothing is deleted, whatever --overwrite says.
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "notes.txt").write_text("keep")
+    with pytest.raises(RunDirError, match="--overwrite refused.*no run.json"):
+        train(tiny_args(tmp_path, "ppo", out="work", timesteps=64, eval_freq=0, overwrite=True))
+    (work / "run.json").write_text('{"status": "finished"}')
+    with pytest.raises(RunDirError, match="not written by agents.train"):
+        train(tiny_args(tmp_path, "ppo", out="work", timesteps=64, eval_freq=0, overwrite=True))
+    (tmp_path / "run" / "mine.txt").write_text("keep")
+    with pytest.raises(RunDirError, match="entries a run does not make.*mine.txt"):
+        train(tiny_args(tmp_path, "ppo", timesteps=64, eval_freq=0, overwrite=True))
+    assert (work / "notes.txt").read_text() == "keep" and (tmp_path / "run" / "mine.txt").is_file()
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(RunDirError, match="not a directory"):
+        train(tiny_args(tmp_path, "ppo", out="file", timesteps=64, eval_freq=0, overwrite=True))
+    (tmp_path / "run" / "mine.txt").unlink()
     with pytest.raises(RunDirError, match="another run"):
         train(tiny_args(tmp_path, "ppo", timesteps=64, eval_freq=0, seed=1, resume=True))
     with pytest.raises(RunDirError, match="holds no run"):
@@ -227,19 +355,27 @@ def test_output_dir_rules(tmp_path):
 def test_corrupt_files_fail_clearly(tmp_path):
     train(tiny_args(tmp_path, "ppo", timesteps=256, eval_freq=0))
     run = tmp_path / "run"
-    # Corrupt checkpoint: resume refuses before unpickling.
-    latest = run / "checkpoints" / (run / "checkpoints" / "latest.txt").read_text().strip()
-    with open(latest / "state.pkl", "r+b") as f:
-        f.write(b"garbage")
-    with pytest.raises(ChecksumError, match="state.pkl.*SHA-256"):
-        train(tiny_args(tmp_path, "ppo", timesteps=512, eval_freq=0, resume=True))
-    # Corrupt model.
+    # Every checkpoint corrupt: resume refuses before unpickling, in one line.
     good = tmp_path / "good"
     shutil.copytree(run, good)
+    for checkpoint in (run / "checkpoints").glob("step_*"):
+        with open(checkpoint / "state.pkl", "r+b") as f:
+            f.write(b"garbage")
+    with pytest.raises(RunDirError, match="no usable checkpoint.*state.pkl does not match its SHA-256"):
+        train(tiny_args(tmp_path, "ppo", timesteps=512, eval_freq=0, resume=True))
+    # Corrupt model.
     with open(run / "final" / "model.zip", "r+b") as f:
         f.write(b"garbage")
     with pytest.raises(AgentLoadError, match="model.zip does not match"):
         load_policy(run)
+    # Unverified garbage still fails as one AgentLoadError, not a raw traceback.
+    with pytest.raises(AgentLoadError, match="model.zip could not be loaded"):
+        load_policy(run, verify=False)
+    bad = tmp_path / "badnorm"
+    shutil.copytree(good, bad)
+    (bad / "final" / "vecnormalize.pkl").write_bytes(b"\x80\x04garbage")
+    with pytest.raises(AgentLoadError, match="vecnormalize.pkl is not a VecNormalize file: UnpicklingError"):
+        load_policy(bad, verify=False)
     # Missing normalisation statistics.
     bad = tmp_path / "nonorm"
     shutil.copytree(good, bad)
@@ -253,6 +389,9 @@ def test_corrupt_files_fail_clearly(tmp_path):
     with pytest.raises(AgentLoadError, match="SHA256SUMS is missing"):
         load_policy(bad)
     load_policy(bad, verify=False)
+    # A file where a directory is expected.
+    with pytest.raises(AgentLoadError, match="holds no model.zip"):
+        load_policy(good / "checkpoints" / "latest.txt")
     # Made for another observation space.
     manifest = json.loads((good / "run.json").read_text())
     manifest["agent"]["history"] = 5
@@ -266,16 +405,80 @@ def test_corrupt_files_fail_clearly(tmp_path):
 def test_cli_train_and_help(tmp_path, capsys):
     from sat_attitude_bench.cli import main
 
+    from agents.algorithms import ALGORITHMS
+
     with pytest.raises(SystemExit):
         main(["train", "--help"])
-    assert "--resume" in capsys.readouterr().out
+    help_text = capsys.readouterr().out
+    assert "--resume" in help_text and all(name in help_text for name in ALGORITHMS)
     out = tmp_path / "cli"
     rc = main(["train", "--algo", "ppo", "--timesteps", "64", "--out", str(out), "--no-progress-bar",
                "--hyperparams", tiny_hyperparams(tmp_path, "ppo"), "--eval-freq", "0"])
     assert rc == 0 and (out / "final" / "model.zip").is_file()
+    assert f"model in {out / 'final'}" in capsys.readouterr().out
     assert main(["train", "--algo", "ppo", "--timesteps", "64", "--out", str(out),
                  "--hyperparams", tiny_hyperparams(tmp_path, "ppo")]) == 2
     assert "--overwrite" in capsys.readouterr().err
+    # User errors are one line, never a traceback.
+    (tmp_path / "file").write_text("x")
+    for argv, message in ((["--out", str(tmp_path / "file")], "is not a directory"),
+                          (["--out", str(tmp_path / "x"), "--hyperparams", str(tmp_path)], "is not a file"),
+                          (["--out", str(tmp_path / "x"), "--hyperparams", "nope.yml"], "no such file")):
+        assert main(["train", "--timesteps", "64", *argv]) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1
+
+
+# Hyperparameter files
+
+
+def test_policy_kwargs_are_data_not_code(tmp_path):
+    import yaml
+
+    parsed = parse_policy_kwargs("dict(net_arch=dict(pi=[64, 64], vf=[64]), activation_fn=nn.Tanh, "
+                                 "optimizer_class=th.optim.Adam, ortho_init=False, log_std_init=-1.5, "
+                                 "features=(1, 2), extra={'a': None})")
+    assert parsed == {"net_arch": {"pi": [64, 64], "vf": [64]}, "activation_fn": torch.nn.Tanh,
+                      "optimizer_class": torch.optim.Adam, "ortho_init": False, "log_std_init": -1.5,
+                      "features": (1, 2), "extra": {"a": None}}
+    marker = tmp_path / "pwned"
+    attacks = [f"__import__('os').system('touch {marker}')",
+               f"dict(net_arch=__import__('os').system('touch {marker}'))",
+               "().__class__.__bases__[0].__subclasses__()",
+               "dict(activation_fn=nn.Module.__subclasses__)",
+               "dict(activation_fn=nn.Tanh.__init__.__globals__)",
+               "dict(a=(lambda: 1)())", "dict(**{'a': 1})", "dict(a=[x for x in range(3)])",
+               "dict(a='x' * 10**9)", "dict(a=os)", "dict(a=-'x')"]
+    for text in attacks:
+        with pytest.raises(HyperparamsError, match="is not allowed"):
+            parse_policy_kwargs(text)
+    with pytest.raises(HyperparamsError, match="not an expression"):
+        parse_policy_kwargs("import os")
+    # Through a hyperparameter file, as training reads it.
+    path = tmp_path / "evil.yml"
+    entry = yaml.safe_load(open(tiny_hyperparams(tmp_path, "ppo")))
+    entry[ENV_ID]["policy_kwargs"] = f"dict(net_arch=[8], x=__import__('os').system('touch {marker}'))"
+    path.write_text(yaml.safe_dump(entry))
+    with pytest.raises(HyperparamsError, match=r"evil.yml.*policy_kwargs.*__import__.*is not allowed"):
+        load_hyperparams("ppo", ENV_ID, str(path))
+    assert not marker.exists()
+
+
+def test_packaged_hyperparams_resolve_from_any_directory(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for given in ("agents/hyperparams/ppo_residual.yml", "ppo_residual", "ppo_residual.yml"):
+        hp = load_hyperparams("ppo", ENV_ID, given)
+        assert Path(hp["path"]) == HYPERPARAMS_DIR / "ppo_residual.yml" and hp["agent"]["residual"] == "paper"
+    with pytest.raises(HyperparamsError, match="no such file.*packaged: .*ppo_residual.yml"):
+        load_hyperparams("ppo", ENV_ID, "agents/hyperparams/nope.yml")
+    with pytest.raises(HyperparamsError, match="no such file"):
+        load_hyperparams("ppo", ENV_ID, "agents/hyperparams/../../pyproject.toml")
+    # A file that exists here is that file, not the packaged one.
+    Path("ppo_residual.yml").write_text(Path(tiny_hyperparams(tmp_path, "ppo")).read_text())
+    assert load_hyperparams("ppo", ENV_ID, "ppo_residual.yml")["path"] == "ppo_residual.yml"
+    Path("broken.yml").write_text("a: [")
+    with pytest.raises(HyperparamsError, match="cannot be read as YAML"):
+        load_hyperparams("ppo", ENV_ID, "broken.yml")
 
 
 def test_reward_shaping_same_in_vec_and_single_wrappers():
@@ -357,10 +560,61 @@ def test_ship_to_pretrained_and_load_by_name(tmp_path, monkeypatch):
     sums = (pretrained / "SHA256SUMS").read_text()
     assert "tiny/model.zip" in sums and "tiny/run.json" in sums
     policy = load_policy("tiny")
-    assert policy.name == "ppo"
+    assert policy.name == "tiny"
     latest = (tmp_path / "run" / "checkpoints" / "latest.txt").read_text().strip()
-    load_policy(tmp_path / "run" / "checkpoints" / latest)
+    assert load_policy(tmp_path / "run" / "checkpoints" / latest).name == f"run/{latest}"
     with open(pretrained / "tiny" / "run.json", "a") as f:
         f.write(" ")
     with pytest.raises(AgentLoadError, match="run.json does not match"):
         load_policy("tiny")
+    # A shipped agent's directory given as a path is checked against the
+    # package's manifest too (it has none of its own).
+    with pytest.raises(AgentLoadError, match="run.json does not match"):
+        load_policy(pretrained / "tiny")
+
+
+def test_shipped_agents_are_labelled_and_not_shadowed_by_directories(tmp_path, monkeypatch):
+    train(tiny_args(tmp_path, "ppo", out="ppo", timesteps=64, eval_freq=0))
+    shutil.copytree(tmp_path / "ppo", tmp_path / "myrun")
+    monkeypatch.chdir(tmp_path)
+    shipped = load_policy("ppo")  # the shipped agent, although ./ppo is a run directory
+    assert shipped.name == "ppo" and shipped.spec.history == 16
+    for path in ("./ppo", Path("ppo"), tmp_path / "ppo"):
+        local = load_policy(path)
+        assert local.spec.history == SPEC["history"] and local.name == "ppo"
+    with pytest.raises(AgentLoadError, match=r"'myrun' is not a shipped agent.*write './myrun'"):
+        load_policy("myrun")
+    assert load_policy("./myrun").name == "myrun"
+    assert load_policy("ppo_residual").name == "ppo_residual"  # not its algorithm, "ppo"
+
+
+def test_package_imports_cheaply_and_exposes_the_api():
+    import agents
+    from agents import TrainArgs as PackageTrainArgs
+    from agents import load_policy as package_load_policy
+    from agents import train as package_train
+
+    assert package_load_policy is load_policy and PackageTrainArgs is TrainArgs
+    assert callable(package_train) and package_train.train is train  # agents.train, the module, trains
+    code = ("import sys, agents\n"
+            "from agents import AgentLoadError, TrainingInterrupted\n"
+            "import agents.algorithms, agents.hyperparameters, agents.checksums, agents.errors\n"
+            "heavy = sorted(m for m in ('torch', 'stable_baselines3', 'sb3_contrib') if m in sys.modules)\n"
+            "assert not heavy, heavy\n"
+            "from agents import load_policy, train\n"
+            "assert callable(train) and callable(load_policy)\n")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(agents.__file__).parent.parent)
+
+
+def test_algorithm_registry():
+    from agents.algorithms import ALGORITHMS, Algorithm, get_algorithm, register_algorithm
+
+    assert tuple(ALGORITHMS) == ("ppo", "sac", "recurrent_ppo")
+    assert get_algorithm("recurrent_ppo").recurrent and not get_algorithm("ppo").recurrent
+    assert get_algorithm("sac").load_class().__name__ == "SAC"
+    for algo in ALGORITHMS.values():
+        assert (HYPERPARAMS_DIR / algo.hyperparams).is_file()
+    with pytest.raises(ValueError, match=r"algo='a2c': must be one of \('ppo', 'sac', 'recurrent_ppo'\)"):
+        get_algorithm("a2c")
+    with pytest.raises(ValueError, match="already registered"):
+        register_algorithm(Algorithm("ppo", lambda: None, "ppo.yml"))

@@ -25,7 +25,7 @@ def test_local_process_grid_matches_serial():
     serial = run_grid(run_scenario, jobs, workers=1)
     parallel = run_grid(run_scenario, jobs, workers=2)
     assert _strip(parallel[0]) == _strip(serial[0]) and _strip(parallel[1]) == _strip(serial[1])
-    assert [r["scenario"] for r in serial[1]] == ["robust"] * 4
+    assert [r["scenario"] for r in serial[1]] == ["robust"] * len(serial[0]) and len(serial[0]) >= 4
     assert all(math.isfinite(r["max_abs_rad"]["yaw"]) for r in serial[0])
 
 

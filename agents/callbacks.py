@@ -1,0 +1,94 @@
+"""What training does at rollout boundaries: evaluate, checkpoint, stop.
+
+Stable-Baselines3 calls :class:`TrainingCallback` at the start of every
+rollout (after the previous update), the one instant at which the model,
+optimiser, environment and random generators form a state a resumed run
+can continue exactly.  Evaluations, checkpoints and a requested stop
+(Ctrl-C, see :mod:`agents.train`) all happen there.
+
+Evaluation during training runs the project's one evaluator
+(:func:`sat_attitude_env.evaluation.evaluate_many`) on the current model
+as an :class:`agents.policy.AgentPolicy`: ``eval_episodes`` satellites of
+the ``paper`` scenario (the environment's default physics, disturbances
+and noise, not the training overrides) with seeds ``eval_seed + i``,
+``eval_orbits`` long, deterministic actions, the current normalisation
+statistics frozen.  Score = mean over episodes of the worst-axis
+max |angle| after the transient window + the number of terminations;
+the lowest score's model is kept in ``best/``.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .train import Run
+
+__all__ = ["evaluate_model", "make_callback"]
+
+
+def evaluate_model(model, spec, env_id: str, episodes: int, orbits: float, seed: int,
+                   transient_orbits: float) -> dict:
+    """Score ``model`` (see the module docstring); returns ``{"mean_return",
+    "max_abs_angle_rad": {axis: max over episodes}, "terminations", "score"}``."""
+    import dataclasses
+
+    from sat_attitude_env import FULL_STATE_ENV_ID
+    from sat_attitude_env.evaluation import evaluate_many
+
+    from .policy import policy_for_model
+
+    # Scored on the environment's own reward: no training-only shaping.
+    policy = policy_for_model(model, dataclasses.replace(spec, reward_scales=()), env_id, name="eval")
+    rows = evaluate_many([policy], "paper", seeds=range(seed, seed + episodes), orbits=orbits,
+                         transient_orbits=transient_orbits, full_state=env_id == FULL_STATE_ENV_ID)[0]
+    worst = {axis: max(r.max_abs_rad[axis] for r in rows) for axis in ("yaw", "roll", "pitch")}
+    terminations = sum(bool(r.terminated) for r in rows)
+    score = sum(max(r.max_abs_rad.values()) for r in rows) / len(rows) + terminations
+    return {"mean_return": sum(r.ret for r in rows) / len(rows), "max_abs_angle_rad": worst,
+            "terminations": int(terminations), "score": float(score)}
+
+
+def make_callback(run: "Run"):
+    """The SB3 callback driving ``run``'s evaluations, checkpoints and stops."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class TrainingCallback(BaseCallback):
+        stopping = False
+
+        def _on_rollout_start(self) -> None:
+            t = self.model.num_timesteps
+            args = run.args
+            if args.eval_freq and t - run.progress["last_eval"] >= args.eval_freq:
+                self._evaluate()
+            if run.stop_requested or t - run.progress["last_checkpoint"] >= args.checkpoint_freq:
+                if run.progress.get("checkpoint_timesteps") != t:
+                    run.checkpoint(self.model)
+            # Stopped here, the run resumes from the checkpoint just taken.
+            self.stopping = run.stop_requested
+
+        def _on_step(self) -> bool:
+            stop = run.args.stop_after
+            return not (self.stopping or (stop is not None and self.model.num_timesteps >= stop))
+
+        def _evaluate(self) -> None:
+            args = run.args
+            result = {"timesteps": int(self.model.num_timesteps),
+                      **evaluate_model(self.model, run.spec, args.env, args.eval_episodes, args.eval_orbits,
+                                       args.eval_seed, run.eval_transient_orbits),
+                      "wall_clock_s": run.elapsed()}
+            for axis, value in result["max_abs_angle_rad"].items():
+                self.logger.record(f"eval/max_abs_{axis}", value)
+            self.logger.record("eval/mean_return", result["mean_return"])
+            self.logger.record("eval/terminations", result["terminations"])
+            with open(run.dir / "eval.jsonl", "a") as f:
+                f.write(json.dumps(result) + "\n")
+            run.progress["last_eval"] = result["timesteps"]
+            best = run.progress.get("best_score")
+            if best is None or result["score"] < best:
+                run.progress["best_score"] = result["score"]
+                run.progress["best_timesteps"] = result["timesteps"]
+                run.save_model(self.model, "best")
+
+    return TrainingCallback()

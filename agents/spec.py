@@ -1,0 +1,157 @@
+"""What an agent is, apart from its network: :class:`AgentSpec` (history,
+decision period, action scaling, training reward, base controller) and
+:class:`HistoryBuffer`, the batched history both the training wrappers
+(:mod:`agents.wrappers`) and the evaluation policy (:mod:`agents.policy`)
+use.  Needs only numpy and Gymnasium, so loading a policy's description
+never imports the training stack.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+from gymnasium import spaces
+
+__all__ = ["ACTION_DIM", "AgentSpec", "HistoryBuffer", "training_env_kwargs"]
+
+ACTION_DIM = 6
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """How an agent sees and drives the environment.
+
+    Attributes:
+        history: observations stacked (``k >= 1``; 1 = the current one only).
+        include_actions: also stack the last ``history`` actions.
+        decision_period: control periods each action is held (integer >= 1).
+        wheel_scale: environment wheel command per unit agent action
+            (fraction of ``max_wheel_torque``), in (0, 1].
+        coil_scale: environment coil command per unit agent action
+            (fraction of ``max_dipole``), in [0, 1]; 0 switches the coils off.
+        reward_scales: training-only reward shaping: when given, the
+            attitude term of the reward becomes the mean over these scales
+            ``s`` (rad) of ``1 / (1 + |psi|^2 / s^2)``, from the true
+            attitude in the simulator's info; the effort terms are kept.
+            Empty: the environment's reward.  Evaluation always scores the
+            environment's own reward and angles.
+        residual: name of a base controller (``"paper"``, see
+            :mod:`agents.residual`) whose action the agent's is added to,
+            or empty for a standalone agent.
+    """
+
+    history: int = 1
+    include_actions: bool = False
+    decision_period: int = 1
+    wheel_scale: float = 1.0
+    coil_scale: float = 1.0
+    reward_scales: tuple = ()
+    residual: str = ""
+
+    def __post_init__(self):
+        for name in ("history", "decision_period"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise ValueError(f"AgentSpec.{name}={v!r}: must be an integer >= 1")
+            object.__setattr__(self, name, int(v))
+        if not isinstance(self.include_actions, bool):
+            raise ValueError(f"AgentSpec.include_actions={self.include_actions!r}: must be True or False")
+        if not 0.0 < float(self.wheel_scale) <= 1.0:
+            raise ValueError(f"AgentSpec.wheel_scale={self.wheel_scale!r}: must be in (0, 1]")
+        if not 0.0 <= float(self.coil_scale) <= 1.0:
+            raise ValueError(f"AgentSpec.coil_scale={self.coil_scale!r}: must be in [0, 1]")
+        object.__setattr__(self, "wheel_scale", float(self.wheel_scale))
+        object.__setattr__(self, "coil_scale", float(self.coil_scale))
+        scales = tuple(float(x) for x in (self.reward_scales or ()))
+        if any(not np.isfinite(x) or x <= 0 for x in scales):
+            raise ValueError(f"AgentSpec.reward_scales={self.reward_scales!r}: must be positive angles, rad")
+        object.__setattr__(self, "reward_scales", scales)
+        if self.residual:
+            from .residual import BASE_CONTROLLERS
+
+            if self.residual not in BASE_CONTROLLERS:
+                raise ValueError(f"AgentSpec.residual={self.residual!r}: must be '' or one of {BASE_CONTROLLERS}")
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "AgentSpec":
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(f"unknown agent setting(s) {unknown}; valid: {sorted(known)}")
+        return cls(**d)
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["reward_scales"] = list(self.reward_scales)
+        return d
+
+    def shaped_reward(self, attitude: np.ndarray, reward_terms_effort: np.ndarray) -> np.ndarray:
+        """The ``reward_scales`` reward from true ``attitude`` ``(n, 3)`` rad
+        and the environment's effort terms ``(n,)`` (see the attribute)."""
+        e2 = np.sum(np.square(attitude), axis=-1)[..., None]
+        scales = np.asarray(self.reward_scales)
+        return np.mean(1.0 / (1.0 + e2 / scales**2), axis=-1) + reward_terms_effort
+
+    @property
+    def action_scale(self) -> np.ndarray:
+        """Per-component factor from agent action to environment action."""
+        return np.array([self.wheel_scale] * 3 + [self.coil_scale] * 3)
+
+    def observation_space(self, env_space: spaces.Box) -> spaces.Box:
+        """The agent's observation space given the environment's."""
+        low = [np.tile(env_space.low, self.history)]
+        high = [np.tile(env_space.high, self.history)]
+        if self.include_actions:
+            low.append(-np.ones(ACTION_DIM * self.history, dtype=np.float32))
+            high.append(np.ones(ACTION_DIM * self.history, dtype=np.float32))
+        return spaces.Box(np.concatenate(low).astype(np.float32), np.concatenate(high).astype(np.float32),
+                          dtype=np.float32)
+
+
+def training_env_kwargs(env_kwargs: dict, spec: AgentSpec) -> dict:
+    """Environment keyword arguments for training an agent with ``spec``:
+    the decision period becomes the simulator's zero-order-hold period
+    (``control_period`` and ``substeps`` multiplied by it).  A residual
+    agent's base controller runs at the environment's own period instead."""
+    out = dict(env_kwargs)
+    if spec.decision_period > 1 and not spec.residual:
+        from sat_attitude_env import SatelliteConfig
+
+        base = SatelliteConfig()
+        out["control_period"] = float(env_kwargs.get("control_period", base.control_period)) * spec.decision_period
+        out["substeps"] = int(env_kwargs.get("substeps", base.substeps)) * spec.decision_period
+    return out
+
+
+class HistoryBuffer:
+    """The last ``k`` observations (and actions) of ``n`` satellites.
+
+    Arrays are batched along the first axis; :meth:`reset` restarts the
+    rows in ``mask``, :meth:`push` appends one decision, :meth:`stacked`
+    gives the agent observations ``(n, k*d [+ k*6])`` in float32.
+    """
+
+    def __init__(self, n: int, obs_dim: int, spec: AgentSpec):
+        self.spec = spec
+        self.obs = np.zeros((n, spec.history, obs_dim), dtype=np.float32)
+        self.act = np.zeros((n, spec.history, ACTION_DIM), dtype=np.float32)
+
+    def reset(self, obs: np.ndarray, mask: Optional[np.ndarray] = None) -> None:
+        rows = slice(None) if mask is None else mask
+        self.obs[rows] = np.asarray(obs, dtype=np.float32)[rows][:, None, :]
+        self.act[rows] = 0.0
+
+    def push(self, obs: np.ndarray, action: np.ndarray) -> None:
+        self.obs[:, :-1] = self.obs[:, 1:]
+        self.obs[:, -1] = obs
+        self.act[:, :-1] = self.act[:, 1:]
+        self.act[:, -1] = action
+
+    def stacked(self, rows=slice(None)) -> np.ndarray:
+        parts = [self.obs[rows].reshape(self.obs[rows].shape[0], -1)]
+        if self.spec.include_actions:
+            parts.append(self.act[rows].reshape(self.act[rows].shape[0], -1))
+        return np.concatenate(parts, axis=1)
