@@ -16,7 +16,7 @@ import argparse
 import importlib
 import sys
 
-from agents.policy import AgentLoadError
+from agents.errors import AgentLoadError
 
 __all__ = ["COMMAND_MODULES", "build_parser", "main"]
 
