@@ -13,6 +13,16 @@ __all__ = ["require_matplotlib", "save_history_figure", "save_stage_figures"]
 _AXES = ("yaw", "roll", "pitch")
 #: Below this |angle| (rad) the log-scale history figure clips (noise floor).
 _FLOOR = 1e-7
+#: The history figure draws the running max of |angle| over this window (s):
+#: the envelope, without the zero crossings that a log scale turns into spikes.
+_ENVELOPE_S = 600.0
+
+
+def _envelope(t, x):
+    """Running max of ``|x|`` over the trailing :data:`_ENVELOPE_S` of ``t``."""
+    width = 1 if len(t) < 2 else max(1, int(round(_ENVELOPE_S / (t[1] - t[0]))))
+    padded = np.concatenate([np.full(width - 1, 0.0), np.abs(x)])
+    return np.lib.stride_tricks.sliding_window_view(padded, width).max(axis=1)
 
 
 def require_matplotlib():
@@ -30,10 +40,10 @@ def require_matplotlib():
 
 
 def save_history_figure(rows: Sequence[dict], path: str) -> None:
-    """Each controller's true |yaw|, |roll|, |pitch| (seed 0) on a log scale,
-    one column per scenario, legend outside the axes: controllers a decade
-    apart stay apart (a linear scale sized for the worst row flattens every
-    good controller into one line)."""
+    """Each controller's true |yaw|, |roll|, |pitch| (seed 0; running max
+    over 600 s) on a log scale, one column per scenario, legend outside the
+    axes: controllers a decade apart stay apart (a linear scale sized for
+    the worst row flattens every good controller into one line)."""
     plt = require_matplotlib()
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
     fig, axes = plt.subplots(3, len(scenarios), figsize=(6 * len(scenarios) + 3, 9), sharex="col",
@@ -46,10 +56,11 @@ def save_history_figure(rows: Sequence[dict], path: str) -> None:
             if tr is None or len(tr["time"]) == 0:
                 continue
             for i in range(3):
-                axes[i, j].semilogy(tr["time"] / 3600.0, np.maximum(np.abs(tr["attitude"][:, i]), _FLOOR),
+                envelope = _envelope(tr["time"], tr["attitude"][:, i])
+                axes[i, j].semilogy(tr["time"] / 3600.0, np.maximum(envelope, _FLOOR),
                                     lw=0.6, color=colours[r["controller"]], label=r["controller"])
         for i, axis in enumerate(_AXES):
-            axes[i, j].set_ylabel(f"|true {axis}| (rad)")
+            axes[i, j].set_ylabel(f"|true {axis}| (rad), {_ENVELOPE_S:.0f} s max")
             axes[i, j].grid(alpha=0.3, which="both")
         axes[0, j].set_title(f"scenario {scenario}, seed 0")
         axes[-1, j].set_xlabel("time (h)")
