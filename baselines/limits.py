@@ -35,9 +35,8 @@ The floor and its argument
 --------------------------
 Let ``U`` be the unobservable subspace of this model: the states ``z0`` whose
 free motion ``z(t) = exp(M t) z0`` keeps every output at zero.  The PBH test
-finds it: ``M v = lambda v`` with ``C v = 0`` at the disturbance eigenvalues
-``lambda = 0, +-j Omega`` (the plant's own modes are observable whenever
-``b1 > 0``, which :func:`~baselines.gains.check_config` demands).  For the
+at the disturbance eigenvalues ``lambda = 0, +-j Omega`` (``M v = lambda v``
+with ``C v = 0``) finds the part of it that a disturbance can excite.  For the
 linear model it always holds the constant yaw torque and the two phases of
 an orbit-rate yaw/roll torque pair, because ``b1 - A Omega^2 = -a2 Omega``
 identically: under ``T = e (-a2 Omega) (cos, sin, 0)`` (and the phase
@@ -63,20 +62,34 @@ solves the equations: roll's ``a2 psi1_dot`` balances the roll torque.
    no yaw-blind LTI controller can do better than ``max_t |x_u(t)|`` on
    both of two disturbances its sensors cannot tell apart.
 3. The bound is reached: a controller whose steady state rejects ``d_o``
-   exactly (``z_K = 0``; every mode of ``d_o`` is observable and every
-   axis has a wheel, so an estimator with those disturbance states and
-   their feed-forward does it, as :class:`baselines.lqg.LQGBaseline` does
-   up to sensor noise) flies ``x_u`` on both.  So ``max_t |x_u(t)|`` per
-   axis is the yaw-blind floor.  ``x_u`` leaves roll and pitch at rest
-   (they are measured), so their floor is 0; yaw's is
-   ``|d_u,yaw,0| / b1 + |e|``, about ``1 / (Omega H)`` times the torque.
+   exactly (``z_K = 0``: every mode of ``d_o`` is observable and every axis
+   has a wheel, so an estimator whose disturbance model spans ``d_o``'s
+   directions, with the estimate fed forward, does it) flies ``x_u`` on
+   both.  So ``max_t |x_u(t)|`` per axis is the yaw-blind floor.  ``x_u``
+   leaves roll and pitch at rest (they are measured), so their floor is 0;
+   yaw's is about ``1 / (Omega H)`` times the torque.
+4. The split depends on the complement of ``U`` the controller's
+   disturbance model spans.  A model of roll and pitch torque only (as
+   :class:`baselines.lqg.LQGBaseline`) splits ``d`` along those: it leaves
+   the yaw torque's response with roll held at rest,
+   ``|a0_yaw| / b1 + |a1_yaw - j a2_yaw| / |a2 Omega|``
+   (``yaw_blind_floor(split="roll_pitch")``).  The orthogonal split is the
+   one whose mirror ``d'`` has the size of ``d``.  Both agree when the yaw
+   torque of ``d`` lies in ``U``.  A single disturbance can be flown below
+   the floor by a controller whose response to ``d_o`` happens to cancel
+   part of ``x_u`` -- and then flies its mirror above it.
 
-Going below the floor on one disturbance needs what an LTI yaw-blind
-controller lacks: prior knowledge of that disturbance (a feed-forward on the
-orbit phase, which then fails on ``d'``) or a yaw measurement.  For the
+The argument uses only superposition and "zero measurements, zero action",
+so it holds, with responses from rest in place of steady states, for linear
+time-varying controllers too; it fails for any term that does not depend on
+the measurements.  Going below the floor on both a disturbance and its
+mirror needs what a linear yaw-blind controller lacks: prior knowledge of
+which of the two it faces (a feed-forward on the orbit phase, which then
+fails on the other) or a yaw measurement.  For the
 paper's disturbance the yaw constant and the yaw/roll orbit-rate terms lie
 exactly in ``U`` (any choice of complement gives the same split), so ``d'``
-is the paper's disturbance with those terms negated.
+is the paper's disturbance with those terms negated, and the two splits
+of point 4 agree.
 
 The perfect-measurement floor
 -----------------------------
@@ -368,22 +381,46 @@ def decoupled_loop_floor(config=None, gains=None) -> dict:
     return _floor(config, gains, couple_yaw=False)
 
 
-def yaw_blind_floor(config=None) -> dict:
-    """The smallest max ``|yaw|, |roll|, |pitch|`` (rad) a linear
-    time-invariant controller without a yaw measurement can guarantee
-    against the configured disturbance (module docstring): the max over time
-    of the open-loop motion caused by the disturbance's projection onto the
-    unobservable subspace."""
+_SPLITS = ("orthogonal", "roll_pitch")
+
+
+def yaw_blind_floor(config=None, split: str = "orthogonal") -> dict:
+    """The yaw-blind floor: max ``|yaw|, |roll|, |pitch|`` (rad) of the
+    open-loop motion caused by the unobservable part of the configured
+    disturbance, which no linear time-invariant controller without a yaw
+    measurement can change (module docstring).
+
+    ``split="orthogonal"`` (default): the orthogonal projection onto the
+    unobservable directions, the smallest max that such a controller can
+    guarantee on both the disturbance and its mirror image (same size, same
+    measurements).  ``split="roll_pitch"``: the projection along the roll
+    and pitch torques, i.e. what is left when every roll and pitch torque is
+    rejected and no yaw torque is (the steady state of a controller whose
+    disturbance model is roll and pitch torque only, as
+    :class:`baselines.lqg.LQGBaseline`): the yaw torque's response with
+    roll held at rest.  The two agree when the disturbance's yaw torque lies
+    in the unobservable directions, as the paper's does."""
+    if split not in _SPLITS:
+        raise ValueError(f"split={split!r}: must be one of {_SPLITS}")
     config = check_config(config)
     model = augmented_model(config)
     basis, phases = _real_basis(model)
     a0, a1, a2 = disturbance_coefficients(config)
     # The disturbance part of the augmented state at t = 0 is (a0, a1, a2)
-    # per axis; project it orthogonally onto the unobservable directions.
+    # per axis (yaw first).
     target = np.column_stack([a0, a1, a2]).ravel()
     if basis.shape[1] == 0 or not target.any():
         return dict.fromkeys(_AXES, 0.0)
-    coeff, *_ = np.linalg.lstsq(basis[_DIST0:], target, rcond=None)
+    if split == "orthogonal":
+        coeff, *_ = np.linalg.lstsq(basis[_DIST0:], target, rcond=None)
+    else:
+        # The unobservable element with the disturbance's yaw coefficients;
+        # the rest is roll and pitch torque.
+        yaw_rows = basis[_DIST0:_DIST0 + 3]
+        if np.linalg.matrix_rank(yaw_rows) < basis.shape[1]:
+            raise ValueError("split='roll_pitch': an unobservable direction carries no yaw torque; "
+                             "the split along roll and pitch torques is not defined for this satellite")
+        coeff, *_ = np.linalg.lstsq(yaw_rows, target[:3], rcond=None)
     # The motion from basis @ coeff: the constant modes' part stays put, the
     # orbit-rate part swings; the max of their sum is the sum of the maxima.
     floor = np.zeros(3)
@@ -403,9 +440,10 @@ def yaw_blind_floor(config=None) -> dict:
 
 def limits(config=None, gains=None) -> dict:
     """The JSON of ``sat-attitude limits``: ``perfect_yaw_floor_rad``,
-    ``decoupled_loop_floor_rad``, ``yaw_blind_floor_rad`` (each ``{yaw,
-    roll, pitch}``, rad), ``unobservable_modes`` (descriptions) and what
-    they were computed for."""
+    ``decoupled_loop_floor_rad``, ``yaw_blind_floor_rad``,
+    ``roll_pitch_rejection_floor_rad`` (:func:`yaw_blind_floor` with
+    ``split="roll_pitch"``; each ``{yaw, roll, pitch}``, rad),
+    ``unobservable_modes`` (descriptions) and what they were computed for."""
     config = check_config(config)
     gains = paper_gains(config) if gains is None else gains
     a0, a1, a2 = disturbance_coefficients(config)
@@ -413,6 +451,7 @@ def limits(config=None, gains=None) -> dict:
         "perfect_yaw_floor_rad": perfect_yaw_floor(config, gains),
         "decoupled_loop_floor_rad": decoupled_loop_floor(config, gains),
         "yaw_blind_floor_rad": yaw_blind_floor(config),
+        "roll_pitch_rejection_floor_rad": yaw_blind_floor(config, split="roll_pitch"),
         "unobservable_modes": [m.as_dict() for m in unobservable_modes(config)],
         "gains": gains.as_dict(),
         "disturbance_N_m": {"a0": a0.tolist(), "a1": a1.tolist(), "a2": a2.tolist()},
@@ -453,7 +492,8 @@ def _format(result: dict) -> str:
     lines = ["| floor | yaw (rad) | roll (rad) | pitch (rad) |", "|---|---|---|---|"]
     for key, label in (("perfect_yaw_floor_rad", "paper's gains, perfect measurement"),
                        ("decoupled_loop_floor_rad", "paper's gains, each loop against its own torque"),
-                       ("yaw_blind_floor_rad", "any LTI controller without a yaw measurement")):
+                       ("yaw_blind_floor_rad", "any LTI controller without a yaw measurement"),
+                       ("roll_pitch_rejection_floor_rad", "roll and pitch torques rejected, yaw torque not")):
         v = result[key]
         lines.append(f"| {label} | {v['yaw']:.4g} | {v['roll']:.4g} | {v['pitch']:.4g} |")
     lines.append("")

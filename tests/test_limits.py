@@ -151,3 +151,21 @@ def test_cli_writes_json(tmp_path, capsys):
     bad = parser.parse_args(["limits", "--set", "bias_momentum=-1"])
     assert bad.func(bad) == 2
     assert "bias_momentum" in capsys.readouterr().err
+
+
+def test_roll_pitch_split():
+    """Rejecting roll and pitch torque leaves yaw's own torque acting on the
+    gyroscopic stiffness with roll at rest: the paper's disturbance gives the
+    orthogonal floor, a lone orbit-rate yaw torque twice it."""
+    cfg = SatelliteConfig()
+    assert yaw_blind_floor(cfg, split="roll_pitch") == pytest.approx(yaw_blind_floor(cfg), rel=1e-9)
+    yaw_only = cfg.replace(disturbance_a0=(2e-6, 4e-6, 0.0), disturbance_a1=(3e-6, 1e-6, 5e-6),
+                           disturbance_a2=(-7.07e-6, 0.0, 0.0))
+    k = linear_coefficients(cfg)
+    held = 2e-6 / k["b1"] + abs(3e-6 + 7.07e-6j) / abs(k["a2"] * cfg.orbit_rate)
+    assert yaw_blind_floor(yaw_only, split="roll_pitch")["yaw"] == pytest.approx(held, rel=1e-9)
+    no_constant = yaw_only.replace(disturbance_a0=(0.0, 0.0, 0.0), disturbance_a1=(0.0, 0.0, 0.0))
+    assert yaw_blind_floor(no_constant, split="roll_pitch")["yaw"] == pytest.approx(
+        2.0 * yaw_blind_floor(no_constant)["yaw"], rel=1e-9)
+    with pytest.raises(ValueError, match="split"):
+        yaw_blind_floor(cfg, split="nearest")
