@@ -46,14 +46,19 @@ What differs, and how the comparison handles it: Basilisk holds every input
 message over an integration step (the field module runs once per step, from
 the state at the step's start), while the project evaluates the field and the
 disturbance at every RK4 stage.  That hold is a first-order error in the
-Basilisk step ``h``: at ``h = 1 s`` it moves the attitude by ~8e-4 rad over
-the orbit under ~3 A m^2 of dipole and by ~2e-4 rad through the disturbance's
-cos/sin terms, halving exactly with each halving of ``h``.  The magnetic and
-periodic-torque cases therefore run Basilisk at ``h = 1/2, 1/4, 1/8 s`` and
-compare the project (RK4 at 1 s) with the Richardson extrapolation of those
-three runs to ``h -> 0``, ``(8 x(h/4) - 6 x(h/2) + x(h)) / 3``, which removes
-the first- and second-order terms of the hold.  Inputs that do not vary over
-a step are compared directly at ``h = 1 s`` in both engines.
+Basilisk step ``h`` (it lags the held inputs by about ``h/2``): with ~3 A m^2
+of dipole and the paper's cos/sin disturbance terms it moves the attitude by
+3e-4 rad over the orbit at ``h = 1/2 s``, and exactly half that at each
+halving of ``h``.  No Basilisk module can re-evaluate a message at the RK4
+stages, and the project's public API cannot hold its field, so the magnetic
+and periodic-torque cases run Basilisk at ``h = 1/2, 1/4, 1/8 s`` and compare
+the project (RK4 at 1 s) with the Richardson extrapolation of those three
+runs to ``h -> 0``, ``(8 x(h/4) - 6 x(h/2) + x(h)) / 3``, which removes the
+first- and second-order terms of the hold.  Measured: 4.5e-10 rad, which is
+the project's own RK4 error at 1 s (the project at 1/8 s with the same
+torques meets the extrapolation within 7e-12 rad).  Inputs that do not vary
+over a step are compared directly at ``h = 1 s`` in both engines (1.3e-12
+rad, 4e-14 N m s).
 """
 
 from __future__ import annotations
@@ -158,6 +163,22 @@ def _run_project(fields, coils):
         applied.append(np.concatenate([info["wheel_torque"], info["dipole"]]))
     env.close()
     return np.array(attitude), np.array(momentum), np.array(field), np.array(applied), cfg
+
+
+def _replay_project(fields, applied, substeps):
+    """The project's attitude when flying the torques ``applied`` (as
+    recorded by :func:`_run_project`) with ``substeps`` RK4 steps per second."""
+    env = gym.make(ENV_ID, **fields, substeps=substeps)
+    cfg = env.unwrapped.config
+    _, info = env.reset(seed=0, options=INITIAL)
+    attitude = [info["attitude"]]
+    for torque_dipole in applied:
+        _, _, terminated, _, info = env.step(np.concatenate(
+            [torque_dipole[:3] / cfg.max_wheel_torque, torque_dipole[3:] / cfg.max_dipole]))
+        assert not terminated
+        attitude.append(info["attitude"])
+    env.close()
+    return np.array(attitude)
 
 
 class _Basilisk:
@@ -337,8 +358,9 @@ def test_coils_field_and_periodic_torque(field_model):
     _report("max relative field difference", relative.max(), "")
     assert relative.max() < 1e-12
     # The wheels integrate the held torque exactly in both engines, whatever h.
-    for n, (_, b_momentum, _) in runs.items():
-        assert np.abs(momentum - b_momentum).max() < MOMENTUM_TOLERANCE, n
+    d_mom = max(np.abs(momentum - b_momentum).max() for _, b_momentum, _ in runs.values())
+    _report("max wheel momentum difference, any h", d_mom, "N m s")
+    assert d_mom < MOMENTUM_TOLERANCE
 
     # The hold is first order in h: each halving halves the difference.
     raw = {n: np.abs(attitude - runs[n][0]).max() for n in runs}
@@ -351,3 +373,9 @@ def test_coils_field_and_periodic_torque(field_model):
     d_att = np.abs(attitude - extrapolated).max()
     _report("max attitude difference, Basilisk extrapolated to h = 0", d_att, "rad")
     assert d_att < ATTITUDE_TOLERANCE
+    # What remains is the project's own RK4 error at 1 s: at 1/8 s, with the
+    # same torques, the project meets the extrapolation far closer.
+    fine = _replay_project(fields, applied, substeps=8)
+    d_fine = np.abs(fine - extrapolated).max()
+    _report("max attitude difference, project at 1/8 s, Basilisk extrapolated", d_fine, "rad")
+    assert d_fine < 0.1 * ATTITUDE_TOLERANCE
