@@ -111,9 +111,9 @@ def igrf_field_ecef(x, y, z, model):
     """The IGRF field at the geocentric position ``(x, y, z)`` (Earth-fixed
     frame, m), as ``(B_x, B_y, B_z)`` in the same frame, T.
 
-    ``model`` is :func:`igrf_model`'s array.  Scalars in, scalars out;
-    compiled, callable from other kernels.  The position must be outside the
-    origin (r > 0).
+    ``model`` is :func:`igrf_model`'s array.  Scalars in, scalars out, no
+    allocation; compiled, callable from other kernels.  The position must be
+    outside the origin (r > 0).
     """
     n_max = model.shape[1] - 1
     rho2 = x * x + y * y
@@ -127,51 +127,45 @@ def igrf_field_ecef(x, y, z, model):
         cos_phi, sin_phi = 1.0, 0.0
     ratio = IGRF_REFERENCE_RADIUS / r
 
-    # p[n, m]: P_n^m for m = 0 and P_n^m / sin(theta) for m >= 1;
-    # dp[n, m]: dP_n^m / dtheta.  Schmidt semi-normalised.
-    p = np.zeros((n_max + 1, n_max + 1))
-    dp = np.zeros((n_max + 1, n_max + 1))
-    p[0, 0] = 1.0
     b_r = 0.0
     b_theta = 0.0
     b_phi = 0.0
-    scale = ratio * ratio  # (a/r)^(n+2) at n = 0
-    for n in range(1, n_max + 1):
-        scale *= ratio
-        # Sectoral term m = n.
-        k = model[2, n, n]
-        if n == 1:
-            p[1, 1] = 1.0  # P_1^1 / sin = 1
-            dp[1, 1] = c
-        else:
-            prev = p[n - 1, n - 1]  # P_{n-1}^{n-1} / sin
-            p[n, n] = k * s * prev
-            dp[n, n] = k * (s * dp[n - 1, n - 1] + c * s * prev)
-        # m < n.
-        for m in range(n):
-            a_nm = model[2, n, m]
-            b_nm = model[3, n, m]
-            p_full = p[n - 1, m] if m == 0 else s * p[n - 1, m]  # P_{n-1}^m
-            p[n, m] = a_nm * c * p[n - 1, m] - (b_nm * p[n - 2, m] if n >= 2 else 0.0)
-            dp[n, m] = a_nm * (c * dp[n - 1, m] - s * p_full) - (b_nm * dp[n - 2, m] if n >= 2 else 0.0)
-        # Sum this degree, cos(m phi) and sin(m phi) by rotation.
-        cm, sm = 1.0, 0.0
-        sum_r = 0.0
-        sum_theta = 0.0
-        sum_phi = 0.0
-        for m in range(n + 1):
+    # Order by order, degree by degree upwards, carrying only scalars.  p is
+    # P_n^m for m = 0 and P_n^m / sin(theta) for m >= 1; dp is dP_n^m/dtheta
+    # (Schmidt semi-normalised).
+    p_mm, dp_mm = 1.0, 0.0  # the sectoral P_m^m of the current order
+    cm, sm = 1.0, 0.0  # cos(m phi), sin(m phi)
+    scale_mm = ratio  # (a/r)^(m+2) after the update below
+    for m in range(n_max + 1):
+        scale_mm *= ratio
+        if m == 1:
+            p_mm, dp_mm = 1.0, c  # P_1^1 = sin(theta)
+        elif m >= 2:
+            k = model[2, m, m]
+            p_mm, dp_mm = k * s * p_mm, k * (s * dp_mm + c * s * p_mm)
+        p_prev, dp_prev = p_mm, dp_mm
+        p_prev2, dp_prev2 = 0.0, 0.0
+        scale = scale_mm
+        for n in range(m, n_max + 1):
+            if n > m:
+                scale *= ratio
+                a_nm = model[2, n, m]
+                b_nm = model[3, n, m]
+                p_full = p_prev if m == 0 else s * p_prev  # P_{n-1}^m
+                p_n = a_nm * c * p_prev - b_nm * p_prev2
+                dp_n = a_nm * (c * dp_prev - s * p_full) - b_nm * dp_prev2
+                p_prev2, dp_prev2 = p_prev, dp_prev
+                p_prev, dp_prev = p_n, dp_n
+            if n == 0:
+                continue
             g = model[0, n, m]
             h = model[1, n, m]
             gc_hs = g * cm + h * sm
-            p_full = p[n, m] if m == 0 else s * p[n, m]
-            sum_r += gc_hs * p_full
-            sum_theta += gc_hs * dp[n, m]
+            b_r += scale * (n + 1) * gc_hs * (p_prev if m == 0 else s * p_prev)
+            b_theta -= scale * gc_hs * dp_prev
             if m > 0:
-                sum_phi += m * (g * sm - h * cm) * p[n, m]
-            cm, sm = cm * cos_phi - sm * sin_phi, sm * cos_phi + cm * sin_phi
-        b_r += scale * (n + 1) * sum_r
-        b_theta -= scale * sum_theta
-        b_phi += scale * sum_phi
+                b_phi += scale * m * (g * sm - h * cm) * p_prev
+        cm, sm = cm * cos_phi - sm * sin_phi, sm * cos_phi + cm * sin_phi
     # Spherical (r, theta, phi) to Earth-fixed Cartesian components.
     horizontal = s * b_r + c * b_theta
     return (horizontal * cos_phi - b_phi * sin_phi,
