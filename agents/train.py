@@ -292,10 +292,11 @@ def train(args: TrainArgs):
                 run.progress["wall_clock_s"] = run.elapsed()
                 run.write_manifest("interrupted", model)
                 last = run.progress.get("checkpoint_timesteps")
-                where = (f"the checkpoint at {last} timesteps" if last is not None else
-                         "nothing (no checkpoint was taken yet: the run starts again)")
-                raise TrainingInterrupted(f"interrupted at {model.num_timesteps} timesteps; resumes from {where}: "
-                                          f"{run.resume_command()}") from None
+                if last is None:
+                    raise TrainingInterrupted(f"interrupted at {model.num_timesteps} timesteps, before the first "
+                                              "checkpoint: nothing to resume (start again with --overwrite)") from None
+                raise TrainingInterrupted(f"interrupted at {model.num_timesteps} timesteps; resumes from the "
+                                          f"checkpoint at {last} timesteps: {run.resume_command()}") from None
         run.progress["wall_clock_s"] = run.elapsed()
         run._t0 = time.perf_counter()
         if run.stop_requested or (args.stop_after is not None and model.num_timesteps < run.timesteps):
