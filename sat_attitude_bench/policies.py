@@ -21,9 +21,16 @@ __all__ = ["AGENTS_EXTRA_HINT", "agents_extra_missing", "check_agent_names", "lo
 AGENTS_EXTRA_HINT = 'pip install "sat-attitude-env[agents]"'
 
 
+def _installed(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is not None
+    except ImportError:  # an import hook that refuses the name
+        return False
+
+
 def agents_extra_missing() -> list:
     """The modules of the ``agents`` extra that are not installed."""
-    return [m for m in ("torch", "stable_baselines3", "sb3_contrib") if importlib.util.find_spec(m) is None]
+    return [m for m in ("torch", "stable_baselines3", "sb3_contrib") if not _installed(m)]
 
 
 def check_agent_names(names: Sequence[str]) -> None:

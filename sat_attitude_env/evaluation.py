@@ -30,7 +30,7 @@ from tqdm import tqdm
 from . import ENV_ID, FULL_STATE_ENV_ID
 from .config import SatelliteConfig
 from .scenarios import get_scenario, make_env
-from .validation import check_window
+from .validation import check_finite_non_negative, check_window
 
 __all__ = ["METRICS", "YAW_SETTLE_THRESHOLD_RAD", "EpisodeResult", "check_policy_config", "evaluate",
            "evaluate_many", "summarize"]
@@ -163,9 +163,7 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
     seeds = [int(s) for s in seeds]
     if not policies or not seeds:
         raise ValueError("need at least one policy and one seed")
-    if isinstance(transient_orbits, bool) or not isinstance(transient_orbits, (int, float)) \
-            or not math.isfinite(transient_orbits) or transient_orbits < 0:
-        raise ValueError(f"transient_orbits={transient_orbits!r}: must be a finite number >= 0")
+    transient_orbits = check_finite_non_negative("transient_orbits", transient_orbits)
     sc = get_scenario(scenario_name)
     if full_state is None:
         full_state = any(_wants_full_state(p) for p in policies)

@@ -10,7 +10,7 @@ import math
 from typing import Iterable
 
 __all__ = ["positive_int", "positive_float", "non_negative_float", "comma_list",
-           "check_finite_positive", "check_choice", "check_window"]
+           "check_finite_positive", "check_finite_non_negative", "check_choice", "check_window"]
 
 
 def positive_int(text: str) -> int:
@@ -54,6 +54,14 @@ def check_finite_positive(name: str, value) -> float:
     ``ValueError`` naming ``name``."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
         raise ValueError(f"{name}={value!r}: must be a finite number > 0")
+    return float(value)
+
+
+def check_finite_non_negative(name: str, value) -> float:
+    """``value`` as a float if it is a finite real number >= 0, else
+    ``ValueError`` naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+        raise ValueError(f"{name}={value!r}: must be a finite number >= 0")
     return float(value)
 
 

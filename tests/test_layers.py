@@ -148,3 +148,27 @@ def test_the_python_api_names():
                          cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0 and out.stdout.strip() == "PaperBaseline", out.stderr
     assert importlib.util.find_spec("sat_attitude_bench.cli") is not None
+
+
+def test_the_command_line_works_without_the_optional_extras():
+    script = """
+import importlib.abc, sys
+EXTRAS = ("torch", "stable_baselines3", "sb3_contrib", "tensorboard", "yaml", "matplotlib", "ray")
+
+class NotInstalled(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in EXTRAS:
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+
+sys.meta_path.insert(0, NotInstalled())
+from sat_attitude_bench.cli import main
+assert main(["simulate", "--orbits", "0.01", "--policy", "paper", "--json"]) == 0
+assert main(["benchmark", "--scenario", "paper", "--seeds", "1", "--orbits", "0.002", "--transient-orbits", "0",
+             "--workers", "1"]) == 0
+assert main(["benchmark", "--scenario", "paper", "--orbits", "0.002", "--transient-orbits", "0",
+             "--agents", "ppo", "--workers", "1"]) == 2
+"""
+    out = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "note: no agent rows" in out.stderr and "agents extra" not in out.stdout
+    assert 'pip install "sat-attitude-env[agents]"' in out.stderr
