@@ -29,8 +29,9 @@ def _settle(row) -> str:
     settled = row.get("yaw_estimate_settled")
     if settled is None:
         return "-"
-    mean = row.get("yaw_estimate_settle_time_s")
-    text = "never" if mean is None else _pm(mean, row["yaw_estimate_settle_time_s_std"], "{:.0f}")
+    if settled == 0:
+        return "never"
+    text = _pm(row["yaw_estimate_settle_time_s"], row["yaw_estimate_settle_time_s_std"], "{:.0f}")
     return text if settled == row["seeds"] else f"{text} ({row['seeds'] - settled}/{row['seeds']} never)"
 
 
