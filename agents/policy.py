@@ -176,6 +176,8 @@ def _run_dir_of(model_dir: Path) -> Optional[Path]:
 
 def _resolve(source, which: str):
     """``(model_dir, manifest_path, checksum_root, prefix, name)``."""
+    if not isinstance(source, (str, os.PathLike)):
+        raise TypeError(f"source={source!r}: must be a shipped agent's name or a path")
     if not is_shipped_name(source):
         path = Path(source).expanduser()
         if path.is_dir() and path.resolve().parent == PRETRAINED_DIR.resolve():

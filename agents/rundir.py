@@ -113,7 +113,10 @@ def prepare_run_dir(directory: Path, resume: bool, overwrite: bool) -> Optional[
         if d.is_symlink():
             raise RunDirError(f"--overwrite refused: {d} is a symbolic link")
         shutil.rmtree(d)
-    d.mkdir(parents=True, exist_ok=True)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as e:  # a parent is a file, no permission, ...
+        raise RunDirError(f"cannot create the run directory {d}: {e.strerror or e}") from None
     return None
 
 

@@ -345,6 +345,8 @@ def test_overwrite_deletes_only_a_run(tmp_path):
     (tmp_path / "file").write_text("x")
     with pytest.raises(RunDirError, match="not a directory"):
         train(tiny_args(tmp_path, "ppo", out="file", timesteps=64, eval_freq=0, overwrite=True))
+    with pytest.raises(RunDirError, match="cannot create the run directory"):
+        train(tiny_args(tmp_path, "ppo", out="file/run", timesteps=64, eval_freq=0))
     (tmp_path / "run" / "mine.txt").unlink()
     with pytest.raises(RunDirError, match="another run"):
         train(tiny_args(tmp_path, "ppo", timesteps=64, eval_freq=0, seed=1, resume=True))
