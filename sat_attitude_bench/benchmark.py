@@ -20,13 +20,12 @@ from dataclasses import dataclass
 from typing import Optional, Sequence
 
 from baselines.registry import CONTROLLERS, controllers_for
-from sat_attitude_env import FULL_STATE_ENV_ID
 from sat_attitude_env.evaluation import evaluate_many, summarize
 from sat_attitude_env.parallel import run_grid
 from sat_attitude_env.scenarios import SCENARIOS, get_scenario
 from sat_attitude_env.validation import check_choice, check_window
 
-from .policies import check_agent_names, load_agents
+from .policies import check_agent_names, load_agents, row_metadata
 
 __all__ = ["BENCHMARK_SCENARIOS", "BenchmarkJob", "benchmark", "run_scenario"]
 
@@ -68,19 +67,15 @@ class BenchmarkJob:
 def run_scenario(job: BenchmarkJob) -> list:
     """The summary rows (with seed 0's trace) of one scenario."""
     names = list(CONTROLLERS) if job.controllers is None else list(job.controllers)
-    policies = controllers_for(job.scenario, names)
-    flags = [CONTROLLERS[n].sees_yaw for n in names]
-    stages = [CONTROLLERS[n].stage for n in names]
     agents = load_agents(job.agents, job.train_timesteps, job.train_dir)
-    policies += agents
-    flags += [getattr(a, "env_id", None) == FULL_STATE_ENV_ID for a in agents]
-    stages += [None] * len(agents)
+    policies = controllers_for(job.scenario, names) + agents
+    registered = names + [None] * len(agents)
     results = evaluate_many(policies, job.scenario, seeds=job.seeds, orbits=job.orbits, full_state=True,
                             record_every=job.record_every, transient_orbits=job.transient_orbits,
                             progress=job.progress)
     rows = []
-    for policy, sees, stage, res in zip(policies, flags, stages, results):
-        row = summarize(res, stage=stage, sees_yaw=sees)
+    for policy, name, res in zip(policies, registered, results):
+        row = summarize(res, **row_metadata(policy, name))
         row["trace"] = res[0].trace
         rows.append(row)
     return rows

@@ -12,15 +12,14 @@ import numpy as np
 from tqdm import tqdm
 
 from baselines.registry import CONTROLLERS, make_controller
-from sat_attitude_env import ENV_ID, FULL_STATE_ENV_ID
-from sat_attitude_env.config import SatelliteConfig
+from sat_attitude_env import ENV_ID
 from sat_attitude_env.evaluation import evaluate, summarize
 from sat_attitude_env.scenarios import SCENARIOS, get_scenario
 from sat_attitude_env.validation import comma_list, non_negative_float, positive_float, positive_int
 
 from .benchmark import BENCHMARK_SCENARIOS, benchmark
 from .figures import require_matplotlib, save_history_figure, save_stage_figures
-from .policies import resolve_policy
+from .policies import resolve_policy, row_metadata
 from .report import json_rows, markdown_table, to_json
 from .reproduce import reproduce
 
@@ -108,8 +107,7 @@ def _evaluate(args) -> int:
     start = time.perf_counter()
     rows = evaluate(policy, sc, seeds=range(args.seeds), orbits=args.orbits,
                     transient_orbits=args.transient_orbits, progress=None)
-    sees = CONTROLLERS[args.policy].sees_yaw if args.policy in CONTROLLERS else policy.env_id == FULL_STATE_ENV_ID
-    summary = summarize(rows, sees_yaw=sees)
+    summary = summarize(rows, **row_metadata(policy, args.policy if args.policy in CONTROLLERS else None))
     print(markdown_table([summary]))
     print(f"({time.perf_counter() - start:.0f} s wall)", file=sys.stderr)
     if args.json:
@@ -127,7 +125,7 @@ def _reproduce(args) -> int:
     if args.json:
         to_json(rows, args.json)
     if args.figures:
-        for path in save_stage_figures(traces, args.figures, SatelliteConfig().bias_momentum):
+        for path in save_stage_figures(traces, args.figures, get_scenario("paper").nominal.bias_momentum):
             print(f"wrote {path}", file=sys.stderr)
     return 0
 

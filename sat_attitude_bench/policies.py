@@ -14,9 +14,11 @@ from typing import Optional, Sequence
 from agents.policy import PRETRAINED_DIR, load_policy, pretrained_names
 from agents.train import TrainArgs, train
 from baselines.registry import CONTROLLERS, make_controller
+from sat_attitude_env import FULL_STATE_ENV_ID
 from sat_attitude_env.scenarios import get_scenario
 
-__all__ = ["AGENTS_EXTRA_HINT", "agents_extra_missing", "check_agent_names", "load_agents", "resolve_policy"]
+__all__ = ["AGENTS_EXTRA_HINT", "agents_extra_missing", "check_agent_names", "load_agents", "resolve_policy",
+           "row_metadata"]
 
 AGENTS_EXTRA_HINT = 'pip install "sat-attitude-env[agents]"'
 
@@ -94,6 +96,16 @@ def _retrain(name: str, timesteps: int, out: str) -> str:
                               hyperparams=hyperparams, progress_bar=False, verbose=0, stop_after=None,
                               command=f"sat-attitude benchmark --train (retraining {name})"))
     return out
+
+
+def row_metadata(policy, controller: Optional[str] = None) -> dict:
+    """The ``stage`` and ``sees_yaw`` keys of a table row: from the registry
+    for the registered ``controller``, else (a learned agent) no stage, and
+    seeing yaw only when it is meant for the full-state environment."""
+    if controller is not None:
+        spec = CONTROLLERS[controller]
+        return {"stage": spec.stage, "sees_yaw": spec.sees_yaw}
+    return {"stage": None, "sees_yaw": getattr(policy, "env_id", None) == FULL_STATE_ENV_ID}
 
 
 def resolve_policy(name: str, scenario="paper", observation_names: Optional[Sequence[str]] = None):
