@@ -32,7 +32,7 @@ EARTH_ROTATION_RATE = 7.2921159e-5
 #: One day, s: the paper plots one day of its 100-orbit runs.
 ONE_DAY = 86400.0
 
-FIELD_MODELS = ("dipole", "tilted_dipole", None)
+FIELD_MODELS = ("dipole", "tilted_dipole", "igrf", None)
 #: Largest orbit radius accepted, m (beyond it the Earth-pointing model has no meaning).
 MAX_ORBIT_RADIUS = 1.0e9
 #: Largest number of RK4 steps per control period.
@@ -174,12 +174,21 @@ class SatelliteConfig:
     Environment torques (PHYSICS.md §3):
         gravity_gradient: include the gravity-gradient torque.
         magnetic_field: ``"dipole"`` (non-tilted, orbit-periodic),
+            ``"igrf"`` (the IGRF-14 main field at ``igrf_epoch``, the Earth
+            turning under the orbit: :mod:`sat_attitude_env.igrf`),
             ``"tilted_dipole"`` (tilted, rotating with the Earth) or ``None``
             (no field: the coils do nothing).
         disturbance: include the paper's orbit-periodic disturbance
             ``a0 + a1 cos(Omega t) + a2 sin(Omega t)`` (body frame, N m).
         disturbance_a0, disturbance_a1, disturbance_a2: its coefficients, N m.
         disturbance_scale: multiplier of that torque (robustness studies).
+        igrf_epoch: with ``magnetic_field="igrf"``, the decimal year of
+            ``t = 0`` (IGRF-14 covers 1900.0-2030.0): it sets the Gauss
+            coefficients and the Earth's rotation angle at ``t = 0``.
+        igrf_degree: highest degree of the IGRF expansion evaluated (1-13;
+            13 is the full main field, fewer degrees cost less).
+        raan_deg: right ascension of the ascending node, degrees (used by
+            ``"igrf"``; the dipole models put the node at right ascension 0).
         earth_magnetic_moment: dipole strength ``M_e``, T m^3.
         dipole_tilt_deg: tilt of the dipole from the spin axis, degrees
             (``"tilted_dipole"`` only).
@@ -241,6 +250,9 @@ class SatelliteConfig:
     disturbance_a1: tuple = (0.0, 7.07e-6, 5e-6)
     disturbance_a2: tuple = (-7.07e-6, 0.0, -5e-6)
     disturbance_scale: float = 1.0
+    igrf_epoch: float = 2025.0
+    igrf_degree: int = 13
+    raan_deg: float = 0.0
     earth_magnetic_moment: float = 7.96e15
     dipole_tilt_deg: float = 9.4
     earth_sensor_sigma: float = math.radians(0.1) / 3.0
@@ -293,7 +305,19 @@ class SatelliteConfig:
             _flag(name, getattr(self, name))
         if self.magnetic_field not in FIELD_MODELS:
             raise _bad("magnetic_field", self.magnetic_field,
-                       "must be 'dipole', 'tilted_dipole' or None")
+                       "must be 'dipole', 'tilted_dipole', 'igrf' or None")
+        epoch = _real("igrf_epoch", self.igrf_epoch)
+        if not 1900.0 <= epoch <= 2030.0:
+            raise _bad("igrf_epoch", self.igrf_epoch, "IGRF-14 covers 1900.0 to 2030.0 (decimal years)")
+        s("igrf_epoch", epoch)
+        if (isinstance(self.igrf_degree, bool) or not isinstance(self.igrf_degree, numbers.Integral)
+                or not 1 <= self.igrf_degree <= 13):
+            raise _bad("igrf_degree", self.igrf_degree, "must be an integer in [1, 13]")
+        s("igrf_degree", int(self.igrf_degree))
+        raan = _real("raan_deg", self.raan_deg)
+        if not 0.0 <= raan < 360.0:
+            raise _bad("raan_deg", self.raan_deg, "must be in [0, 360)")
+        s("raan_deg", raan)
         for name in ("disturbance_a0", "disturbance_a1", "disturbance_a2"):
             s(name, _vector3(name, getattr(self, name)))
         for name in ("disturbance_scale", "earth_sensor_sigma",

@@ -10,8 +10,10 @@ import math
 
 from numba import njit
 
-from .params import (P_COS_INC, P_COS_TILT, P_EARTH_RATE, P_FIELD_MODEL, P_FIELD_STRENGTH,
-                     P_SIN_INC, P_SIN_TILT)
+from .igrf import igrf_field_orbit
+from .params import (N_PHYS, P_COS_INC, P_COS_RAAN, P_COS_TILT, P_EARTH_RATE, P_FIELD_MODEL,
+                     P_FIELD_STRENGTH, P_IGRF_DEGREE, P_ORBIT_RADIUS, P_ORBIT_RATE, P_ROTATION_ANGLE,
+                     P_SIN_INC, P_SIN_RAAN, P_SIN_TILT)
 
 __all__ = ["dipole_field", "field_orbit", "tilted_dipole_field"]
 
@@ -44,7 +46,9 @@ def tilted_dipole_field(strength, sin_inc, cos_inc, sin_tilt, cos_tilt, earth_an
 def field_orbit(t, cos_u, sin_u, phys):
     """Geomagnetic field in the orbit frame, T, as ``(B_o1, B_o2, B_o3)``, of
     the model ``phys`` names at time ``t`` (s), ``u`` the argument of
-    latitude; zeros without a field model."""
+    latitude: the dipole, the tilted dipole, the IGRF
+    (:func:`sat_attitude_env.igrf.igrf_field_orbit`), or zeros without a
+    field model."""
     model = phys[P_FIELD_MODEL]
     k = phys[P_FIELD_STRENGTH]
     if model == 1.0:
@@ -52,4 +56,10 @@ def field_orbit(t, cos_u, sin_u, phys):
     if model == 2.0:
         return tilted_dipole_field(k, phys[P_SIN_INC], phys[P_COS_INC], phys[P_SIN_TILT],
                                    phys[P_COS_TILT], phys[P_EARTH_RATE] * t, cos_u, sin_u)
+    if model == 3.0:
+        d = int(phys[P_IGRF_DEGREE]) + 1
+        return igrf_field_orbit(t, phys[P_ORBIT_RADIUS], phys[P_ORBIT_RATE], phys[P_COS_INC],
+                                phys[P_SIN_INC], phys[P_COS_RAAN], phys[P_SIN_RAAN],
+                                phys[P_ROTATION_ANGLE], phys[P_EARTH_RATE],
+                                phys[N_PHYS:].reshape((4, d, d)))
     return 0.0, 0.0, 0.0

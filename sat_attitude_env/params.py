@@ -24,7 +24,7 @@ from .config import EARTH_ROTATION_RATE, SatelliteConfig
 __all__ = ["FIELD_MODEL_CODES", "PhysicsParams", "describe_satellite", "params_from_config", "satellite_row", "shared_physics", "task_array"]
 
 #: ``SatelliteConfig.magnetic_field`` values in the order of their code ``phys[P_FIELD_MODEL]`` (0: no field).
-FIELD_MODEL_CODES = (None, "dipole", "tilted_dipole")
+FIELD_MODEL_CODES = (None, "dipole", "tilted_dipole", "igrf")
 
 # Columns of a satellite's ``sat`` row.
 S_INERTIA = 0  # A, B, C, kg m^2
@@ -51,7 +51,15 @@ P_CONTROL_PERIOD = 11  # s
 P_SUBSTEPS = 12
 P_GRAVITY_GRADIENT = 13  # 1.0 on, 0.0 off
 P_DISTURBANCE = 14  # 1.0 on, 0.0 off
-N_PHYS = 15
+P_ORBIT_RADIUS = 15  # m
+P_COS_RAAN = 16
+P_SIN_RAAN = 17
+P_ROTATION_ANGLE = 18  # the Earth's rotation angle at t = 0, rad
+P_IGRF_DEGREE = 19
+#: Fixed entries of ``phys``; with ``magnetic_field="igrf"`` the IGRF model
+#: (:func:`sat_attitude_env.igrf.igrf_model`, truncated to ``igrf_degree``)
+#: follows, flattened.
+N_PHYS = 20
 
 
 @dataclass(frozen=True)
@@ -125,6 +133,17 @@ def shared_physics(config: SatelliteConfig) -> np.ndarray:
     phys[P_SUBSTEPS] = config.substeps
     phys[P_GRAVITY_GRADIENT] = 1.0 if config.gravity_gradient else 0.0
     phys[P_DISTURBANCE] = 1.0 if config.disturbance else 0.0
+    phys[P_ORBIT_RADIUS] = config.orbit_radius
+    raan = math.radians(config.raan_deg)
+    phys[P_COS_RAAN], phys[P_SIN_RAAN] = math.cos(raan), math.sin(raan)
+    if config.magnetic_field == "igrf":
+        from .igrf import earth_rotation_angle, igrf_model
+
+        degree = config.igrf_degree
+        phys[P_ROTATION_ANGLE] = earth_rotation_angle(config.igrf_epoch)
+        phys[P_IGRF_DEGREE] = degree
+        model = np.ascontiguousarray(igrf_model(config.igrf_epoch)[:, :degree + 1, :degree + 1])
+        phys = np.concatenate([phys, model.ravel()])
     return phys
 
 

@@ -38,6 +38,9 @@ BAD = [
     ("control_period", 300.0),  # one RK4 step of 300 s integrates garbage
     ("orbit_period", 1e300),
     ("reward_angle_scale", 1e-200),
+    ("igrf_epoch", 1850.0),
+    ("igrf_degree", 14),
+    ("raan_deg", 360.0),
     ("episode_orbits", 0.0),
     ("attitude_limit", 2.0),
     ("disturbance_a0", (1.0, 2.0)),

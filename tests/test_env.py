@@ -289,6 +289,7 @@ def test_domain_randomisation_draws_within_ranges():
 VECTOR_CASES = [
     dict(),
     dict(randomization=DomainRandomization.generalization_scenario()),
+    dict(magnetic_field="igrf", raan_deg=40.0, igrf_epoch=2021.3),
     dict(tachometer_sigma=1e-3, observe_magnetometer=True, observe_last_action=True),
     dict(randomization=DomainRandomization.robustness_scenario()),
     dict(full_state=True, magnetic_field="tilted_dipole"),
@@ -476,3 +477,25 @@ def test_kernels_run_as_plain_python():
         return np.array(json.loads(out.stdout))
 
     np.testing.assert_allclose(run(True), run(False), rtol=1e-12, atol=1e-15)
+
+
+def test_igrf_field_is_the_igrf_along_the_orbit():
+    # With the body on the orbit frame the body field is the orbit-frame IGRF
+    # field of sat_attitude_env.igrf (tested there against ppigrf).
+    from sat_attitude_env.igrf import earth_rotation_angle, igrf_field_orbit, igrf_model
+
+    env = EarthPointingEnv(magnetic_field="igrf", raan_deg=40.0, igrf_epoch=2021.3, gravity_gradient=False,
+                           disturbance=False)
+    cfg = env.config
+    _, info = env.reset(seed=0, options={"attitude": (0.0, 0.0, 0.0), "time": 1234.0})
+    inc, raan = np.radians(cfg.inclination_deg), np.radians(cfg.raan_deg)
+    expected = igrf_field_orbit(1234.0, cfg.orbit_radius, cfg.orbit_rate, np.cos(inc), np.sin(inc),
+                                np.cos(raan), np.sin(raan), earth_rotation_angle(2021.3),
+                                7.2921159e-5, igrf_model(2021.3))
+    np.testing.assert_allclose(info["magnetic_field"], expected, rtol=1e-12)
+    assert 1e-5 < np.linalg.norm(expected) < 6e-5
+    # Fewer degrees: close to the full field (the dipole dominates), not equal.
+    low = EarthPointingEnv(magnetic_field="igrf", raan_deg=40.0, igrf_epoch=2021.3, igrf_degree=1)
+    _, info1 = low.reset(seed=0, options={"attitude": (0.0, 0.0, 0.0), "time": 1234.0})
+    diff = np.linalg.norm(info1["magnetic_field"] - expected) / np.linalg.norm(expected)
+    assert 1e-3 < diff < 0.5
