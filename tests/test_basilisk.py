@@ -76,6 +76,7 @@ from Basilisk.simulation import (  # noqa: E402
     GravityGradientEffector,
     MtbEffector,
     extForceTorque,
+    gravityEffector,
     magneticFieldCenteredDipole,
     reactionWheelStateEffector,
     spacecraft,
@@ -84,7 +85,6 @@ from Basilisk.utilities import (  # noqa: E402
     RigidBodyKinematics,
     SimulationBaseClass,
     macros,
-    simIncludeGravBody,
     simIncludeRW,
 )
 
@@ -206,14 +206,16 @@ class _Basilisk:
         sc.hub.sigma_BNInit = RigidBodyKinematics.C2MRP(c_bo @ hn).reshape(3, 1).tolist()
         sc.hub.omega_BN_BInit = w.reshape(3, 1).tolist()
 
-        gravity = simIncludeGravBody.gravBodyFactory()
-        earth = gravity.createEarth()
-        earth.isCentralBody = True
+        # The point-mass Earth, built directly: Basilisk's gravity-body factory
+        # module probes a web server for support data when it is imported.
+        earth = gravityEffector.GravBodyData()
+        earth.planetName = "earth_planet_data"
         earth.mu = EARTH_MU
-        gravity.addBodiesTo(sc)
+        earth.isCentralBody = True
+        sc.gravField.setGravBodies(gravityEffector.GravBodyVector([earth]))
         gg = GravityGradientEffector.GravityGradientEffector()
         # Basilisk objects are used by reference from C++: keep them alive.
-        self._keep = [gravity, earth, gg]
+        self._keep = [earth, gg]
         gg.ModelTag = "gravityGradient"
         gg.addPlanetName(earth.planetName)
         sc.addDynamicEffector(gg)
