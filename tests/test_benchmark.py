@@ -44,20 +44,19 @@ def test_benchmark_rows_table_and_json(tmp_path):
     assert fig.stat().st_size > 10_000
 
 
-def test_registered_controller_gets_a_row_everywhere(monkeypatch):
+def test_registered_controller_gets_a_row_everywhere():
     from baselines.paper import PaperBaseline
     from baselines.registry import ControllerSpec, register
 
-    monkeypatch.setattr("baselines.registry.CONTROLLERS", CONTROLLERS.copy())  # restored afterwards
-    from baselines import registry
-
-    monkeypatch.setattr("sat_attitude_bench.benchmark.CONTROLLERS", registry.CONTROLLERS)
     register(ControllerSpec("paper-derivative", "PaperBaseline(derivative)",
                             lambda config, **kw: PaperBaseline(config, rate_filter="derivative", **kw)))
-    with pytest.raises(ValueError, match="already registered"):
-        register(ControllerSpec("paper", "again", PaperBaseline))
-    rows = benchmark(["paper"], seeds=[0], orbits=0.005, agent_names=[], workers=1, record_every=0,
-                     transient_orbits=0.0)
+    try:
+        with pytest.raises(ValueError, match="already registered"):
+            register(ControllerSpec("paper", "again", PaperBaseline))
+        rows = benchmark(["paper"], seeds=[0], orbits=0.005, agent_names=[], workers=1, record_every=0,
+                         transient_orbits=0.0)
+    finally:
+        del CONTROLLERS["paper-derivative"]
     assert rows[-1]["controller"] == "PaperBaseline(derivative)" and rows[-1]["stage"] is None
     assert "PaperBaseline(derivative)" in markdown_table(rows)
 
