@@ -1,4 +1,4 @@
-"""Gain design for the paper's controllers (PHYSICS.md §5, §9).
+"""Gain design for the paper's controllers (docs/physics.md §5).
 
 Every gain the baselines use lives in one frozen :class:`Gains`: the roll and
 pitch PIDs (eq. 21), the yaw PD on the observer's estimate (eq. 31), the yaw
@@ -86,8 +86,9 @@ class Gains:
             if getattr(self, name) < 0.0:
                 raise ValueError(f"Gains.{name}={getattr(self, name)!r}: must be >= 0")
         if self.rate_filter_disturbance_bandwidth >= self.rate_filter_bandwidth:
-            raise ValueError(f"Gains.rate_filter_disturbance_bandwidth={self.rate_filter_disturbance_bandwidth!r}: "
-                             f"must be below rate_filter_bandwidth={self.rate_filter_bandwidth!r}")
+            raise ValueError("Gains.rate_filter_disturbance_bandwidth="
+                             f"{self.rate_filter_disturbance_bandwidth!r}: must be below "
+                             f"rate_filter_bandwidth={self.rate_filter_bandwidth!r}")
 
     def replace(self, **changes) -> "Gains":
         return dataclasses.replace(self, **changes)
@@ -101,7 +102,7 @@ def check_config(config) -> SatelliteConfig:
     run on it, else ``ValueError`` saying why.
 
     The method needs the yaw stiffness ``b1 = (C - B) Omega^2 + Omega H`` to
-    be positive (it is what makes yaw observable through roll: PHYSICS.md
+    be positive (it is what makes yaw observable through roll: docs/physics.md
     §5.3-5.4) and ``a2 = (A + B - C) Omega - H`` to be non-zero (the
     pseudo-measurement divides by it).
     """
@@ -130,7 +131,7 @@ def disturbance_bandwidth(config: SatelliteConfig, slowest_loop_frequency: float
 
     Above the orbit rate, the filter's unknown-torque state follows the
     constant and orbit-rate disturbance torques, so the rate estimates are
-    not biased by them (PHYSICS.md §10, "rate-filter bias"); below the
+    not biased by them (docs/physics.md §8, "rate-filter bias"); below the
     loops' frequencies, it leaves the filter's phase there, and so the
     loops' stability margin, close to the filter without that state
     (``docs/baselines.md`` gives the measured sweep).
@@ -179,7 +180,7 @@ def design_gains(
             unknown-torque pole: :func:`disturbance_bandwidth` of the
             slowest loop).
         removal_orbits: momentum-removal time constant in orbit periods
-            (slow, as PHYSICS.md §8 requires).
+            (slow, as docs/physics.md §5 requires).
 
     The yaw-rate pseudo-measurement and observer assume the decoupled
     model, so the roll/pitch loops' yaw terms (``a2 psi1_dot``,
@@ -193,9 +194,12 @@ def design_gains(
                     ("rate_filter_ratio", rate_filter_ratio), ("removal_orbits", removal_orbits)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
             raise ValueError(f"{name}={v!r}: must be a finite number > 0")
+    # A bool is an int to Python; True would silently mean a ratio of 1.
     if isinstance(integral_ratio, bool) or not (
-            isinstance(integral_ratio, (int, float)) and math.isfinite(integral_ratio) and integral_ratio >= 0):
-        raise ValueError(f"integral_ratio={integral_ratio!r}: must be a finite number >= 0")
+            isinstance(integral_ratio, (int, float)) and math.isfinite(integral_ratio)
+            and integral_ratio >= 0):
+        raise ValueError(f"integral_ratio={integral_ratio!r}: must be a finite number >= 0 "
+                         "(0 turns the integrators off), not a bool")
     k = linear_coefficients(config)
     a, b, c = config.inertia
     k_p1 = a * yaw_frequency**2 - k["b1"]

@@ -1,10 +1,10 @@
-"""Linear closed-loop stability of the paper's controllers (PHYSICS.md §4-§5).
+"""Linear closed-loop stability of the paper's controllers (docs/physics.md §4-§5).
 
 The controller kernel (:func:`~baselines.paper.controller_step`) is linear
 in its state and inputs when the wheel momenta are held at their nominal
 values ``(0, 0, H)`` (no transverse momentum: no constant terms), the
 momentum removal is off and nothing saturates.  Closed with the
-linear model of PHYSICS.md §4 (zero-order hold at the control period), one
+linear model of docs/physics.md §4 (zero-order hold at the control period), one
 control period is then a linear map ``z -> M z`` of the plant state and the
 controller state, found here by stepping the kernel itself on unit
 perturbations (one satellite per state component), so the analysis uses

@@ -1,7 +1,7 @@
 """Estimators of the paper's method, vectorised over ``n`` satellites.
 
 * :class:`RateFilter`: angle and rate of one axis from the noisy earth
-  sensor (PHYSICS.md §9 leaves this open).  The baselines use
+  sensor (the paper leaves this open).  The baselines use
   ``"kalman2"``: a steady-state Kalman filter on the axis' double
   integrator ``I psi_ddot = u + w`` driven by the *known* torque ``u``
   (control, stiffness, known coil torque), with white acceleration noise
@@ -13,9 +13,9 @@
   because the roll loop's damping is small (``zeta ~ 0.3``).
   ``docs/baselines.md`` gives the measurement behind the choice.
 * :func:`pseudo_yaw_rate`: the yaw-rate pseudo-measurement of eqs. 27-28
-  (PHYSICS.md §5.3).
+  (docs/physics.md §5.3).
 * :func:`steady_state_yaw_rate`: the comparison method's estimate from
-  roll and pitch angles only (eqs. 24-26, PHYSICS.md §6).
+  roll and pitch angles only (eqs. 24-26, docs/physics.md §6).
 * :class:`YawObserver`: the time-varying yaw observer of eqs. 29-30, with
   gains re-placed each step as ``b1`` follows the pitch-wheel momentum.
 
@@ -203,7 +203,7 @@ class RateFilter:
 
 @njit(cache=True)
 def pseudo_yaw_rate(roll, roll_control_torque, roll_known_torque, c2, a2):
-    """Yaw-rate pseudo-measurement, rad/s (eqs. 27-28, PHYSICS.md §5.3).
+    """Yaw-rate pseudo-measurement, rad/s (eqs. 27-28, docs/physics.md §5.3).
 
     The decoupled roll equation ``B psi2_ddot + a2 psi1_dot + c2 psi2 =
     -h_dot_c2 + T2`` solved for ``psi1_dot`` with the unknown disturbance
@@ -221,7 +221,7 @@ def pseudo_yaw_rate(roll, roll_control_torque, roll_known_torque, c2, a2):
 @njit(cache=True)
 def steady_state_yaw_rate(roll, pitch, a2, a3, k_p2, k_p3):
     """The comparison method's yaw-rate estimate, rad/s (eqs. 24-26,
-    PHYSICS.md §6): at the steady state of the roll and pitch PD loops,
+    docs/physics.md §6): at the steady state of the roll and pitch PD loops,
     ``psi2 = -y1 psi1_dot`` and ``psi3 = -y2 psi1_dot`` with ``y1 = a2/K_P2``,
     ``y2 = a3/K_P3``; least squares gives
     ``psi1_dot_m = -(y1 psi2 + y2 psi3) / (y1^2 + y2^2)``."""

@@ -2,11 +2,11 @@
 
 * :class:`PaperBaseline` (stage 2): one-way decoupling, roll/pitch PID,
   yaw-rate pseudo-measurement from the roll equation, time-varying yaw
-  observer, yaw PD on the estimate, magnetic momentum removal (PHYSICS.md §5).
+  observer, yaw PD on the estimate, magnetic momentum removal (docs/physics.md §5).
 * :class:`FullStateBaseline` (stage 1): the same controller fed the measured
   yaw (``EarthPointingFullState-v0``).
 * :class:`SteadyStateYawBaseline` (stages 3 and 4): the comparison method's
-  steady-state yaw-rate estimate (PHYSICS.md §6) in place of the
+  steady-state yaw-rate estimate (docs/physics.md §6) in place of the
   pseudo-measurement; stage 4 uses :func:`~baselines.gains.raised_gains`.
 
 Each controller sees only the observation and its own nominal
@@ -18,7 +18,7 @@ gains are designed in Python at construction.  The commanded wheel torque
 is ``h_dot = h_dot_d + h_dot_c + T_C_hat``: the decoupling torque
 (:func:`decoupling_torque`), the control torques, and the onboard estimate
 of the coil torque, so the wheels absorb the removal torque as it is applied
-and the attitude loops never see it (PHYSICS.md §8).  What the wheels cannot
+and the attitude loops never see it (docs/physics.md §5).  What the wheels cannot
 absorb (saturation), and the whole coil torque when ``coil_feedforward`` is
 off, is the "known torque" that enters the roll/pitch rate filters, the
 pseudo-measurement and the observer.
@@ -27,7 +27,6 @@ pseudo-measurement and the observer.
 from __future__ import annotations
 
 import math
-from collections import namedtuple
 from typing import Optional, Sequence
 
 import numpy as np
@@ -44,7 +43,7 @@ from .observers import (RATE_FILTERS, RateFilter, pseudo_yaw_rate, rate_filter_u
                         steady_state_yaw_rate, yaw_observer_update)
 
 __all__ = ["PaperBaseline", "FullStateBaseline", "SteadyStateYawBaseline", "decoupling_torque",
-           "validate_observation", "controller_step", "KernelParams", "STATE_SIZE"]
+           "validate_observation", "controller_step", "PARAMS_SIZE", "STATE_SIZE"]
 
 _NEEDED = ("roll_measured", "pitch_measured", "wheel_momentum_1", "wheel_momentum_2",
            "wheel_momentum_3", "cos_orbit_phase", "sin_orbit_phase")
@@ -53,7 +52,7 @@ _NEEDED = ("roll_measured", "pitch_measured", "wheel_momentum_1", "wheel_momentu
 @njit(cache=True)
 def decoupling_torque(roll, roll_rate, pitch_rate, wheel_momentum, inertia, orbit_rate):
     """One-way decoupling wheel torque ``h_dot_d`` (N m, body axes), the
-    linear form of PHYSICS.md §5.1 (paper eqs. 17-20)::
+    linear form of docs/physics.md §5.1 (paper eqs. 17-20)::
 
         h_dot_d1 = -[(C - A - B) Omega + H] psi2_dot + h2 (Omega + psi3_dot)
         h_dot_d2 = -h1 (Omega + psi3_dot)
@@ -94,31 +93,30 @@ YAW_MEASURED, YAW_PSEUDO, YAW_STEADY_STATE = 0, 1, 2
 _YAW_SOURCES = {"measured": YAW_MEASURED, "pseudo": YAW_PSEUDO, "steady_state": YAW_STEADY_STATE}
 
 #: Everything :func:`controller_step` needs besides the observation and the
-#: state: observation columns, nominal model, gains, limits (SI units).
-KernelParams = namedtuple("KernelParams", [
-    "i_roll", "i_pitch", "i_h1", "i_h2", "i_h3", "i_cos_u", "i_sin_u", "i_yaw",
-    "yaw_source", "derivative", "removal",
-    "inertia_1", "inertia_2", "inertia_3", "orbit_rate",
-    "b1_0", "a2_0", "c2_0", "c3",
-    "k_p1", "k_d1", "k_p2", "k_d2", "k_i2", "k_p3", "k_d3", "k_i3",
-    "observer_frequency", "observer_damping",
-    "filter_bandwidth", "filter_gain0", "filter_gain1", "filter_gain2",
-    "removal_time_constant", "field_strength", "sin_inc", "cos_inc",
-    "bias_momentum", "max_wheel_torque", "max_wheel_momentum", "max_dipole", "dt", "feedforward",
-])
+#: state, as one float64 array indexed by the ``P_*`` constants (a flat array
+#: is the cheapest argument to pass to a compiled function): observation
+#: columns, the yaw source and filter/removal switches (as floats), nominal
+#: model, gains, limits (SI units).
+(P_I_ROLL, P_I_PITCH, P_I_H1, P_I_H2, P_I_H3, P_I_COS_U, P_I_SIN_U, P_I_YAW, P_YAW_SOURCE,
+ P_DERIVATIVE, P_REMOVAL, P_INERTIA_1, P_INERTIA_2, P_INERTIA_3, P_ORBIT_RATE, P_B1_0, P_A2_0,
+ P_C2_0, P_C3, P_K_P1, P_K_D1, P_K_P2, P_K_D2, P_K_I2, P_K_P3, P_K_D3, P_K_I3,
+ P_OBSERVER_FREQUENCY, P_OBSERVER_DAMPING, P_FILTER_BANDWIDTH, P_FILTER_GAIN0, P_FILTER_GAIN1,
+ P_FILTER_GAIN2, P_REMOVAL_TIME_CONSTANT, P_FIELD_STRENGTH, P_SIN_INC, P_COS_INC,
+ P_BIAS_MOMENTUM, P_MAX_WHEEL_TORQUE, P_MAX_WHEEL_MOMENTUM, P_MAX_DIPOLE, P_DT, P_FEEDFORWARD) = range(43)
+PARAMS_SIZE = 43
 
 
 @njit(cache=True)
 def linear_coefficients_at(p, h2, h3):
-    """``(b1, a2, c2, a3, c3)`` of PHYSICS.md §4 at the measured wheel
+    """``(b1, a2, c2, a3, c3)`` of docs/physics.md §4 at the measured wheel
     momenta.  The coefficients are affine in the momenta: ``p`` carries
     their momentum-free parts from
     :func:`~sat_attitude_env.linear.linear_coefficients` at zero momentum,
     and the momentum terms are ``Omega H`` (``b1``, ``c2``), ``-H``
     (``a2``) and ``h2`` (``a3``); ``tests`` check the sum against
     ``linear_coefficients`` bit for bit."""
-    w = p.orbit_rate
-    return p.b1_0 + w * h3, p.a2_0 - h3, p.c2_0 + w * h3, h2, p.c3
+    w = p[P_ORBIT_RATE]
+    return p[P_B1_0] + w * h3, p[P_A2_0] - h3, p[P_C2_0] + w * h3, h2, p[P_C3]
 
 
 @njit(cache=True)
@@ -132,18 +130,24 @@ def controller_step(obs, state, p, action):
 
     ``obs`` ``(n, obs_dim)`` float64 observations (read by the columns in
     ``p``), ``state`` ``(n, STATE_SIZE)`` float64 updated in place,
-    ``p`` a :class:`KernelParams`, ``action`` ``(n, 6)`` float32 written
+    ``p`` the ``(PARAMS_SIZE,)`` parameter array, ``action`` ``(n, 6)`` float32 written
     with the normalised actions (wheel torques over ``max_wheel_torque``,
     dipoles over ``max_dipole``).  Compiled; plain Python under
     ``NUMBA_DISABLE_JIT=1``.
     """
-    dt = p.dt
-    tau_max = p.max_wheel_torque
-    ff = p.feedforward
+    dt = p[P_DT]
+    tau_max = p[P_MAX_WHEEL_TORQUE]
+    ff = p[P_FEEDFORWARD]
+    yaw_source = p[P_YAW_SOURCE]
+    derivative = p[P_DERIVATIVE] != 0.0
+    removal = p[P_REMOVAL] != 0.0
+    i_roll, i_pitch, i_yaw = int(p[P_I_ROLL]), int(p[P_I_PITCH]), int(p[P_I_YAW])
+    i_h1, i_h2, i_h3 = int(p[P_I_H1]), int(p[P_I_H2]), int(p[P_I_H3])
+    i_cos_u, i_sin_u = int(p[P_I_COS_U]), int(p[P_I_SIN_U])
     for i in range(obs.shape[0]):
         s = state[i]
-        roll_m, pitch_m = obs[i, p.i_roll], obs[i, p.i_pitch]
-        h1, h2, h3 = obs[i, p.i_h1], obs[i, p.i_h2], obs[i, p.i_h3]
+        roll_m, pitch_m = obs[i, i_roll], obs[i, i_pitch]
+        h1, h2, h3 = obs[i, i_h1], obs[i, i_h2], obs[i, i_h3]
         b1, a2, c2, a3, c3 = linear_coefficients_at(p, h2, h3)
         hc1p, hc2p, hc3p = s[CONTROL], s[CONTROL + 1], s[CONTROL + 2]
         k1p, k2p, k3p = s[KNOWN], s[KNOWN + 1], s[KNOWN + 2]
@@ -155,62 +159,63 @@ def controller_step(obs, state, p, action):
         if started:
             roll, roll_rate, roll_acc = rate_filter_update(
                 s[ROLL], s[ROLL_RATE], s[ROLL_ACCELERATION], roll_m,
-                (k2p - hc2p - c2 * s[ROLL]) / p.inertia_2, p.derivative,
-                p.filter_gain0, p.filter_gain1, p.filter_gain2, p.filter_bandwidth, dt)
+                (k2p - hc2p - c2 * s[ROLL]) / p[P_INERTIA_2], derivative,
+                p[P_FILTER_GAIN0], p[P_FILTER_GAIN1], p[P_FILTER_GAIN2], p[P_FILTER_BANDWIDTH], dt)
             pitch, pitch_rate, pitch_acc = rate_filter_update(
                 s[PITCH], s[PITCH_RATE], s[PITCH_ACCELERATION], pitch_m,
-                (k3p - hc3p - c3 * s[PITCH]) / p.inertia_3, p.derivative,
-                p.filter_gain0, p.filter_gain1, p.filter_gain2, p.filter_bandwidth, dt)
+                (k3p - hc3p - c3 * s[PITCH]) / p[P_INERTIA_3], derivative,
+                p[P_FILTER_GAIN0], p[P_FILTER_GAIN1], p[P_FILTER_GAIN2], p[P_FILTER_BANDWIDTH], dt)
         else:
             roll, roll_rate, roll_acc = roll_m, 0.0, 0.0
             pitch, pitch_rate, pitch_acc = pitch_m, 0.0, 0.0
 
         yaw_acc = s[YAW_ACCELERATION]
-        if p.yaw_source == YAW_MEASURED:
-            yaw_m = obs[i, p.i_yaw]
+        if yaw_source == YAW_MEASURED:
+            yaw_m = obs[i, i_yaw]
             if started:
                 yaw, yaw_rate, yaw_acc = rate_filter_update(
                     s[YAW], s[YAW_RATE], yaw_acc, yaw_m,
-                    (k1p - hc1p - b1 * s[YAW]) / p.inertia_1, p.derivative,
-                    p.filter_gain0, p.filter_gain1, p.filter_gain2, p.filter_bandwidth, dt)
+                    (k1p - hc1p - b1 * s[YAW]) / p[P_INERTIA_1], derivative,
+                    p[P_FILTER_GAIN0], p[P_FILTER_GAIN1], p[P_FILTER_GAIN2], p[P_FILTER_BANDWIDTH], dt)
             else:
                 yaw, yaw_rate, yaw_acc = yaw_m, 0.0, 0.0
             yaw_rate_m = yaw_rate
         else:
-            if p.yaw_source == YAW_PSEUDO:
+            if yaw_source == YAW_PSEUDO:
                 # eqs. 27-28 with the roll control torque that acted.
                 yaw_rate_m = pseudo_yaw_rate(roll, hc2p, k2p, c2, a2)
             else:
                 # eqs. 24-26: angles only.
-                yaw_rate_m = steady_state_yaw_rate(roll, pitch, a2, a3, p.k_p2, p.k_p3)
+                yaw_rate_m = steady_state_yaw_rate(roll, pitch, a2, a3, p[P_K_P2], p[P_K_P3])
             yaw, yaw_rate = yaw_observer_update(
-                s[YAW], s[YAW_RATE], yaw_rate_m, b1, hc1p, k1p, p.inertia_1,
-                p.observer_frequency, p.observer_damping, dt)
+                s[YAW], s[YAW_RATE], yaw_rate_m, b1, hc1p, k1p, p[P_INERTIA_1],
+                p[P_OBSERVER_FREQUENCY], p[P_OBSERVER_DAMPING], dt)
 
         # Control torques: yaw PD on the estimate (eq. 31), roll/pitch PID (eq. 21).
         roll_int = s[ROLL_INTEGRAL] + dt * roll
         pitch_int = s[PITCH_INTEGRAL] + dt * pitch
-        hc1 = p.k_p1 * yaw + p.k_d1 * yaw_rate
-        hc2 = p.k_p2 * roll + p.k_d2 * roll_rate + p.k_i2 * roll_int
-        hc3 = p.k_p3 * pitch + p.k_d3 * pitch_rate + p.k_i3 * pitch_int
+        hc1 = p[P_K_P1] * yaw + p[P_K_D1] * yaw_rate
+        hc2 = p[P_K_P2] * roll + p[P_K_D2] * roll_rate + p[P_K_I2] * roll_int
+        hc3 = p[P_K_P3] * pitch + p[P_K_D3] * pitch_rate + p[P_K_I3] * pitch_int
         hd1, hd2, hd3 = decoupling_torque(roll, roll_rate, pitch_rate, (h1, h2, h3),
-                                          (p.inertia_1, p.inertia_2, p.inertia_3), p.orbit_rate)
+                                          (p[P_INERTIA_1], p[P_INERTIA_2], p[P_INERTIA_3]),
+                                          p[P_ORBIT_RATE])
 
         # Magnetic momentum removal with the onboard (non-tilted dipole) field.
         m1 = m2 = m3 = 0.0
         tc1 = tc2 = tc3 = 0.0
-        if p.removal:
-            cos_u, sin_u = obs[i, p.i_cos_u], obs[i, p.i_sin_u]
-            bo1, bo2, bo3 = dipole_field(p.field_strength, p.sin_inc, p.cos_inc, cos_u, sin_u)
+        if removal:
+            cos_u, sin_u = obs[i, i_cos_u], obs[i, i_sin_u]
+            bo1, bo2, bo3 = dipole_field(p[P_FIELD_STRENGTH], p[P_SIN_INC], p[P_COS_INC], cos_u, sin_u)
             # Body field to first order in the estimated attitude, B_b = B_o - psi x B_o.
             fb1 = bo1 - (roll * bo3 - pitch * bo2)
             fb2 = bo2 - (pitch * bo1 - yaw * bo3)
             fb3 = bo3 - (yaw * bo2 - roll * bo1)
-            dh1, dh2, dh3 = h1, h2, h3 - p.bias_momentum
-            k = 1.0 / (p.removal_time_constant * (fb1 * fb1 + fb2 * fb2 + fb3 * fb3))
+            dh1, dh2, dh3 = h1, h2, h3 - p[P_BIAS_MOMENTUM]
+            k = 1.0 / (p[P_REMOVAL_TIME_CONSTANT] * (fb1 * fb1 + fb2 * fb2 + fb3 * fb3))
             m1, m2, m3 = k * (dh2 * fb3 - dh3 * fb2), k * (dh3 * fb1 - dh1 * fb3), k * (dh1 * fb2 - dh2 * fb1)
             peak = max(max(abs(m1), abs(m2)), abs(m3))
-            scale = min(1.0, p.max_dipole / max(peak, 1e-300))
+            scale = min(1.0, p[P_MAX_DIPOLE] / max(peak, 1e-300))
             m1, m2, m3 = m1 * scale, m2 * scale, m3 * scale
             tc1, tc2, tc3 = m2 * fb3 - m3 * fb2, m3 * fb1 - m1 * fb3, m1 * fb2 - m2 * fb1
 
@@ -220,11 +225,11 @@ def controller_step(obs, state, p, action):
         # What the simulator will apply, by its own rule: the torque rating
         # of the normalised action, then the momentum limits of the nominal
         # model over the period.
-        span = p.max_wheel_momentum
+        span = p[P_MAX_WHEEL_MOMENTUM]
         applied1 = limit_wheel_torque(_clip(wanted1 / tau_max, -1.0, 1.0) * tau_max, h1, 0.0, span, dt)
         applied2 = limit_wheel_torque(_clip(wanted2 / tau_max, -1.0, 1.0) * tau_max, h2, 0.0, span, dt)
         applied3 = limit_wheel_torque(_clip(wanted3 / tau_max, -1.0, 1.0) * tau_max, h3,
-                                      p.bias_momentum, span, dt)
+                                      p[P_BIAS_MOMENTUM], span, dt)
 
         s[ROLL], s[ROLL_RATE], s[ROLL_ACCELERATION] = roll, roll_rate, roll_acc
         s[PITCH], s[PITCH_RATE], s[PITCH_ACCELERATION] = pitch, pitch_rate, pitch_acc
@@ -241,9 +246,20 @@ def controller_step(obs, state, p, action):
         action[i, 0] = _clip(applied1 / tau_max, -1.0, 1.0)
         action[i, 1] = _clip(applied2 / tau_max, -1.0, 1.0)
         action[i, 2] = _clip(applied3 / tau_max, -1.0, 1.0)
-        action[i, 3] = _clip(m1 / p.max_dipole, -1.0, 1.0)
-        action[i, 4] = _clip(m2 / p.max_dipole, -1.0, 1.0)
-        action[i, 5] = _clip(m3 / p.max_dipole, -1.0, 1.0)
+        action[i, 3] = _clip(m1 / p[P_MAX_DIPOLE], -1.0, 1.0)
+        action[i, 4] = _clip(m2 / p[P_MAX_DIPOLE], -1.0, 1.0)
+        action[i, 5] = _clip(m3 / p[P_MAX_DIPOLE], -1.0, 1.0)
+
+
+@njit(cache=True)
+def _first_non_finite(obs):
+    """Row of the first non-finite entry of ``obs`` ``(n, k)``, or -1 (one
+    compiled pass: cheaper than numpy's per-call overhead at small ``n``)."""
+    for i in range(obs.shape[0]):
+        for j in range(obs.shape[1]):
+            if not math.isfinite(obs[i, j]):
+                return i
+    return -1
 
 
 def validate_observation(observation, obs_dim: int) -> tuple:
@@ -260,7 +276,7 @@ def validate_observation(observation, obs_dim: int) -> tuple:
     if obs.ndim != 2 or obs.shape[1] != obs_dim or obs.shape[0] < 1:
         raise ValueError(f"observation must have shape (n, {obs_dim}) or ({obs_dim},), "
                          f"got {np.shape(observation)}")
-    if not np.isfinite(obs).all():
+    if _first_non_finite(obs) >= 0:
         bad = tuple(int(i) for i in np.argwhere(~np.isfinite(obs))[0])
         raise ValueError(f"observation must be finite, got {obs[bad]!r} at index "
                          f"{bad if batched else bad[1:]}")
@@ -344,7 +360,7 @@ class PaperBaseline:
     def _default_gains(config):
         return paper_gains(config)
 
-    def _make_kernel_params(self) -> KernelParams:
+    def _make_kernel_params(self) -> np.ndarray:
         """The numbers :func:`controller_step` needs, from the nominal config
         and the gains (the rate-filter gain by its Riccati design)."""
         cfg, g, ix = self.config, self.gains, self._index
@@ -354,29 +370,36 @@ class PaperBaseline:
         gain0, gain1, gain2 = RateFilter(g.rate_filter_bandwidth, self._dt, self.rate_filter,
                                          g.rate_filter_disturbance_bandwidth).kernel_gain()
         inclination = math.radians(cfg.inclination_deg)
-        return KernelParams(
-            i_roll=ix["roll_measured"], i_pitch=ix["pitch_measured"], i_h1=ix["wheel_momentum_1"],
-            i_h2=ix["wheel_momentum_2"], i_h3=ix["wheel_momentum_3"], i_cos_u=ix["cos_orbit_phase"],
-            i_sin_u=ix["sin_orbit_phase"], i_yaw=ix.get("yaw_measured", -1),
-            yaw_source=_YAW_SOURCES[self._yaw_source], derivative=self.rate_filter == "derivative",
-            removal=self.momentum_removal,
-            inertia_1=float(a), inertia_2=float(b), inertia_3=float(c), orbit_rate=cfg.orbit_rate,
-            b1_0=k0["b1"], a2_0=k0["a2"], c2_0=k0["c2"], c3=k0["c3"],
-            k_p1=g.k_p1, k_d1=g.k_d1, k_p2=g.k_p2, k_d2=g.k_d2, k_i2=g.k_i2,
-            k_p3=g.k_p3, k_d3=g.k_d3, k_i3=g.k_i3,
-            observer_frequency=g.observer_frequency, observer_damping=g.observer_damping,
-            filter_bandwidth=g.rate_filter_bandwidth, filter_gain0=gain0, filter_gain1=gain1,
-            filter_gain2=gain2,
-            removal_time_constant=g.removal_time_constant,
-            # The onboard field model is the non-tilted dipole: it needs only
-            # the orbit phase the observation carries (a tilted dipole would
-            # need the absolute time, which the controller does not see).
-            field_strength=cfg.earth_magnetic_moment / cfg.orbit_radius**3,
-            sin_inc=math.sin(inclination), cos_inc=math.cos(inclination),
-            bias_momentum=float(cfg.bias_momentum), max_wheel_torque=float(cfg.max_wheel_torque),
-            max_wheel_momentum=float(cfg.max_wheel_momentum), max_dipole=float(cfg.max_dipole),
-            dt=float(self._dt), feedforward=1.0 if self.coil_feedforward else 0.0,
-        )
+        p = np.empty(PARAMS_SIZE)
+        p[P_I_ROLL], p[P_I_PITCH] = ix["roll_measured"], ix["pitch_measured"]
+        p[P_I_H1], p[P_I_H2] = ix["wheel_momentum_1"], ix["wheel_momentum_2"]
+        p[P_I_H3] = ix["wheel_momentum_3"]
+        p[P_I_COS_U], p[P_I_SIN_U] = ix["cos_orbit_phase"], ix["sin_orbit_phase"]
+        p[P_I_YAW] = ix.get("yaw_measured", -1)
+        p[P_YAW_SOURCE] = _YAW_SOURCES[self._yaw_source]
+        p[P_DERIVATIVE] = 1.0 if self.rate_filter == "derivative" else 0.0
+        p[P_REMOVAL] = 1.0 if self.momentum_removal else 0.0
+        p[P_INERTIA_1], p[P_INERTIA_2], p[P_INERTIA_3] = a, b, c
+        p[P_ORBIT_RATE] = cfg.orbit_rate
+        p[P_B1_0], p[P_A2_0], p[P_C2_0], p[P_C3] = k0["b1"], k0["a2"], k0["c2"], k0["c3"]
+        p[P_K_P1], p[P_K_D1] = g.k_p1, g.k_d1
+        p[P_K_P2], p[P_K_D2], p[P_K_I2] = g.k_p2, g.k_d2, g.k_i2
+        p[P_K_P3], p[P_K_D3], p[P_K_I3] = g.k_p3, g.k_d3, g.k_i3
+        p[P_OBSERVER_FREQUENCY], p[P_OBSERVER_DAMPING] = g.observer_frequency, g.observer_damping
+        p[P_FILTER_BANDWIDTH] = g.rate_filter_bandwidth
+        p[P_FILTER_GAIN0], p[P_FILTER_GAIN1], p[P_FILTER_GAIN2] = gain0, gain1, gain2
+        p[P_REMOVAL_TIME_CONSTANT] = g.removal_time_constant
+        # The onboard field model is the non-tilted dipole: it needs only
+        # the orbit phase the observation carries (a tilted dipole would
+        # need the absolute time, which the controller does not see).
+        p[P_FIELD_STRENGTH] = cfg.earth_magnetic_moment / cfg.orbit_radius**3
+        p[P_SIN_INC], p[P_COS_INC] = math.sin(inclination), math.cos(inclination)
+        p[P_BIAS_MOMENTUM] = cfg.bias_momentum
+        p[P_MAX_WHEEL_TORQUE], p[P_MAX_WHEEL_MOMENTUM] = cfg.max_wheel_torque, cfg.max_wheel_momentum
+        p[P_MAX_DIPOLE] = cfg.max_dipole
+        p[P_DT] = self._dt
+        p[P_FEEDFORWARD] = 1.0 if self.coil_feedforward else 0.0
+        return p
 
     # Policy protocol
 
@@ -434,7 +457,7 @@ class FullStateBaseline(PaperBaseline):
 
 class SteadyStateYawBaseline(PaperBaseline):
     """Stages 3 and 4: the comparison method's steady-state yaw-rate estimate
-    (PHYSICS.md §6, from roll and pitch angles only) feeding the same
+    (docs/physics.md §6, from roll and pitch angles only) feeding the same
     observer and controller.
 
     ``raised=True`` (stage 4) applies :func:`~baselines.gains.raised_gains`

@@ -32,7 +32,7 @@ CFG = SatelliteConfig()
 
 
 def linear_run(policy, x0, steps, config=CFG, disturbance=(0.0, 0.0, 0.0)):
-    """Closed loop of ``policy`` on the linear model of PHYSICS.md §4 at the
+    """Closed loop of ``policy`` on the linear model of docs/physics.md §4 at the
     nominal wheel momenta, noise-free, zero-order hold at the control
     period, with a constant body ``disturbance`` torque (N m).  Coil dipoles
     act through the orbit-frame field.  Returns states (steps+1, 6) and the
@@ -83,7 +83,7 @@ def test_paper_preset_and_designed_gains():
     g = paper_gains()
     assert (g.k_p1, g.k_d1, g.k_p2, g.k_d2, g.k_p3) == (0.00049, 4.22, 0.0101, 2.27, 0.0094)
     assert g.k_i2 > 0 and g.k_i3 > 0 and g.k_d3 > 0
-    # PHYSICS.md §8: yaw w_n ~ 3.5e-3, zeta ~ 0.7; roll w_n ~ 4.7e-3, zeta ~ 0.3.
+    # docs/physics.md §5: yaw w_n ~ 3.5e-3, zeta ~ 0.7; roll w_n ~ 4.7e-3, zeta ~ 0.3.
     from sat_attitude_env.linear import linear_coefficients
     k = linear_coefficients(CFG)
     a, b, _ = CFG.inertia
@@ -448,7 +448,7 @@ def test_rate_filter_bias_under_constant_unknown_torque():
 def test_stage1_yaw_offset_under_constant_torque_is_the_loop_stiffness_one():
     # Linear model, constant yaw torque T1 = -5e-6 N m (the paper's a0):
     # with the unknown-torque state in the rate filters the steady yaw is
-    # T1 / (b1 + K_P1) (PHYSICS.md §10); kalman2's rate bias, through K_D1,
+    # T1 / (b1 + K_P1) (docs/physics.md §8); kalman2's rate bias, through K_D1,
     # makes it about 25 % larger.
     from sat_attitude_env.linear import linear_coefficients
     quiet = QUIET
@@ -471,6 +471,8 @@ def test_design_gains_rejects_a_bool_integral_ratio():
     with pytest.raises(ValueError, match="integral_ratio=False"):
         design_gains(integral_ratio=False)
     assert design_gains(integral_ratio=0).k_i2 == 0.0
+    with pytest.raises(ValueError, match="rate_filter_disturbance_bandwidth"):
+        paper_gains().replace(rate_filter_disturbance_bandwidth=1.0)
 
 
 def test_closed_loop_matrix_predicts_the_linear_run():
