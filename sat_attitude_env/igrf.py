@@ -215,7 +215,10 @@ def earth_rotation_angle(epoch: float) -> float:
     """The Earth rotation angle (the Greenwich meridian's right ascension,
     IERS 2010, UT1 taken as UTC) at ``epoch`` (decimal year), rad in [0, 2 pi):
     the ``rotation_angle0`` of :func:`igrf_field_orbit` for an orbit whose
-    t = 0 is that instant."""
+    t = 0 is that instant.  The right ascension of the node is then measured
+    from the celestial intermediate origin, which precession has moved
+    ~0.35 deg from the J2000 equinox by 2025 (immaterial for the field
+    along the orbit, which depends on the node's Earth-fixed longitude)."""
     from ppigrf import ppigrf as _ppigrf
 
     (date,) = _ppigrf.yearfrac_to_datetime(np.array([float(epoch)]))

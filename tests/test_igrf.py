@@ -160,6 +160,30 @@ def test_orbit_frame_of_a_tilted_dipole():
         assert np.linalg.norm(np.array(b) - axes @ b_inertial) < 1e-13 * np.linalg.norm(b_inertial)
 
 
+@pytest.mark.parametrize("model_name", ["dipole", "tilted_dipole"])
+def test_dipole_terms_reproduce_the_simulators_dipole_fields(model_name):
+    """The orbit helper with only the dipole coefficients of the simulator's
+    dipole (``c = -(M_e/R^3) d``, Greenwich and the node at right ascension 0
+    at t = 0) gives the simulator's own orbit-frame field."""
+    import gymnasium as gym
+
+    import sat_attitude_env  # noqa: F401  (registers the environments)
+    from sat_attitude_env.config import EARTH_ROTATION_RATE
+
+    env = gym.make("sat_attitude_env/EarthPointing-v0", magnetic_field=model_name)
+    cfg = env.unwrapped.config
+    b0 = cfg.earth_magnetic_moment / IGRF_REFERENCE_RADIUS**3
+    tilt = math.radians(cfg.dipole_tilt_deg) if model_name == "tilted_dipole" else 0.0
+    model = _dipole_only(g10=-b0 * math.cos(tilt), g11=-b0 * math.sin(tilt))
+    inc = math.radians(cfg.inclination_deg)
+    for t in np.linspace(0.0, 30000.0, 41):
+        # At zero attitude the body frame is the orbit frame.
+        _, info = env.reset(seed=0, options={"time": float(t), "attitude": (0.0, 0.0, 0.0)})
+        b = igrf_field_orbit(float(t), cfg.orbit_radius, cfg.orbit_rate, math.cos(inc), math.sin(inc),
+                             1.0, 0.0, 0.0, EARTH_ROTATION_RATE, model)
+        assert np.linalg.norm(np.array(b) - info["magnetic_field"]) < 1e-12 * np.linalg.norm(b)
+
+
 def test_along_the_orbit_matches_ppigrf():
     """The orbit helper's Earth-fixed position and rotation, checked through
     ppigrf: the field magnitude is frame-independent."""
