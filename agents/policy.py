@@ -169,7 +169,7 @@ def _run_dir_of(model_dir: Path) -> Optional[Path]:
     """The run directory a model directory sits in (``final/``, ``best/``,
     ``checkpoints/step_<N>/``), else ``None``."""
     for up in (model_dir.parent, model_dir.parent.parent):
-        if (up / "run.json").is_file() and up != model_dir:
+        if (up / "run.json").is_file():
             return up
     return None
 

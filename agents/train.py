@@ -45,6 +45,7 @@ import numpy as np
 from sat_attitude_env import ENV_ID, SatelliteConfig
 
 from .algorithms import get_algorithm
+from .callbacks import make_callback
 from .errors import ChecksumError, HyperparamsError, RunDirError, TrainingInterrupted
 from .hyperparameters import load_hyperparams
 from .rundir import PRODUCER, load_checkpoint, prepare_run_dir, save_agent_files, save_checkpoint, write_json
@@ -282,8 +283,6 @@ def train(args: TrainArgs):
         run.write_manifest("running", model)
         remaining = run.timesteps - model.num_timesteps
         if remaining > 0:
-            from .callbacks import make_callback
-
             try:
                 with _stop_on_sigint(run):
                     model.learn(remaining, callback=make_callback(run), reset_num_timesteps=not resuming,
