@@ -114,4 +114,7 @@ def resolve_policy(name: str, scenario="paper", observation_names: Optional[Sequ
     name or a directory)."""
     if name in CONTROLLERS:
         return make_controller(name, get_scenario(scenario).nominal, observation_names=observation_names)
+    if name not in pretrained_names() and not os.path.isdir(name):
+        raise ValueError(f"unknown policy {name!r}: not a controller ({', '.join(CONTROLLERS)}), a shipped "
+                         f"agent ({', '.join(pretrained_names()) or 'none'}) or a directory")
     return load_agents([name])[0]
