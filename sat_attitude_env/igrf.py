@@ -83,17 +83,22 @@ def gauss_coefficients(epoch: float):
     return g, h
 
 
-def igrf_model(epoch: float) -> np.ndarray:
+def igrf_model(epoch: float, max_degree: int = IGRF_MAX_DEGREE) -> np.ndarray:
     """Everything :func:`igrf_field_ecef` needs, computed once at config time.
 
-    A ``(4, 14, 14)`` float64 array: ``[0]`` the ``g`` and ``[1]`` the ``h``
-    coefficients in T, ``[2]`` and ``[3]`` the Legendre recursion constants
-    (``[2][n, n]`` holds the sectoral factor ``sqrt((2n-1)/(2n))``, 1 for
-    n = 1; ``[2][n, m]`` and ``[3][n, m]``, m < n, the zonal/tesseral
-    factors ``(2n-1)/sqrt(n^2-m^2)`` and ``sqrt((n-1)^2-m^2)/sqrt(n^2-m^2)``).
+    A ``(4, N+1, N+1)`` float64 array, ``N = max_degree`` (1 to 13; the
+    expansion is truncated there, and its cost falls roughly as ``N^2``):
+    ``[0]`` the ``g`` and ``[1]`` the ``h`` coefficients in T, ``[2]`` and
+    ``[3]`` the Legendre recursion constants (``[2][n, n]`` holds the
+    sectoral factor ``sqrt((2n-1)/(2n))``, 1 for n = 1; ``[2][n, m]`` and
+    ``[3][n, m]``, m < n, the zonal/tesseral factors
+    ``(2n-1)/sqrt(n^2-m^2)`` and ``sqrt((n-1)^2-m^2)/sqrt(n^2-m^2)``).
     """
-    g, h = gauss_coefficients(epoch)
-    n_max = IGRF_MAX_DEGREE
+    if (isinstance(max_degree, bool) or not isinstance(max_degree, (int, np.integer))
+            or not 1 <= max_degree <= IGRF_MAX_DEGREE):
+        raise ValueError(f"max_degree={max_degree!r}: must be an integer from 1 to {IGRF_MAX_DEGREE}")
+    n_max = int(max_degree)
+    g, h = (c[:n_max + 1, :n_max + 1] for c in gauss_coefficients(epoch))
     model = np.zeros((4, n_max + 1, n_max + 1))
     model[0] = g * 1e-9
     model[1] = h * 1e-9

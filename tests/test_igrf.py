@@ -79,6 +79,22 @@ def test_matches_ppigrf_at_many_points(epoch):
     assert worst < 1e-12
 
 
+def test_truncated_expansion_matches_ppigrf():
+    model = igrf_model(2025.0, max_degree=6)
+    assert model.shape == (4, 7, 7)
+    (date,) = ppigrf_module.yearfrac_to_datetime(np.array([2025.0]))
+    theta, phi, r = math.radians(63.0), math.radians(-21.0), 7.2e6
+    b = _spherical(igrf_field_ecef(*_position(r, theta, phi), model), theta, phi) * 1e9
+    ref = np.array([float(np.ravel(c)[0]) for c in ppigrf.igrf_gc(r / 1e3, 63.0, -21.0, date, max_degree=6)])
+    assert np.linalg.norm(b - ref) < 1e-12 * np.linalg.norm(ref)
+
+
+@pytest.mark.parametrize("max_degree", [0, 14, 2.0, True])
+def test_bad_degree_raises(max_degree):
+    with pytest.raises(ValueError, match="max_degree"):
+        igrf_model(2025.0, max_degree=max_degree)
+
+
 # NOAA's geomagnetic calculator (IGRF, 2010-01-01, 5 km above the WGS84
 # ellipsoid), as shipped in ppigrf's test data: geodetic latitude (deg),
 # longitude (deg), then north, east, down (nT).
