@@ -298,7 +298,8 @@ def train(args: TrainArgs):
                                           f"checkpoint at {last} timesteps: {run.resume_command()}") from None
         run.progress["wall_clock_s"] = run.elapsed()
         run._t0 = time.perf_counter()
-        if run.stop_requested or (args.stop_after is not None and model.num_timesteps < run.timesteps):
+        # A stop asked for after the last rollout has nothing left to stop.
+        if model.num_timesteps < run.timesteps and (run.stop_requested or args.stop_after is not None):
             run.write_manifest("interrupted", model)
             if run.stop_requested:
                 raise TrainingInterrupted(f"interrupted; checkpoint at {run.progress['checkpoint_timesteps']} "
