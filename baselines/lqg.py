@@ -14,7 +14,10 @@ nominal :class:`~sat_attitude_env.config.SatelliteConfig`:
   ``q_dot = -Omega p``, torque ``k + p``, N m).  The yaw torque modes are
   unobservable from roll, pitch and the wheel momenta and are left out (a
   filter cannot estimate them; with them the filter Riccati equation has no
-  stabilising solution).  Twelve states, discretised exactly at the control
+  stabilising solution).  Option ``disturbance_model="orthogonal"`` gives
+  the roll oscillator a yaw torque in quadrature so that the model spans
+  the complement orthogonal to the unobservable directions
+  (:func:`disturbance_torque_matrix`).  Twelve states, discretised exactly at the control
   period (zero-order hold on the known torques, :func:`scipy.signal.
   cont2discrete`; process noise by Van Loan's matrix exponential).
 * **Known inputs.** The body torque known onboard: minus the applied wheel
@@ -82,10 +85,34 @@ from .paper import validate_observation
 
 __all__ = ["LQGDesign", "LQGBaseline", "design_lqg", "lqg_step", "removal_dipole", "N_STATES"]
 
-#: Filter state: the plant x (0-5), then roll (constant, p, q) and pitch
-#: (constant, p, q) disturbance torque, N m.
+#: Filter state: the plant x (0-5), then two disturbance blocks (constant,
+#: oscillator p, oscillator q), N m: on roll (6-8) and on pitch (9-11).
 N_STATES = 12
 _ROLL_D, _PITCH_D = 6, 9
+#: Disturbance models: which body torque each disturbance state exerts.
+DISTURBANCE_MODELS = ("roll_pitch", "orthogonal")
+
+
+def disturbance_torque_matrix(model: str = "roll_pitch") -> np.ndarray:
+    """``(3, 6)``: body torque (yaw, roll, pitch) of the disturbance states
+    ``(k2, p2, q2, k3, p3, q3)``, N m per N m.
+
+    ``"roll_pitch"``: the roll block's constant and oscillator act on roll,
+    the pitch block's on pitch.  ``"orthogonal"``: the roll oscillator
+    also exerts ``-q2`` on yaw, the phase that makes its yaw/roll pattern
+    orthogonal to the unobservable orbit-rate pair (in which yaw and roll
+    torques are equal in size, a quarter period apart: :mod:`baselines.limits`);
+    the model then spans the orthogonal complement of the unobservable
+    directions and reaches the orthogonal yaw-blind floor on any
+    disturbance."""
+    if model not in DISTURBANCE_MODELS:
+        raise ValueError(f"disturbance_model={model!r}: must be one of {DISTURBANCE_MODELS}")
+    d = np.zeros((3, 6))
+    d[1, 0] = d[1, 1] = 1.0
+    d[2, 3] = d[2, 4] = 1.0
+    if model == "orthogonal":
+        d[0, 2] = -1.0
+    return d
 
 _NEEDED = ("roll_measured", "pitch_measured", "wheel_momentum_1", "wheel_momentum_2",
            "wheel_momentum_3", "cos_orbit_phase", "sin_orbit_phase")
@@ -112,6 +139,8 @@ class LQGDesign:
         gain_schedule: the time-varying gains of the first steps
             ``(N, 12, 2)``; step ``k >= N`` uses ``kalman_gain``.
         feedback: LQR gain ``K`` (3, 6), wheel torque ``-K x``.
+        disturbance_torque: body torque of the disturbance states (3, 6)
+            (:func:`disturbance_torque_matrix`); it is also their feed-forward.
         wheel_coupling: body torque per N m s of wheel-momentum deviation
             from nominal (3, 3).
         removal_time_constant: s.
@@ -126,6 +155,7 @@ class LQGDesign:
     kalman_gain: np.ndarray
     gain_schedule: np.ndarray
     feedback: np.ndarray
+    disturbance_torque: np.ndarray
     wheel_coupling: np.ndarray
     removal_time_constant: float
     sigma: float
@@ -153,8 +183,7 @@ class LQGDesign:
         # Body torque -u = K x_post - d_hat(z_post).
         u_of_post = np.zeros((3, n))
         u_of_post[:, :6] = k
-        u_of_post[1, _ROLL_D] = u_of_post[1, _ROLL_D + 1] = -1.0
-        u_of_post[2, _PITCH_D] = u_of_post[2, _PITCH_D + 1] = -1.0
+        u_of_post[:, _ROLL_D:] = -self.disturbance_torque
         torque_x = u_of_post @ post_x
         torque_z = u_of_post @ post_prior
         m = np.zeros((6 + n, 6 + n))
@@ -165,8 +194,10 @@ class LQGDesign:
         return m
 
 
-def _discretise(config: SatelliteConfig, torque_noise: float, disturbance_noise: float):
-    """``(F, G, H, Qd)`` of the 12-state model (module docstring)."""
+def _discretise(config: SatelliteConfig, torque_noise: float, disturbance_noise: float,
+                disturbance_torque: np.ndarray):
+    """``(F, G, H, Qd)`` of the 12-state model (module docstring) with the
+    disturbance states acting through ``disturbance_torque`` (3, 6)."""
     lm = linear_model(config)
     w = config.orbit_rate
     n = N_STATES
@@ -174,9 +205,8 @@ def _discretise(config: SatelliteConfig, torque_noise: float, disturbance_noise:
     a[:6, :6] = lm.a
     b = np.zeros((n, 3))
     b[:6] = lm.b_torque
-    for start, axis in ((_ROLL_D, 1), (_PITCH_D, 2)):
-        a[:6, start] = lm.b_torque[:, axis]
-        a[:6, start + 1] = lm.b_torque[:, axis]
+    a[:6, _ROLL_D:] = lm.b_torque @ disturbance_torque
+    for start in (_ROLL_D, _PITCH_D):
         a[start + 1, start + 2] = w
         a[start + 2, start + 1] = -w
     h = np.zeros((2, n))
@@ -225,7 +255,8 @@ def design_lqg(config=None, *, state_weights: Sequence[float] = (1.0, 1.0, 1.0, 
                control_weight: float = 1e3, torque_noise: float = 1e-10,
                disturbance_noise: float = 1e-16, measurement_sigma: Optional[float] = None,
                initial_disturbance_sigma: Optional[float] = None, transient_orbits: float = 3.0,
-               schedule_tolerance: float = 1e-4, removal_orbits: float = 1.0) -> LQGDesign:
+               schedule_tolerance: float = 1e-4, removal_orbits: float = 1.0,
+               disturbance_model: str = "roll_pitch") -> LQGDesign:
     """Design the LQG for the nominal ``config`` (default: the paper's satellite).
 
     Args:
@@ -246,6 +277,12 @@ def design_lqg(config=None, *, state_weights: Sequence[float] = (1.0, 1.0, 1.0, 
         schedule_tolerance: the time-varying gain hands over to the steady
             one once within this relative distance of it.
         removal_orbits: momentum-removal time constant, orbit periods.
+        disturbance_model: ``"roll_pitch"`` (default: constant and
+            orbit-rate torque on roll and on pitch) or ``"orthogonal"``
+            (:func:`disturbance_torque_matrix`).  Both reach the yaw-blind
+            floor on the paper's disturbance; on others the first leaves
+            ``yaw_blind_floor(split="roll_pitch")``, the second the
+            orthogonal floor (:func:`baselines.limits.yaw_blind_floor`).
 
     The prior of the attitude and rates is the config's initial ranges
     (uniform: sigma = range / sqrt 3).  ``ValueError`` names a bad argument
@@ -271,8 +308,9 @@ def design_lqg(config=None, *, state_weights: Sequence[float] = (1.0, 1.0, 1.0, 
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
         raise ValueError(f"initial_disturbance_sigma={v!r}: must be a finite number > 0, N m")
 
+    dist_torque = disturbance_torque_matrix(disturbance_model)
     dt = config.control_period
-    f, g, h, qd = _discretise(config, torque_noise, disturbance_noise)
+    f, g, h, qd = _discretise(config, torque_noise, disturbance_noise, dist_torque)
     r = sigma**2 * np.eye(2)
     try:
         p_inf = scipy.linalg.solve_discrete_are(f.T, h.T, qd, r)
@@ -304,12 +342,14 @@ def design_lqg(config=None, *, state_weights: Sequence[float] = (1.0, 1.0, 1.0, 
     design = LQGDesign(
         config=config, transition=f, torque_input=g, measurement=h, kalman_gain=l_inf,
         gain_schedule=np.ascontiguousarray(schedule), feedback=np.ascontiguousarray(k),
+        disturbance_torque=dist_torque,
         wheel_coupling=coupling, removal_time_constant=removal_orbits * config.orbit_period,
         sigma=float(sigma),
         weights=dict(state_weights=tuple(float(w) for w in weights), control_weight=float(control_weight),
                      torque_noise=float(torque_noise), disturbance_noise=float(disturbance_noise),
                      initial_disturbance_sigma=float(initial_disturbance_sigma),
-                     transient_orbits=float(transient_orbits), schedule_tolerance=float(schedule_tolerance)),
+                     transient_orbits=float(transient_orbits), schedule_tolerance=float(schedule_tolerance),
+                     disturbance_model=disturbance_model),
     )
     for label, poles in (("regulator", design.regulator_poles()), ("estimator", design.estimator_poles())):
         if np.abs(poles).max() >= 1.0:
@@ -347,7 +387,7 @@ def _clip(x, lo, hi):
 
 @njit(cache=True)
 def lqg_step(obs, z, torque_prev, steps, transition, torque_input, schedule, kalman_gain, feedback,
-             coupling, p, action):
+             disturbance_torque, coupling, p, action):
     """One control period of the LQG for every satellite.
 
     ``obs`` ``(n, obs_dim)`` float64 observations (columns in ``p``, a
@@ -409,12 +449,14 @@ def lqg_step(obs, z, torque_prev, steps, transition, torque_input, schedule, kal
             acc = 0.0
             for c in range(6):
                 acc -= feedback[a, c] * zi[c]
+            for c in range(6):
+                acc += disturbance_torque[a, c] * zi[_ROLL_D + c]
             for c in range(3):
                 acc += coupling[a, c] * dh[c]
             wanted[a] = acc
         wanted[0] += tc1
-        wanted[1] += zi[_ROLL_D] + zi[_ROLL_D + 1] + tc2
-        wanted[2] += zi[_PITCH_D] + zi[_PITCH_D + 1] + tc3
+        wanted[1] += tc2
+        wanted[2] += tc3
         # What the simulator will apply: the torque rating of the normalised
         # action, then the momentum limits over the period.
         applied[0] = limit_wheel_torque(_clip(wanted[0] / tau_max, -1.0, 1.0) * tau_max, h1, 0.0, span, dt)
@@ -499,7 +541,7 @@ class LQGBaseline:
             dt=float(cfg.control_period))
         self._arrays = tuple(np.ascontiguousarray(x, dtype=np.float64) for x in (
             design.transition, design.torque_input, design.gain_schedule, design.kalman_gain,
-            design.feedback, design.wheel_coupling))
+            design.feedback, design.disturbance_torque, design.wheel_coupling))
         self.reset()
 
     # Policy protocol
@@ -519,12 +561,11 @@ class LQGBaseline:
         arrays: ``yaw_estimate``, ``roll_estimate``, ``pitch_estimate``
         (rad), their ``*_rate_estimate`` (rad/s), and
         ``disturbance_estimate`` ``(n, 3)``, the body-frame disturbance
-        torque (N m) on yaw (always 0: its modes are unobservable and not
-        estimated), roll and pitch."""
+        torque (N m) on yaw, roll and pitch as the disturbance model
+        explains it (its yaw part is 0 in the ``roll_pitch`` model; the
+        unobservable part of the disturbance is never in it)."""
         z = self._z
-        dist = np.zeros((z.shape[0], 3))
-        dist[:, 1] = z[:, _ROLL_D] + z[:, _ROLL_D + 1]
-        dist[:, 2] = z[:, _PITCH_D] + z[:, _PITCH_D + 1]
+        dist = z[:, _ROLL_D:] @ self.design.disturbance_torque.T
         return {
             "yaw_estimate": z[:, 0].copy(), "roll_estimate": z[:, 1].copy(), "pitch_estimate": z[:, 2].copy(),
             "yaw_rate_estimate": z[:, 3].copy(), "roll_rate_estimate": z[:, 4].copy(),

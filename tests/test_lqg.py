@@ -30,9 +30,10 @@ def paper_design():
     return design_lqg()
 
 
+@pytest.mark.parametrize("model", ["roll_pitch", "orthogonal"])
 @pytest.mark.parametrize("config", [SatelliteConfig(), OTHER])
-def test_design_is_stable(config):
-    design = design_lqg(config)
+def test_design_is_stable(config, model):
+    design = design_lqg(config, disturbance_model=model)
     assert np.abs(design.regulator_poles()).max() < 1.0
     assert np.abs(design.estimator_poles()).max() < 1.0
     # The nominal closed loop as the kernel wires it (update, feedback and
@@ -48,7 +49,8 @@ def test_gain_schedule_is_the_time_varying_kalman_filter(paper_design):
     form), written out here as an independent check of the closed form."""
     d = paper_design
     f, h = d.transition, d.measurement
-    _, _, _, qd = _discretise(d.config, d.weights["torque_noise"], d.weights["disturbance_noise"])
+    _, _, _, qd = _discretise(d.config, d.weights["torque_noise"], d.weights["disturbance_noise"],
+                              d.disturbance_torque)
     r = d.sigma**2 * np.eye(2)
     p_inf = scipy.linalg.solve_discrete_are(f.T, h.T, qd, r)
     cfg = d.config
@@ -74,6 +76,8 @@ def test_bad_arguments():
         design_lqg(SatelliteConfig(earth_sensor_sigma=0.0))
     with pytest.raises(ValueError, match="state_weights"):
         design_lqg(state_weights=(1.0, 1.0))
+    with pytest.raises(ValueError, match="disturbance_model"):
+        design_lqg(disturbance_model="yaw")
     with pytest.raises(ValueError, match="control_weight"):
         design_lqg(control_weight=-1.0)
     with pytest.raises(ValueError, match="design"):
@@ -177,3 +181,25 @@ def test_kernel_equals_plain_python(tmp_path):
     jit = np.array(actions)
     assert np.abs(jit).max() > 0.0
     assert np.array_equal(jit, np.load(out_path))
+
+
+def test_noiseless_yaw_is_the_floor_of_its_disturbance_model(paper_design):
+    """Without sensor noise the steady yaw is the floor the theory predicts
+    (baselines.limits): on the paper's disturbance the yaw-blind floor for
+    both disturbance models; on a lone orbit-rate yaw torque (plus a roll
+    constant) the roll/pitch model leaves the yaw torque's whole response,
+    the orthogonal model half of it."""
+    orthogonal = design_lqg(disturbance_model="orthogonal")
+    rp, orth = evaluate_many([LQGBaseline(design=paper_design), LQGBaseline(design=orthogonal)],
+                             "noiseless", [0], orbits=3.0)
+    for rows in (rp, orth):
+        assert rows[0].max_abs_rad["yaw"] == pytest.approx(yaw_blind_floor()["yaw"], rel=0.02)
+    fields = dict(disturbance_a0=(0.0, 4e-6, 0.0), disturbance_a1=(0.0, 0.0, 0.0),
+                  disturbance_a2=(-7.07e-6, 0.0, 0.0))
+    cfg = SatelliteConfig(**fields)
+    rp, orth = evaluate_many([LQGBaseline(design=paper_design), LQGBaseline(design=orthogonal)],
+                             "noiseless", [0], orbits=3.0, overrides=fields)
+    assert rp[0].max_abs_rad["yaw"] == pytest.approx(yaw_blind_floor(cfg, split="roll_pitch")["yaw"], rel=0.02)
+    assert orth[0].max_abs_rad["yaw"] == pytest.approx(yaw_blind_floor(cfg)["yaw"], rel=0.02)
+    for rows in (rp, orth):
+        assert max(rows[0].max_abs_rad["roll"], rows[0].max_abs_rad["pitch"]) < 2e-5
