@@ -70,10 +70,13 @@ solves the equations: roll's ``a2 psi1_dot`` balances the roll torque.
    yaw's is about ``1 / (Omega H)`` times the torque.
 4. The split depends on the complement of ``U`` the controller's
    disturbance model spans.  A model of roll and pitch torque only (as
-   :class:`baselines.lqg.LQGBaseline`) splits ``d`` along those: it leaves
+   :class:`baselines.lqg.LQGBaseline` by default; its
+   ``disturbance_model="orthogonal"`` spans the orthogonal complement
+   instead) splits ``d`` along those: it leaves
    the yaw torque's response with roll held at rest,
    ``|a0_yaw| / b1 + |a1_yaw - j a2_yaw| / |a2 Omega|``
-   (``yaw_blind_floor(split="roll_pitch")``).  The orthogonal split is the
+   (``yaw_blind_floor(split="roll_pitch")``, with ``a2 = (A + B - C)
+   Omega - H``).  The orthogonal split is the
    one whose mirror ``d'`` has the size of ``d``.  Both agree when the yaw
    torque of ``d`` lies in ``U``.  A single disturbance can be flown below
    the floor by a controller whose response to ``d_o`` happens to cancel
