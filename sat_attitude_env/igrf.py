@@ -17,8 +17,8 @@ Three layers:
 The expansion is written here rather than called from ``ppigrf`` because the
 simulator evaluates the field at every RK4 stage inside a compiled kernel;
 ``ppigrf`` (pandas and numpy broadcasting, ~10 ms a call: it re-reads its
-coefficient file) is the reference it
-is tested against.  Legendre functions are Schmidt semi-normalised; the
+coefficient file) is the reference it is tested against.  Legendre
+functions are Schmidt semi-normalised; the
 ``m >= 1`` ones are carried divided by ``sin(colatitude)``, so the east
 component needs no division and the field is finite on the poles.
 """
