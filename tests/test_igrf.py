@@ -10,7 +10,9 @@ import subprocess
 import sys
 
 import numpy as np
+import ppigrf
 import pytest
+from ppigrf import ppigrf as ppigrf_module
 
 from sat_attitude_env.igrf import (
     IGRF_REFERENCE_RADIUS,
@@ -20,9 +22,6 @@ from sat_attitude_env.igrf import (
     igrf_field_orbit,
     igrf_model,
 )
-
-ppigrf = pytest.importorskip("ppigrf")
-from ppigrf import ppigrf as ppigrf_module  # noqa: E402
 
 EARTH_RATE = 7.2921159e-5  # rad/s
 
