@@ -115,12 +115,10 @@ from __future__ import annotations
 import argparse
 import ast
 import json
-import math
 import sys
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from sat_attitude_env.config import SatelliteConfig
 from sat_attitude_env.linear import linear_model

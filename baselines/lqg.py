@@ -83,7 +83,8 @@ from .gains import check_config
 from .limits import disturbance_coefficients
 from .paper import validate_observation
 
-__all__ = ["LQGDesign", "LQGBaseline", "design_lqg", "lqg_step", "removal_dipole", "N_STATES"]
+__all__ = ["LQGDesign", "LQGBaseline", "design_lqg", "disturbance_torque_matrix", "lqg_step",
+           "removal_dipole", "KernelParams", "DISTURBANCE_MODELS", "N_STATES"]
 
 #: Filter state: the plant x (0-5), then two disturbance blocks (constant,
 #: oscillator p, oscillator q), N m: on roll (6-8) and on pitch (9-11).
@@ -113,6 +114,7 @@ def disturbance_torque_matrix(model: str = "roll_pitch") -> np.ndarray:
     if model == "orthogonal":
         d[0, 2] = -1.0
     return d
+
 
 _NEEDED = ("roll_measured", "pitch_measured", "wheel_momentum_1", "wheel_momentum_2",
            "wheel_momentum_3", "cos_orbit_phase", "sin_orbit_phase")
