@@ -20,10 +20,6 @@ the lowest score's model is kept in ``best/``.
 from __future__ import annotations
 
 import json
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .train import Run
 
 __all__ = ["evaluate_model", "make_callback"]
 
@@ -50,8 +46,9 @@ def evaluate_model(model, spec, env_id: str, episodes: int, orbits: float, seed:
             "terminations": int(terminations), "score": float(score)}
 
 
-def make_callback(run: "Run"):
-    """The SB3 callback driving ``run``'s evaluations, checkpoints and stops."""
+def make_callback(run):
+    """The SB3 callback driving ``run``'s (an :class:`agents.train.Run`)
+    evaluations, checkpoints and stops."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class TrainingCallback(BaseCallback):

@@ -1,7 +1,7 @@
 """``sat-attitude train`` (and the agents' other subcommands).
 
-Only argparse here: torch and Stable-Baselines3 are imported inside the
-command functions, so ``sat-attitude --help`` works without the agents
+Nothing here imports torch or Stable-Baselines3 (training imports them
+when it starts), so ``sat-attitude --help`` works without the agents
 extra and a missing dependency fails with the extra to install.
 """
 
@@ -12,7 +12,14 @@ import os
 import shlex
 import sys
 
-__all__ = ["register", "main", "require_agents_extra", "train_job"]
+from sat_attitude_env import ENV_ID
+from sat_attitude_env.parallel import run_grid
+
+from .algorithms import ALGORITHMS
+from .errors import USER_ERRORS, TrainingInterrupted
+from .train import TrainArgs, train
+
+__all__ = ["register", "require_agents_extra", "train_job"]
 
 _EXTRA_HINT = 'pip install "sat-attitude-env[agents]"'
 
@@ -33,23 +40,17 @@ def require_agents_extra() -> None:
 def train_job(fields: dict) -> str:
     """One training run from :class:`~agents.train.TrainArgs` fields (a grid
     job: picklable, module level); returns its run directory."""
-    from .train import TrainArgs, train
-
     train(TrainArgs(**fields))
     return fields["out"]
 
 
 def _train(args) -> int:
     require_agents_extra()
-    from .errors import USER_ERRORS, TrainingInterrupted
-
     grid = {k: vars(args).pop(k) for k in ("seeds", "workers", "ray_address")}
     fields = {k: v for k, v in vars(args).items() if k not in ("func", "command")}
     fields["command"] = "sat-attitude " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     try:
         if grid["seeds"]:
-            from sat_attitude_env.parallel import run_grid
-
             jobs = [dict(fields, seed=s, out=os.path.join(fields["out"], f"seed_{s}"), progress_bar=False)
                     for s in grid["seeds"]]
             outs = run_grid(train_job, jobs, grid["workers"], grid["ray_address"])
@@ -74,10 +75,6 @@ def _train(args) -> int:
 
 def register(sub) -> None:
     """Add the agents' subcommands to the ``sat-attitude`` parser."""
-    from sat_attitude_env import ENV_ID
-
-    from .algorithms import ALGORITHMS
-
     p = sub.add_parser(
         "train", help="train an agent: " + ", ".join(a.summary for a in ALGORITHMS.values()),
         description="Train an agent; hyperparameters from agents/hyperparams/<algo>.yml "
@@ -120,9 +117,3 @@ def register(sub) -> None:
                         "'local'); needs the distributed extra")
     p.add_argument("--stop-after", type=int, default=None, help=argparse.SUPPRESS)
     p.set_defaults(func=_train)
-
-
-def main(argv=None) -> int:
-    from sat_attitude_bench.cli import main as cli_main
-
-    return cli_main(argv)
