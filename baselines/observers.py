@@ -2,16 +2,19 @@
 
 * :class:`RateFilter`: angle and rate of one axis from the noisy earth
   sensor (the paper leaves this open).  The baselines use
-  ``"kalman2"``: a steady-state Kalman filter on the axis' double
-  integrator ``I psi_ddot = u + w`` driven by the *known* torque ``u``
-  (control, stiffness, known coil torque), with white acceleration noise
-  ``w``; a constant unknown torque biases its rate estimate by
-  ``sqrt(2) (T/I) / bandwidth``.  ``"kalman"`` adds the unknown torque as a
-  random-walk state (no bias, but a smaller stability margin in the closed
-  loop); ``"derivative"`` is a filtered derivative.  Unlike the latter the
-  Kalman filters have no phase lag on the commanded motion, which matters
-  because the roll loop's damping is small (``zeta ~ 0.3``).
-  ``docs/baselines.md`` gives the measurement behind the choice.
+  ``"kalman_disturbance"``: a steady-state Kalman filter on the axis'
+  double integrator ``I psi_ddot = u + d + w`` driven by the *known* torque
+  ``u`` (control, stiffness, known coil torque), with white acceleration
+  noise ``w`` and an unknown torque ``d`` estimated as a slow random walk,
+  so that constant and orbit-rate disturbance torques do not bias the rate
+  estimate.  ``"kalman2"`` (no ``d``: a constant unknown torque biases its
+  rate by ``sqrt(2) (T/I) / bandwidth``), ``"kalman"`` (``d`` as fast as
+  the bandwidth: unbiased, but a smaller stability margin in the closed
+  loop) and ``"derivative"`` (a filtered derivative) are the alternatives.
+  Unlike the latter the Kalman filters have no phase lag on the commanded
+  motion, which matters because the roll loop's damping is small
+  (``zeta ~ 0.3``).  ``docs/baselines.md`` gives the measurement behind the
+  choice.
 * :func:`pseudo_yaw_rate`: the yaw-rate pseudo-measurement of eqs. 27-28
   (docs/physics.md §5.3).
 * :func:`steady_state_yaw_rate`: the comparison method's estimate from
