@@ -1,7 +1,10 @@
 """Residual agents: a learned correction on top of a classical controller.
 
 The base controller (``"paper"``: :class:`baselines.paper.PaperBaseline`,
-the paper's stage 2 on the nominal satellite) runs every 1-s control period
+the paper's stage 2 on the nominal satellite, with the ``"kalman2"`` rate
+filter the shipped residual agent was trained on; the controllers' default
+filter has since gained an unknown-torque state, and a residual trained on
+that base would need a name of its own) runs every 1-s control period
 on the raw observation; the agent adds its held, scaled action every
 ``decision_period`` periods.  The sum is clipped to ``[-1, 1]``.
 
@@ -29,7 +32,7 @@ def make_base_controller(name: str):
     if name == "paper":
         from baselines.paper import PaperBaseline
 
-        return PaperBaseline()
+        return PaperBaseline(rate_filter="kalman2")
     raise ValueError(f"residual base controller {name!r}: must be one of {BASE_CONTROLLERS}")
 
 
