@@ -5,6 +5,18 @@ never ``info`` or the true state.  It is stateful between calls and batched
 like Stable-Baselines3's ``predict``: an observation of shape
 ``(n, obs_dim)`` gives actions ``(n, 6)`` for ``n`` independent satellites;
 an unbatched ``(obs_dim,)`` observation gives ``(6,)``.
+
+Optional attributes the evaluator (:mod:`sat_attitude_env.evaluation`)
+reads when present:
+
+* ``config``: the nominal :class:`~sat_attitude_env.SatelliteConfig` the
+  policy was designed for; its ``control_period`` and ``orbit_period`` must
+  match the simulated ones;
+* ``observation_names``: the observation entries the policy reads, in its
+  order; the evaluator hands it those columns of the environment's
+  observation;
+* ``env_id``: the environment id it is meant for (the full-state one makes
+  the evaluator simulate ``EarthPointingFullState-v0``).
 """
 
 from __future__ import annotations
