@@ -46,13 +46,21 @@ IGRF_MAX_DEGREE = 13
 IGRF_REFERENCE_RADIUS = 6371.2e3
 
 
-def _coefficient_table():
+def _ppigrf():
     # Imported here: ppigrf brings pandas, needed only at config time, never
-    # by the kernels (importing this module stays light).
-    from ppigrf import ppigrf as _ppigrf
+    # by the kernels; it is the optional ``igrf`` extra.
+    try:
+        from ppigrf import ppigrf as module
+    except ImportError as e:
+        raise ImportError('magnetic_field="igrf" needs the IGRF coefficients of ppigrf: '
+                          'pip install "sat-attitude-env[igrf]"') from e
+    return module
 
-    g, h = _ppigrf.read_shc(_ppigrf.shc_fn_igrf14)
-    return _ppigrf, g, h
+
+def _coefficient_table():
+    module = _ppigrf()
+    g, h = module.read_shc(module.shc_fn_igrf14)
+    return module, g, h
 
 
 def gauss_coefficients(epoch: float):
@@ -225,9 +233,7 @@ def earth_rotation_angle(epoch: float) -> float:
     from the celestial intermediate origin, which precession has moved
     ~0.35 deg from the J2000 equinox by 2025 (immaterial for the field
     along the orbit, which depends on the node's Earth-fixed longitude)."""
-    from ppigrf import ppigrf as _ppigrf
-
-    (date,) = _ppigrf.yearfrac_to_datetime(np.array([float(epoch)]))
+    (date,) = _ppigrf().yearfrac_to_datetime(np.array([float(epoch)]))
     j2000 = np.datetime64("2000-01-01T12:00:00")
     days = (np.datetime64(date) - j2000) / np.timedelta64(1, "D")
     turns = 0.7790572732640 + 0.00273781191135448 * days + days

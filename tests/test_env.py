@@ -1,5 +1,6 @@
 """The Gymnasium interface: spaces, checks, seeding, bad input, vectorisation."""
 
+import importlib.util
 import pickle
 import warnings
 
@@ -289,7 +290,9 @@ def test_domain_randomisation_draws_within_ranges():
 VECTOR_CASES = [
     dict(),
     dict(randomization=DomainRandomization.generalization_scenario()),
-    dict(magnetic_field="igrf", raan_deg=40.0, igrf_epoch=2021.3),
+    pytest.param(dict(magnetic_field="igrf", raan_deg=40.0, igrf_epoch=2021.3),
+                 marks=pytest.mark.skipif(importlib.util.find_spec("ppigrf") is None,
+                                          reason="the igrf extra (ppigrf) is not installed")),
     dict(tachometer_sigma=1e-3, observe_magnetometer=True, observe_last_action=True),
     dict(randomization=DomainRandomization.robustness_scenario()),
     dict(full_state=True, magnetic_field="tilted_dipole"),
@@ -482,6 +485,7 @@ def test_kernels_run_as_plain_python():
 def test_igrf_field_is_the_igrf_along_the_orbit():
     # With the body on the orbit frame the body field is the orbit-frame IGRF
     # field of sat_attitude_env.igrf (tested there against ppigrf).
+    pytest.importorskip("ppigrf", reason="the igrf extra (ppigrf) is not installed")
     from sat_attitude_env.igrf import earth_rotation_angle, igrf_field_orbit, igrf_model
 
     env = EarthPointingEnv(magnetic_field="igrf", raan_deg=40.0, igrf_epoch=2021.3, gravity_gradient=False,

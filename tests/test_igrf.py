@@ -10,9 +10,10 @@ import subprocess
 import sys
 
 import numpy as np
-import ppigrf
 import pytest
-from ppigrf import ppigrf as ppigrf_module
+
+ppigrf = pytest.importorskip("ppigrf", reason="the igrf extra (ppigrf) is not installed")
+from ppigrf import ppigrf as ppigrf_module  # noqa: E402
 
 from sat_attitude_env.igrf import (
     IGRF_REFERENCE_RADIUS,
