@@ -1,8 +1,9 @@
-"""The paper's controllers as :class:`~baselines.policy.Policy` objects.
+"""The paper's controllers as :class:`~sat_attitude_env.policy.Policy` objects.
 
 * :class:`PaperBaseline` (stage 2): one-way decoupling, roll/pitch PID,
   yaw-rate pseudo-measurement from the roll equation, time-varying yaw
-  observer, yaw PD on the estimate, magnetic momentum removal (docs/physics.md §5).
+  observer, yaw PD on the estimate, magnetic momentum removal
+  (docs/physics.md §5).
 * :class:`FullStateBaseline` (stage 1): the same controller fed the measured
   yaw (``EarthPointingFullState-v0``).
 * :class:`SteadyStateYawBaseline` (stages 3 and 4): the comparison method's
@@ -18,8 +19,8 @@ gains are designed in Python at construction.  The commanded wheel torque
 is ``h_dot = h_dot_d + h_dot_c + T_C_hat``: the decoupling torque
 (:func:`decoupling_torque`), the control torques, and the onboard estimate
 of the coil torque, so the wheels absorb the removal torque as it is applied
-and the attitude loops never see it (docs/physics.md §5).  What the wheels cannot
-absorb (saturation), and the whole coil torque when ``coil_feedforward`` is
+and the attitude loops never see it (docs/physics.md §5).  What the wheels
+cannot absorb (saturation), and the whole coil torque when ``coil_feedforward`` is
 off, is the "known torque" that enters the roll/pitch rate filters, the
 pseudo-measurement and the observer.
 """
@@ -72,6 +73,7 @@ def decoupling_torque(roll, roll_rate, pitch_rate, wheel_momentum, inertia, orbi
             -h1 * (w + pitch_rate),
             w * h2 * roll + h1 * roll_rate)
 
+
 # Columns of the controller state, one row per satellite.  Stage 1 runs the
 # yaw rate filter on the YAW columns; stages 2-4 run the yaw observer there.
 ROLL, ROLL_RATE, ROLL_ACCELERATION = 0, 1, 2
@@ -102,7 +104,8 @@ _YAW_SOURCES = {"measured": YAW_MEASURED, "pseudo": YAW_PSEUDO, "steady_state": 
  P_C2_0, P_C3, P_K_P1, P_K_D1, P_K_P2, P_K_D2, P_K_I2, P_K_P3, P_K_D3, P_K_I3,
  P_OBSERVER_FREQUENCY, P_OBSERVER_DAMPING, P_FILTER_BANDWIDTH, P_FILTER_GAIN0, P_FILTER_GAIN1,
  P_FILTER_GAIN2, P_REMOVAL_TIME_CONSTANT, P_FIELD_STRENGTH, P_SIN_INC, P_COS_INC,
- P_BIAS_MOMENTUM, P_MAX_WHEEL_TORQUE, P_MAX_WHEEL_MOMENTUM, P_MAX_DIPOLE, P_DT, P_FEEDFORWARD) = range(43)
+ P_BIAS_MOMENTUM, P_MAX_WHEEL_TORQUE, P_MAX_WHEEL_MOMENTUM, P_MAX_DIPOLE, P_DT,
+ P_FEEDFORWARD) = range(43)
 PARAMS_SIZE = 43
 
 
@@ -130,9 +133,9 @@ def controller_step(obs, state, p, action):
 
     ``obs`` ``(n, obs_dim)`` float64 observations (read by the columns in
     ``p``), ``state`` ``(n, STATE_SIZE)`` float64 updated in place,
-    ``p`` the ``(PARAMS_SIZE,)`` parameter array, ``action`` ``(n, 6)`` float32 written
-    with the normalised actions (wheel torques over ``max_wheel_torque``,
-    dipoles over ``max_dipole``).  Compiled; plain Python under
+    ``p`` the ``(PARAMS_SIZE,)`` parameter array, ``action`` ``(n, 6)``
+    float32 written with the normalised actions (wheel torques over
+    ``max_wheel_torque``, dipoles over ``max_dipole``).  Compiled; plain Python under
     ``NUMBA_DISABLE_JIT=1``.
     """
     dt = p[P_DT]
@@ -144,6 +147,8 @@ def controller_step(obs, state, p, action):
     i_roll, i_pitch, i_yaw = int(p[P_I_ROLL]), int(p[P_I_PITCH]), int(p[P_I_YAW])
     i_h1, i_h2, i_h3 = int(p[P_I_H1]), int(p[P_I_H2]), int(p[P_I_H3])
     i_cos_u, i_sin_u = int(p[P_I_COS_U]), int(p[P_I_SIN_U])
+    gain0, gain1, gain2 = p[P_FILTER_GAIN0], p[P_FILTER_GAIN1], p[P_FILTER_GAIN2]
+    bandwidth = p[P_FILTER_BANDWIDTH]
     for i in range(obs.shape[0]):
         s = state[i]
         roll_m, pitch_m = obs[i, i_roll], obs[i, i_pitch]
@@ -160,11 +165,11 @@ def controller_step(obs, state, p, action):
             roll, roll_rate, roll_acc = rate_filter_update(
                 s[ROLL], s[ROLL_RATE], s[ROLL_ACCELERATION], roll_m,
                 (k2p - hc2p - c2 * s[ROLL]) / p[P_INERTIA_2], derivative,
-                p[P_FILTER_GAIN0], p[P_FILTER_GAIN1], p[P_FILTER_GAIN2], p[P_FILTER_BANDWIDTH], dt)
+                gain0, gain1, gain2, bandwidth, dt)
             pitch, pitch_rate, pitch_acc = rate_filter_update(
                 s[PITCH], s[PITCH_RATE], s[PITCH_ACCELERATION], pitch_m,
                 (k3p - hc3p - c3 * s[PITCH]) / p[P_INERTIA_3], derivative,
-                p[P_FILTER_GAIN0], p[P_FILTER_GAIN1], p[P_FILTER_GAIN2], p[P_FILTER_BANDWIDTH], dt)
+                gain0, gain1, gain2, bandwidth, dt)
         else:
             roll, roll_rate, roll_acc = roll_m, 0.0, 0.0
             pitch, pitch_rate, pitch_acc = pitch_m, 0.0, 0.0
@@ -176,7 +181,7 @@ def controller_step(obs, state, p, action):
                 yaw, yaw_rate, yaw_acc = rate_filter_update(
                     s[YAW], s[YAW_RATE], yaw_acc, yaw_m,
                     (k1p - hc1p - b1 * s[YAW]) / p[P_INERTIA_1], derivative,
-                    p[P_FILTER_GAIN0], p[P_FILTER_GAIN1], p[P_FILTER_GAIN2], p[P_FILTER_BANDWIDTH], dt)
+                    gain0, gain1, gain2, bandwidth, dt)
             else:
                 yaw, yaw_rate, yaw_acc = yaw_m, 0.0, 0.0
             yaw_rate_m = yaw_rate
@@ -206,7 +211,8 @@ def controller_step(obs, state, p, action):
         tc1 = tc2 = tc3 = 0.0
         if removal:
             cos_u, sin_u = obs[i, i_cos_u], obs[i, i_sin_u]
-            bo1, bo2, bo3 = dipole_field(p[P_FIELD_STRENGTH], p[P_SIN_INC], p[P_COS_INC], cos_u, sin_u)
+            bo1, bo2, bo3 = dipole_field(p[P_FIELD_STRENGTH], p[P_SIN_INC], p[P_COS_INC],
+                                         cos_u, sin_u)
             # Body field to first order in the estimated attitude, B_b = B_o - psi x B_o.
             fb1 = bo1 - (roll * bo3 - pitch * bo2)
             fb2 = bo2 - (pitch * bo1 - yaw * bo3)
