@@ -19,7 +19,13 @@ the lowest score's model is kept in ``best/``.
 
 from __future__ import annotations
 
+import dataclasses
 import json
+
+from sat_attitude_env import FULL_STATE_ENV_ID
+from sat_attitude_env.evaluation import evaluate_many
+
+from .policy import policy_for_model
 
 __all__ = ["evaluate_model", "make_callback"]
 
@@ -28,13 +34,6 @@ def evaluate_model(model, spec, env_id: str, episodes: int, orbits: float, seed:
                    transient_orbits: float) -> dict:
     """Score ``model`` (see the module docstring); returns ``{"mean_return",
     "max_abs_angle_rad": {axis: max over episodes}, "terminations", "score"}``."""
-    import dataclasses
-
-    from sat_attitude_env import FULL_STATE_ENV_ID
-    from sat_attitude_env.evaluation import evaluate_many
-
-    from .policy import policy_for_model
-
     # Scored on the environment's own reward: no training-only shaping.
     policy = policy_for_model(model, dataclasses.replace(spec, reward_scales=()), env_id, name="eval")
     rows = evaluate_many([policy], "paper", seeds=range(seed, seed + episodes), orbits=orbits,

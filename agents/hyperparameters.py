@@ -27,6 +27,7 @@ with :class:`HyperparamsError` before anything is evaluated.
 from __future__ import annotations
 
 import ast
+import importlib
 from pathlib import Path
 from typing import Optional
 
@@ -89,8 +90,6 @@ def _torch_name(dotted: str):
     module = _MODULE_ALIASES.get(module)
     if module is None or name not in _TORCH_NAMES[module]:
         return None
-    import importlib
-
     return getattr(importlib.import_module(module), name)
 
 

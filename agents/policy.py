@@ -39,10 +39,15 @@ import pickle
 from pathlib import Path
 from typing import Optional
 
+import gymnasium as gym
 import numpy as np
 
+import sat_attitude_env  # noqa: F401  (registers the environment ids)
+
+from .algorithms import get_algorithm
 from .checksums import SUMS_NAME, verify_checksums
 from .errors import AgentLoadError, ChecksumError
+from .rundir import find_layer
 from .spec import ACTION_DIM, AgentSpec, HistoryBuffer
 
 __all__ = ["AgentPolicy", "AgentLoadError", "load_policy", "policy_for_model", "PRETRAINED_DIR", "pretrained_names",
@@ -227,9 +232,6 @@ def _verify(root: Path, prefix: str, names) -> None:
 
 def _env_layout(env_id: str):
     """The observation space and observation names of ``env_id``."""
-    import gymnasium as gym
-
-    import sat_attitude_env  # noqa: F401  (registers the ids)
     from .vec_env import env_kwargs_for
 
     env = gym.make(env_id, **env_kwargs_for(env_id, {}))
@@ -244,8 +246,6 @@ def policy_for_model(model, spec: AgentSpec, env_id: str, name: str = "agent",
     """An :class:`AgentPolicy` acting with a model being trained, with the
     current statistics of its environment's ``VecNormalize`` (if any)."""
     from stable_baselines3.common.vec_env import VecNormalize
-
-    from .rundir import find_layer
 
     space, names = _env_layout(env_id)
     norm = find_layer(model.get_env(), VecNormalize)
@@ -279,8 +279,6 @@ def load_policy(source, name: Optional[str] = None, which: str = "final", verify
     Raises :class:`AgentLoadError` (one line, naming the file) for anything
     that cannot be loaded.
     """
-    from .algorithms import get_algorithm
-
     if which not in ("final", "best"):
         raise ValueError(f"which={which!r}: must be 'final' or 'best'")
     model_dir, manifest_path, root, prefix, default_name = _resolve(source, which)
