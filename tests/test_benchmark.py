@@ -203,3 +203,11 @@ def test_cli_rejects_bad_flags_naming_them(argv, flag, capsys):
         main(argv)
     assert e.value.code == 2
     assert flag in capsys.readouterr().err
+
+
+def test_every_registered_subcommand_documents_every_option():
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    missing = [f"{name} --{action.dest.replace('_', '-')}" for name, p in sub.choices.items()
+               for action in p._actions if action.dest != "help" and not action.help]
+    assert not missing, f"options without help text: {missing}"
