@@ -153,13 +153,18 @@ def test_history_figure_is_log_scale_with_the_legend_outside(monkeypatch, tmp_pa
     assert box.x0 >= data and [t.get_text() for t in legend.get_texts()] == ["good", "bad"]
 
 
-def test_reproduce_paper_table(tmp_path):
+def test_reproduce_paper_table_and_figures(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
     out = tmp_path / "r.json"
-    assert main(["reproduce-paper", "--orbits", "0.01", "--seeds", "1", "--transient-orbits", "0",
-                 "--json", str(out)]) == 0
+    assert main(["reproduce-paper", "--orbits", "0.02", "--seeds", "1", "--transient-orbits", "0",
+                 "--json", str(out), "--figures", str(tmp_path / "figs")]) == 0
     rows = json.loads(out.read_text())
     assert [r["stage"] for r in rows if r["stage"] is not None] == [1, 2, 3, 4]
+    assert [r["controller"] for r in rows] == [s.row_label for s in sorted(
+        CONTROLLERS.values(), key=lambda s: (s.stage is None, s.stage or 0))]
     assert rows[1]["paper_reported"].startswith("max abs yaw")
+    assert "| paper reports |" in capsys.readouterr().out
+    assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == [f"stage{k}.png" for k in (1, 2, 3, 4)]
 
 
 def test_simulate_says_why_it_stopped_and_runs_a_controller(capsys):
