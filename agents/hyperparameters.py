@@ -145,7 +145,10 @@ def parse_policy_kwargs(text: str, where: str = "policy_kwargs"):
         if isinstance(node, ast.Dict):
             if any(k is None for k in node.keys):
                 refuse(node, "no ** unpacking")
-            return {build(k): build(v) for k, v in zip(node.keys, node.values)}
+            for k in node.keys:
+                if not isinstance(k, ast.Constant):
+                    refuse(k, "a key must be a constant")
+            return {k.value: build(v) for k, v in zip(node.keys, node.values)}
         if isinstance(node, ast.Call):
             if not (isinstance(node.func, ast.Name) and node.func.id == "dict"):
                 refuse(node, "the only call allowed is dict(...)")

@@ -450,7 +450,7 @@ def test_policy_kwargs_are_data_not_code(tmp_path):
                "dict(activation_fn=nn.Module.__subclasses__)",
                "dict(activation_fn=nn.Tanh.__init__.__globals__)",
                "dict(a=(lambda: 1)())", "dict(**{'a': 1})", "dict(a=[x for x in range(3)])",
-               "dict(a='x' * 10**9)", "dict(a=os)", "dict(a=-'x')"]
+               "dict(a='x' * 10**9)", "dict(a=os)", "dict(a=-'x')", "{[1]: 2}"]
     for text in attacks:
         with pytest.raises(HyperparamsError, match="is not allowed"):
             parse_policy_kwargs(text)
