@@ -19,7 +19,6 @@ the lowest score's model is kept in ``best/``.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 from sat_attitude_env import FULL_STATE_ENV_ID
@@ -34,8 +33,9 @@ def evaluate_model(model, spec, env_id: str, episodes: int, orbits: float, seed:
                    transient_orbits: float) -> dict:
     """Score ``model`` (see the module docstring); returns ``{"mean_return",
     "max_abs_angle_rad": {axis: max over episodes}, "terminations", "score"}``."""
-    # Scored on the environment's own reward: no training-only shaping.
-    policy = policy_for_model(model, dataclasses.replace(spec, reward_scales=()), env_id, name="eval")
+    # The evaluator scores the environment's own reward and angles (never
+    # the training-only reward_scales shaping).
+    policy = policy_for_model(model, spec, env_id, name="eval")
     rows = evaluate_many([policy], "paper", seeds=range(seed, seed + episodes), orbits=orbits,
                          transient_orbits=transient_orbits, full_state=env_id == FULL_STATE_ENV_ID)[0]
     worst = {axis: max(r.max_abs_rad[axis] for r in rows) for axis in ("yaw", "roll", "pitch")}

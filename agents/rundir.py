@@ -70,7 +70,7 @@ def holds_our_run(directory: Path) -> tuple:
     directory = Path(directory)
     path = directory / "run.json"
     if not path.is_file():
-        return False, f"it has no run.json"
+        return False, "it has no run.json"
     try:
         manifest = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, ValueError) as e:
