@@ -153,9 +153,9 @@ def test_closed_loop_with_inertia_error():
 _SCRIPT = """
 import sys
 import numpy as np
-from baselines.lqg import LQGBaseline
+from baselines.lqg import LQGBaseline, design_lqg
 obs = np.load(sys.argv[1])
-policy = LQGBaseline()
+policy = LQGBaseline(design=design_lqg(transient_orbits=0.01))
 policy.reset(num_envs=obs.shape[1])
 np.save(sys.argv[2], np.array([policy.act(o) for o in obs]))
 """
@@ -166,7 +166,9 @@ def test_kernel_equals_plain_python(tmp_path):
     in a fresh interpreter, through the kernel as plain Python."""
     env = gym.make_vec(sat_attitude_env.ENV_ID, num_envs=2, vectorization_mode="vector_entry_point")
     obs, _ = env.reset(seed=[4, 5])
-    policy = LQGBaseline()
+    # A short time-varying schedule (70 steps), so the run also uses the steady gain.
+    policy = LQGBaseline(design=design_lqg(transient_orbits=0.01))
+    assert policy.design.gain_schedule.shape[0] < 100
     policy.reset(num_envs=2)
     recorded, actions = [], []
     for _ in range(150):
