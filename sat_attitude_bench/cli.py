@@ -23,7 +23,7 @@ __all__ = ["COMMAND_MODULES", "build_parser", "main"]
 #: Where the subcommands come from: ``(module, registering function)``,
 #: in ``--help`` order.  A module missing from the installation is skipped.
 COMMAND_MODULES = (
-    ("sat_attitude_bench.commands", "register"),    # simulate, evaluate, reproduce-paper, benchmark
+    ("sat_attitude_bench.commands", "register"),    # list, simulate, evaluate, reproduce-paper, benchmark
     ("baselines.limits", "add_parser"),             # limits
     ("agents.cli", "register"),                     # train
 )

@@ -1,5 +1,5 @@
-"""``sat-attitude simulate``, ``evaluate``, ``reproduce-paper`` and
-``benchmark``."""
+"""``sat-attitude list``, ``simulate``, ``evaluate``, ``reproduce-paper``
+and ``benchmark``."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
+from agents.policy import pretrained_names
 from baselines.registry import CONTROLLERS, make_controller
 from sat_attitude_env import ENV_ID
 from sat_attitude_env.evaluation import evaluate, summarize
@@ -19,7 +20,7 @@ from sat_attitude_env.validation import comma_list, non_negative_float, positive
 
 from .benchmark import BENCHMARK_SCENARIOS, benchmark
 from .figures import require_matplotlib, save_history_figure, save_stage_figures
-from .policies import resolve_policy, row_metadata
+from .policies import AGENTS_EXTRA_HINT, agents_extra_missing, resolve_policy, row_metadata
 from .report import json_rows, markdown_table, to_json
 from .reproduce import reproduce
 
@@ -42,6 +43,23 @@ def _stop_reason(terminated: bool, truncated: bool, steps: int, info: dict, cfg)
     if truncated:
         return f"truncated at step {steps} (t = {t:g} s): episode_orbits={cfg.episode_orbits:g} reached"
     return f"stopped at step {steps} (t = {t:g} s)"
+
+
+def _list(args) -> int:
+    print("controllers (--policy, benchmark --controllers):")
+    for spec in CONTROLLERS.values():
+        stage = "" if spec.stage is None else f", paper stage {spec.stage}"
+        print(f"  {spec.name:<22} {spec.description} ({'sees yaw' if spec.sees_yaw else 'no yaw'}{stage})")
+    print("scenarios (--scenario):")
+    for sc in SCENARIOS.values():
+        print(f"  {sc.name:<22} {sc.description}")
+    missing = agents_extra_missing()
+    names = pretrained_names()
+    print("shipped agents (--policy, benchmark --agents):"
+          + (f" (need {', '.join(missing)}: {AGENTS_EXTRA_HINT})" if missing and names else ""))
+    for name in names:
+        print(f"  {name}")
+    return 0
 
 
 def _simulate(args) -> int:
@@ -156,8 +174,12 @@ def _window_options(p, orbits_help: str) -> None:
 
 
 def register(sub) -> None:
-    """Add ``simulate``, ``evaluate``, ``reproduce-paper`` and ``benchmark``."""
+    """Add ``list``, ``simulate``, ``evaluate``, ``reproduce-paper`` and ``benchmark``."""
     controllers = ", ".join(CONTROLLERS)
+    ls = sub.add_parser("list", help="the registered controllers, scenarios and shipped agents",
+                        description="The names the other commands accept, with what they are.")
+    ls.set_defaults(func=_list)
+
     sim = sub.add_parser("simulate", help="simulate one episode (open loop or with a controller) and summarise",
                          description="Simulate one episode and print why it stopped, the max |angle| per "
                                      "axis (rad), the final wheel momenta and the return.")

@@ -150,9 +150,8 @@ register_scenario(Scenario(
     dict(episode_orbits=ONE_DAY_ORBITS, randomization=DomainRandomization.generalization_scenario()),
     seed_offset=GENERALIZATION_SEED_OFFSET))
 register_scenario(Scenario(
-    "yaw_observable", "yaw starts 0.5 deg off (roll, pitch 0) and there is no disturbance torque (whose "
-                      "constant and orbit-rate parts roll and pitch cannot tell from yaw): an estimator can "
-                      "find yaw; 3 orbits",
+    "yaw_observable", "yaw starts 0.5 deg off (roll, pitch 0), no disturbance torque (the paper's has "
+                      "parts the sensors cannot see): an estimator can find yaw; 3 orbits",
     dict(episode_orbits=3.0, disturbance=False),
     reset_options=dict(attitude=(math.radians(0.5), 0.0, 0.0)), yaw_settling=True))
 

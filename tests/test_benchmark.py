@@ -178,6 +178,14 @@ def test_simulate_says_why_it_stopped_and_runs_a_controller(capsys):
     assert max(out["max_abs_rad"].values()) < 0.01
 
 
+def test_list_names_every_registered_controller_and_scenario(capsys):
+    from sat_attitude_env.scenarios import SCENARIOS
+
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    assert all(f"  {name} " in out for name in list(CONTROLLERS) + list(SCENARIOS))
+
+
 def test_simulate_bad_env_is_one_line(capsys):
     assert main(["simulate", "--env", "bogus"]) == 2
     err = capsys.readouterr().err
