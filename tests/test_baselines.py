@@ -508,3 +508,13 @@ def test_rate_filters_keep_the_loop_stability_margin():
     for model in ("kalman_disturbance", "kalman2"):
         assert wheel_torque_gain_margin(PaperBaseline(gains=fast, momentum_removal=False,
                                                       rate_filter=model)) is None
+
+
+def test_sweep_rate_filter_rows_and_arguments():
+    from baselines.sweep_rate_filter import main, rows
+    cases = rows()
+    chosen = [c for c in cases if c[0] == "kalman_disturbance" and c[1] == paper_gains()]
+    assert len(chosen) == 1
+    assert {c[0] for c in cases} == {"kalman_disturbance", "kalman", "kalman2", "derivative"}
+    with pytest.raises(SystemExit):
+        main(["--orbits", "1"])
