@@ -3,7 +3,8 @@
 Every gain the baselines use lives in one frozen :class:`Gains`: the roll and
 pitch PIDs (eq. 21), the yaw PD on the observer's estimate (eq. 31), the yaw
 observer's error poles (eqs. 29-30), the earth-sensor rate filter's
-bandwidth and the magnetic momentum-removal time constant.
+bandwidth and unknown-torque pole, and the magnetic momentum-removal time
+constant.
 
 * :func:`design_gains` derives them all from a nominal
   :class:`~sat_attitude_env.config.SatelliteConfig` and desired closed-loop
@@ -127,7 +128,8 @@ def check_config(config) -> SatelliteConfig:
 
 def disturbance_bandwidth(config: SatelliteConfig, slowest_loop_frequency: float) -> float:
     """The rate filter's unknown-torque pole, rad/s: the geometric mean of
-    the orbit rate and the slowest attitude loop's natural frequency.
+    ``config``'s orbit rate and the slowest attitude loop's natural
+    frequency ``slowest_loop_frequency`` (rad/s).
 
     Above the orbit rate, the filter's unknown-torque state follows the
     constant and orbit-rate disturbance torques, so the rate estimates are
