@@ -85,7 +85,7 @@ def register(sub) -> None:
     p.add_argument("--env", default=ENV_ID, help="environment id (default %(default)s)")
     p.add_argument("--timesteps", type=int, default=None,
                    help="total agent decisions over all envs (default: the file's n_timesteps)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the run (networks, environments, noise)")
     p.add_argument("--n-envs", type=int, default=None, help="parallel satellites (default: the file's)")
     p.add_argument("--out", required=True, help="run directory")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
@@ -95,18 +95,21 @@ def register(sub) -> None:
                    help="RL Zoo YAML file, or a packaged one by name from any directory (ppo_residual, "
                         "agents/hyperparams/ppo_residual.yml); default agents/hyperparams/<algo>.yml")
     p.add_argument("--checkpoint-freq", type=int, default=200_000, help="timesteps between checkpoints")
-    p.add_argument("--keep-checkpoints", type=int, default=2)
+    p.add_argument("--keep-checkpoints", type=int, default=2,
+                   help="newest checkpoints kept (older ones are deleted)")
     p.add_argument("--eval-freq", type=int, default=200_000, help="timesteps between evaluations (0: none)")
-    p.add_argument("--eval-episodes", type=int, default=4)
+    p.add_argument("--eval-episodes", type=int, default=4, help="satellites (seeds) per evaluation")
     p.add_argument("--eval-orbits", type=float, default=1.0, help="evaluation episode length, orbits")
     p.add_argument("--eval-transient-orbits", type=float, default=None,
                    help="evaluation angles are scored after this many orbits (default: the environment's "
                         "settle_time, 2000 s)")
-    p.add_argument("--eval-seed", type=int, default=10_000)
-    p.add_argument("--no-progress-bar", dest="progress_bar", action="store_false")
-    p.add_argument("--torch-threads", type=int, default=1)
-    p.add_argument("--device", default="cpu")
-    p.add_argument("--verbose", type=int, default=0)
+    p.add_argument("--eval-seed", type=int, default=10_000,
+                   help="first evaluation seed (kept apart from the training seeds)")
+    p.add_argument("--no-progress-bar", dest="progress_bar", action="store_false",
+                   help="no progress bar on stderr")
+    p.add_argument("--torch-threads", type=int, default=1, help="torch intra-op threads")
+    p.add_argument("--device", default="cpu", help="torch device")
+    p.add_argument("--verbose", type=int, default=0, help="Stable-Baselines3 verbosity (0, 1, 2)")
     p.add_argument("--seeds", type=int, nargs="+", default=None,
                    help="a multi-seed grid: one run per seed in OUT/seed_<S> (replaces --seed), "
                         "in parallel local processes, one torch thread each")

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from typing import Optional, Sequence
 
 import numpy as np
+from numba import njit
 from tqdm import tqdm
 
 from . import ENV_ID, FULL_STATE_ENV_ID
@@ -111,6 +112,73 @@ def check_policy_config(policy, config: SatelliteConfig) -> None:
                 f"policy {policy.name!r} was built for {name}={ours:g} s but the environment simulates "
                 f"{name}={theirs:g} s; build it from the scenario's nominal config "
                 "(baselines.make_controller(name, get_scenario(scenario).nominal))")
+
+
+def _yaw_estimate_reader(policy):
+    """A function returning ``policy``'s current yaw estimates (rad) or
+    ``None``: its ``yaw_estimate()`` when it has one (no copies), otherwise
+    ``diagnostics().get("yaw_estimate")``."""
+    direct = getattr(policy, "yaw_estimate", None)
+    if callable(direct):
+        return direct
+    diagnostics = getattr(policy, "diagnostics", None)
+    if diagnostics is None:
+        return lambda: None
+    return lambda: diagnostics().get("yaw_estimate")
+
+
+# The per-step bookkeeping is compiled: in Python it cost more than the
+# simulation and the controllers together.
+
+@njit(cache=True)
+def _score_yaw(start, estimate, yaw_true, active, scored, elapsed, threshold, err_sq, true_sq,
+               settled_from, last_bad):
+    """Accumulate one policy's yaw-estimate error (rows ``start ...`` of the batch)."""
+    for k in range(estimate.shape[0]):
+        j = start + k
+        if not active[j]:
+            continue
+        err = estimate[k] - yaw_true[j]
+        if scored:
+            err_sq[j] += err * err
+            true_sq[j] += yaw_true[j] * yaw_true[j]
+        bad = abs(err) >= threshold
+        if bad:
+            settled_from[j] = elapsed
+        last_bad[j] = bad
+
+
+@njit(cache=True)
+def _score_step(scored, dt, attitude, wheel_torque, dipole, wheel_momentum, nominal, reward, term, trunc,
+                active, max_abs, sum_sq, count, wheel, coil, excursion, ret, n_steps, terminated):
+    """Accumulate one step's metrics of the running episodes; returns
+    whether any is still running."""
+    running = False
+    for j in range(attitude.shape[0]):
+        if not active[j]:
+            continue
+        for a in range(3):
+            x = abs(attitude[j, a])
+            if scored:
+                if x > max_abs[j, a]:
+                    max_abs[j, a] = x
+                sum_sq[j, a] += x * x
+            wheel[j] += abs(wheel_torque[j, a]) * dt
+            coil[j] += abs(dipole[j, a]) * dt
+            e = abs(wheel_momentum[j, a] - nominal[a])
+            if e > excursion[j, a]:
+                excursion[j, a] = e
+        if scored:
+            count[j] += 1.0
+        ret[j] += reward[j]
+        n_steps[j] += 1
+        if term[j]:
+            terminated[j] = True
+        if term[j] or trunc[j]:
+            active[j] = False
+        else:
+            running = True
+    return running
 
 
 def _wants_full_state(policy) -> bool:
@@ -213,6 +281,7 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
     traces = [dict(time=[], attitude=[], yaw_estimate=[], wheel_momentum=[], dipole=[])
               for _ in policies] if record_every else None
     action = np.zeros((n, 6), dtype=np.float32)
+    yaw_estimates = [_yaw_estimate_reader(p) for p in policies]
     bar = tqdm(total=steps, disable=not progress, file=sys.stderr, unit="step", unit_scale=True,
                desc=f"{sc.name} ({k} controllers x {s} seeds)", leave=False)
     for step in range(steps):
@@ -220,21 +289,17 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
         record = ([step % record_every == 0 and step < rec_until and bool(active[sl.start]) for sl in slices]
                   if traces is not None else None)
         # The observation and info here are at elapsed time step * dt.
-        scored = active & (step * dt > transient)
+        score_yaw = step * dt > transient
         yaw_true = info["attitude"][:, 0]
         for i, (p, sl) in enumerate(zip(policies, slices)):
             o = obs[sl] if columns[i] is None else obs[sl][:, columns[i]]
             action[sl] = p.act(o)
-            est = p.diagnostics().get("yaw_estimate")
+            est = yaw_estimates[i]()
             if est is not None:
                 has_yaw[i] = True
-                err = np.asarray(est, dtype=float) - yaw_true[sl]
-                yaw_err_sq[sl] += np.where(scored[sl], err * err, 0.0)
-                yaw_true_sq[sl] += np.where(scored[sl], yaw_true[sl] ** 2, 0.0)
-                bad = np.abs(err) >= YAW_SETTLE_THRESHOLD_RAD
-                live = active[sl]
-                settled_from[sl] = np.where(live & bad, (step + 1) * dt, settled_from[sl])
-                last_bad[sl] = np.where(live, bad, last_bad[sl])
+                _score_yaw(sl.start, np.asarray(est, dtype=np.float64), yaw_true, active, score_yaw,
+                           (step + 1) * dt, YAW_SETTLE_THRESHOLD_RAD, yaw_err_sq, yaw_true_sq,
+                           settled_from, last_bad)
             if record is not None and record[i]:
                 j = sl.start
                 traces[i]["time"].append(float(info["time"][j]))
@@ -242,25 +307,15 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
                 traces[i]["yaw_estimate"].append(np.nan if est is None else float(est[0]))
                 traces[i]["wheel_momentum"].append(info["wheel_momentum"][j].copy())
         obs, reward, term, trunc, info = env.step(action)
-        att = np.abs(info["attitude"])
-        scored = (active & ((step + 1) * dt > transient))[:, None]
-        np.maximum(max_abs, np.where(scored, att, 0.0), out=max_abs)
-        sum_sq += np.where(scored, att * att, 0.0)
-        count += scored[:, 0]
-        wheel += np.where(active, np.abs(info["wheel_torque"]).sum(1) * dt, 0.0)
-        coil += np.where(active, np.abs(info["dipole"]).sum(1) * dt, 0.0)
-        np.maximum(excursion, np.where(active[:, None], np.abs(info["wheel_momentum"] - nominal), 0.0),
-                   out=excursion)
-        ret += np.where(active, reward, 0.0)
-        n_steps += active
+        running = _score_step((step + 1) * dt > transient, dt, info["attitude"], info["wheel_torque"],
+                              info["dipole"], info["wheel_momentum"], nominal, reward, term, trunc, active,
+                              max_abs, sum_sq, count, wheel, coil, excursion, ret, n_steps, terminated)
         if record is not None:
             for i, sl in enumerate(slices):
                 if record[i]:
                     traces[i]["dipole"].append(info["dipole"][sl.start].copy())
-        terminated |= active & term
-        active &= ~(term | trunc)
         bar.update()
-        if not active.any():
+        if not running:
             break
     bar.close()
     env.close()
