@@ -9,7 +9,7 @@ import time
 
 import gymnasium as gym
 import numpy as np
-from tqdm import tqdm
+from sat_attitude_env.progress import progress_bar
 
 from agents.policy import pretrained_names
 from baselines.registry import CONTROLLERS, make_controller
@@ -87,8 +87,7 @@ def _simulate(args) -> int:
     max_abs = np.zeros(3)
     steps, ret, start = 0, 0.0, time.perf_counter()
     terminated = truncated = False
-    with tqdm(total=cfg.episode_steps, unit="step", unit_scale=True, file=sys.stderr, leave=False,
-              disable=None) as bar:
+    with progress_bar(cfg.episode_steps, "simulate", "step") as bar:
         while not (terminated or truncated):
             action = zero if policy is None else policy.act(obs[None])[0]
             obs, reward, terminated, truncated, info = env.step(action)

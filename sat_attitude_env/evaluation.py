@@ -20,13 +20,12 @@ termination to the end of the window every angle counts as
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, field
 from typing import Optional, Sequence
 
 import numpy as np
 from numba import njit
-from tqdm import tqdm
+from .progress import progress_bar
 
 from . import ENV_ID, FULL_STATE_ENV_ID
 from .config import SatelliteConfig
@@ -282,8 +281,8 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
               for _ in policies] if record_every else None
     action = np.zeros((n, 6), dtype=np.float32)
     yaw_estimates = [_yaw_estimate_reader(p) for p in policies]
-    bar = tqdm(total=steps, disable=not progress, file=sys.stderr, unit="step", unit_scale=True,
-               desc=f"{sc.name} ({k} controllers x {s} seeds)", leave=False)
+    bar = progress_bar(steps, f"{sc.name} ({k} controllers x {s} seeds)", "step",
+                       disable=not progress)
     for step in range(steps):
         # A trace stops with its episode (the simulator autoresets after it).
         record = ([step % record_every == 0 and step < rec_until and bool(active[sl.start]) for sl in slices]

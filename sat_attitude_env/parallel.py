@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Callable, Optional, Sequence
 
-from tqdm import tqdm
+from .progress import progress_bar
 
 __all__ = ["run_grid"]
 
@@ -51,8 +50,7 @@ def run_grid(fn: Callable, jobs: Sequence, workers: Optional[int] = None,
         desc: the bar's label.
     """
     jobs = list(jobs)
-    bar = tqdm(total=len(jobs), desc=desc, unit="job", file=sys.stderr,
-               disable=None if progress is None else not progress)
+    bar = progress_bar(len(jobs), desc, "job", disable=None if progress is None else not progress)
     try:
         return _run(fn, jobs, workers, ray_address, ray_init_kwargs, bar)
     finally:
