@@ -155,6 +155,12 @@ register_scenario(Scenario(
     dict(episode_orbits=3.0, disturbance=False),
     reset_options=dict(attitude=(math.radians(0.5), 0.0, 0.0)), yaw_settling=True))
 
+register_scenario(Scenario(
+    "igrf", "the paper's satellite in the IGRF-14 field (epoch 2025.0, node at right ascension 0, the "
+            "Earth turning under the orbit); controllers keep their onboard non-tilted dipole, as in "
+            "flight; needs the igrf extra; one day",
+    dict(episode_orbits=ONE_DAY_ORBITS, magnetic_field="igrf", igrf_epoch=2025.0)))
+
 
 def scenario(name, orbits: Optional[float] = None, full_state: bool = False, **overrides) -> tuple:
     """``(env_id, config_fields)`` for scenario ``name``:

@@ -135,3 +135,17 @@ def test_controller_registry():
     assert p.name == "stage 4: SteadyStateYawBaseline(raised)"
     with pytest.raises(ValueError, match="unknown controller 'nope'"):
         make_controller("nope")
+
+
+def test_igrf_scenario_flies_every_controller_on_its_onboard_dipole():
+    pytest.importorskip("ppigrf", reason="the igrf extra (ppigrf) is not installed")
+    from baselines import CONTROLLERS, make_controller
+    from sat_attitude_env.evaluation import evaluate_many
+    from sat_attitude_env.scenarios import get_scenario
+
+    sc = get_scenario("igrf")
+    assert sc.config().magnetic_field == "igrf" and sc.nominal.magnetic_field == "dipole"
+    policies = [make_controller(name, sc.nominal) for name in CONTROLLERS]
+    for rows in evaluate_many(policies, "igrf", seeds=[0], orbits=1.5):
+        (r,) = rows
+        assert not r.terminated and max(r.max_abs_rad.values()) < 3e-3, (r.controller, r.max_abs_rad)
