@@ -16,6 +16,8 @@ Ray tasks with ``ray_address``.
 
 from __future__ import annotations
 
+import importlib.util
+
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
@@ -30,9 +32,10 @@ from .policies import check_agent_names, load_agents, row_metadata
 __all__ = ["BENCHMARK_SCENARIOS", "BenchmarkJob", "benchmark", "run_scenario"]
 
 #: The default scenarios: the paper's, the robustness scenario, randomised
-#: disturbances on unseen seeds, and the yaw-observable start.
-BENCHMARK_SCENARIOS = tuple(s for s in ("paper", "robust", "generalization", "yaw_observable")
-                            if s in SCENARIOS)
+#: disturbances on unseen seeds, the yaw-observable start, and the IGRF
+#: field (when the igrf extra is installed).
+BENCHMARK_SCENARIOS = tuple(s for s in ("paper", "robust", "generalization", "yaw_observable", "igrf")
+                            if s in SCENARIOS and (s != "igrf" or importlib.util.find_spec("ppigrf")))
 
 
 @dataclass(frozen=True)
