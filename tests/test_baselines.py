@@ -518,3 +518,13 @@ def test_sweep_rate_filter_rows_and_arguments():
     assert {c[0] for c in cases} == {"kalman_disturbance", "kalman", "kalman2", "derivative"}
     with pytest.raises(SystemExit):
         main(["--orbits", "1"])
+
+
+def test_one_satellite_equals_any_row_of_4096():
+    with np.load(REFERENCE) as data:
+        obs = data["stage2/observations"][:20]
+    cases = dict(reference_cases())
+    big = np.repeat(obs[:, 1:2], 4096, axis=1)
+    many, _ = replay(reference_policy(*cases["stage2"]), big)
+    one, _ = replay(reference_policy(*cases["stage2"]), obs[:, 1:2])
+    np.testing.assert_array_equal(many, np.repeat(one, 4096, axis=1))
