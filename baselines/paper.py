@@ -434,6 +434,15 @@ class PaperBaseline:
             "pitch_rate_estimate": s[:, PITCH_RATE].copy(),
         }
 
+    def yaw_estimate(self) -> np.ndarray:
+        """The current yaw estimates, ``(n,)`` rad, without a copy: a
+        read-only view of the controller's state, valid until the next
+        :meth:`act` or :meth:`reset` (``diagnostics()["yaw_estimate"]`` is
+        the copy)."""
+        view = self._state[:, YAW]
+        view.flags.writeable = False
+        return view
+
     def act(self, observation) -> np.ndarray:
         """Normalised actions ``(n, 6)`` for observations ``(n, obs_dim)``
         (or ``(6,)`` for ``(obs_dim,)``)."""

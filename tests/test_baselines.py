@@ -528,3 +528,13 @@ def test_one_satellite_equals_any_row_of_4096():
     many, _ = replay(reference_policy(*cases["stage2"]), big)
     one, _ = replay(reference_policy(*cases["stage2"]), obs[:, 1:2])
     np.testing.assert_array_equal(many, np.repeat(one, 4096, axis=1))
+
+
+def test_yaw_estimate_is_the_diagnostics_yaw_without_a_copy():
+    p = FullStateBaseline()
+    for o in np.random.default_rng(5).normal(0, 1e-3, (5, 8)) + [0, 0, 0, 0, 12.0, 1.0, 0.0, 0]:
+        p.act(o)
+        view = p.yaw_estimate()
+        np.testing.assert_array_equal(view, p.diagnostics()["yaw_estimate"])
+        with pytest.raises(ValueError):
+            view[0] = 1.0
