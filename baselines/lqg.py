@@ -81,10 +81,10 @@ from sat_attitude_env.observation import ObservationLayout
 
 from .gains import check_config
 from .limits import disturbance_coefficients
-from .paper import validate_observation
+from .paper import removal_dipole, validate_observation
 
 __all__ = ["LQGDesign", "LQGBaseline", "design_lqg", "disturbance_torque_matrix", "lqg_step",
-           "removal_dipole", "KernelParams", "DISTURBANCE_MODELS", "N_STATES"]
+           "KernelParams", "DISTURBANCE_MODELS", "N_STATES"]
 
 #: Filter state: the plant x (0-5), then two disturbance blocks (constant,
 #: oscillator p, oscillator q), N m: on roll (6-8) and on pitch (9-11).
@@ -358,28 +358,6 @@ def design_lqg(config=None, *, state_weights: Sequence[float] = (1.0, 1.0, 1.0, 
             raise ValueError(f"the {label} design is not stable for this satellite "
                              f"(largest pole modulus {np.abs(poles).max():.6f})")
     return design
-
-
-@njit(cache=True)
-def removal_dipole(h1, h2, h3, bias, yaw, roll, pitch, bo1, bo2, bo3, time_constant, max_dipole):
-    """Magnetic momentum removal (PHYSICS.md §5.6), the law of
-    :class:`~baselines.paper.PaperBaseline`: dipole ``m = k (dh x B_b) /
-    |B_b|^2`` (A m^2), ``dh = h - (0, 0, bias)`` (N m s),
-    ``k = 1 / time_constant`` (1/s), saturated at ``max_dipole`` per coil
-    keeping its direction; ``B_b = B_o - psi x B_o`` is the orbit-frame
-    field ``B_o`` (T) in body axes to first order in the estimated attitude
-    (rad).  Returns ``(m1, m2, m3, T_C1, T_C2, T_C3)``, ``T_C = m x B_b``
-    (N m).  Scalars; compiled."""
-    fb1 = bo1 - (roll * bo3 - pitch * bo2)
-    fb2 = bo2 - (pitch * bo1 - yaw * bo3)
-    fb3 = bo3 - (yaw * bo2 - roll * bo1)
-    dh1, dh2, dh3 = h1, h2, h3 - bias
-    k = 1.0 / (time_constant * (fb1 * fb1 + fb2 * fb2 + fb3 * fb3))
-    m1, m2, m3 = k * (dh2 * fb3 - dh3 * fb2), k * (dh3 * fb1 - dh1 * fb3), k * (dh1 * fb2 - dh2 * fb1)
-    peak = max(max(abs(m1), abs(m2)), abs(m3))
-    scale = min(1.0, max_dipole / max(peak, 1e-300))
-    m1, m2, m3 = m1 * scale, m2 * scale, m3 * scale
-    return m1, m2, m3, m2 * fb3 - m3 * fb2, m3 * fb1 - m1 * fb3, m1 * fb2 - m2 * fb1
 
 
 @njit(cache=True)

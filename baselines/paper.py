@@ -44,7 +44,7 @@ from .observers import (RATE_FILTERS, RateFilter, pseudo_yaw_rate, rate_filter_u
                         steady_state_yaw_rate, yaw_observer_update)
 
 __all__ = ["PaperBaseline", "FullStateBaseline", "SteadyStateYawBaseline", "decoupling_torque",
-           "validate_observation", "controller_step", "PARAMS_SIZE", "STATE_SIZE"]
+           "validate_observation", "controller_step", "removal_dipole", "PARAMS_SIZE", "STATE_SIZE"]
 
 _NEEDED = ("roll_measured", "pitch_measured", "wheel_momentum_1", "wheel_momentum_2",
            "wheel_momentum_3", "cos_orbit_phase", "sin_orbit_phase")
@@ -125,6 +125,28 @@ def linear_coefficients_at(p, h2, h3):
 @njit(cache=True)
 def _clip(x, lo, hi):
     return min(max(x, lo), hi)
+
+
+@njit(cache=True)
+def removal_dipole(h1, h2, h3, bias, yaw, roll, pitch, bo1, bo2, bo3, time_constant, max_dipole):
+    """Magnetic momentum removal (PHYSICS.md §5.6), the law of
+    the paper method (:class:`PaperBaseline`; :class:`~baselines.lqg.LQGBaseline` uses it too): dipole ``m = k (dh x B_b) /
+    |B_b|^2`` (A m^2), ``dh = h - (0, 0, bias)`` (N m s),
+    ``k = 1 / time_constant`` (1/s), saturated at ``max_dipole`` per coil
+    keeping its direction; ``B_b = B_o - psi x B_o`` is the orbit-frame
+    field ``B_o`` (T) in body axes to first order in the estimated attitude
+    (rad).  Returns ``(m1, m2, m3, T_C1, T_C2, T_C3)``, ``T_C = m x B_b``
+    (N m).  Scalars; compiled."""
+    fb1 = bo1 - (roll * bo3 - pitch * bo2)
+    fb2 = bo2 - (pitch * bo1 - yaw * bo3)
+    fb3 = bo3 - (yaw * bo2 - roll * bo1)
+    dh1, dh2, dh3 = h1, h2, h3 - bias
+    k = 1.0 / (time_constant * (fb1 * fb1 + fb2 * fb2 + fb3 * fb3))
+    m1, m2, m3 = k * (dh2 * fb3 - dh3 * fb2), k * (dh3 * fb1 - dh1 * fb3), k * (dh1 * fb2 - dh2 * fb1)
+    peak = max(max(abs(m1), abs(m2)), abs(m3))
+    scale = min(1.0, max_dipole / max(peak, 1e-300))
+    m1, m2, m3 = m1 * scale, m2 * scale, m3 * scale
+    return m1, m2, m3, m2 * fb3 - m3 * fb2, m3 * fb1 - m1 * fb3, m1 * fb2 - m2 * fb1
 
 
 @njit(cache=True)
@@ -213,17 +235,9 @@ def controller_step(obs, state, p, action):
             cos_u, sin_u = obs[i, i_cos_u], obs[i, i_sin_u]
             bo1, bo2, bo3 = dipole_field(p[P_FIELD_STRENGTH], p[P_SIN_INC], p[P_COS_INC],
                                          cos_u, sin_u)
-            # Body field to first order in the estimated attitude, B_b = B_o - psi x B_o.
-            fb1 = bo1 - (roll * bo3 - pitch * bo2)
-            fb2 = bo2 - (pitch * bo1 - yaw * bo3)
-            fb3 = bo3 - (yaw * bo2 - roll * bo1)
-            dh1, dh2, dh3 = h1, h2, h3 - p[P_BIAS_MOMENTUM]
-            k = 1.0 / (p[P_REMOVAL_TIME_CONSTANT] * (fb1 * fb1 + fb2 * fb2 + fb3 * fb3))
-            m1, m2, m3 = k * (dh2 * fb3 - dh3 * fb2), k * (dh3 * fb1 - dh1 * fb3), k * (dh1 * fb2 - dh2 * fb1)
-            peak = max(max(abs(m1), abs(m2)), abs(m3))
-            scale = min(1.0, p[P_MAX_DIPOLE] / max(peak, 1e-300))
-            m1, m2, m3 = m1 * scale, m2 * scale, m3 * scale
-            tc1, tc2, tc3 = m2 * fb3 - m3 * fb2, m3 * fb1 - m1 * fb3, m1 * fb2 - m2 * fb1
+            m1, m2, m3, tc1, tc2, tc3 = removal_dipole(h1, h2, h3, p[P_BIAS_MOMENTUM], yaw, roll, pitch,
+                                                       bo1, bo2, bo3, p[P_REMOVAL_TIME_CONSTANT],
+                                                       p[P_MAX_DIPOLE])
 
         wanted1 = hd1 + hc1 + ff * tc1
         wanted2 = hd2 + hc2 + ff * tc2

@@ -14,7 +14,8 @@ import scipy.linalg
 
 import sat_attitude_env
 from baselines.limits import yaw_blind_floor
-from baselines.lqg import LQGBaseline, _discretise, design_lqg, removal_dipole
+from baselines.lqg import LQGBaseline, _discretise, design_lqg
+from baselines.paper import removal_dipole
 from baselines.paper import PaperBaseline
 from sat_attitude_env.config import SatelliteConfig
 from sat_attitude_env.evaluation import evaluate_many
@@ -112,7 +113,8 @@ def test_policy_protocol_batching_and_pickle(paper_design):
 
 
 def test_removal_is_the_paper_law():
-    """The same dipole as PaperBaseline from the same estimates and field."""
+    """PaperBaseline's coils are removal_dipole (the law LQGBaseline calls)
+    of its own estimates, field model and removal time constant."""
     paper = PaperBaseline()
     cfg = paper.config
     obs = np.array([1e-3, -2e-3, 0.05, -0.03, 12.1, np.cos(0.3), np.sin(0.3)])
