@@ -69,17 +69,25 @@ class AgentPolicy:
         name: shown in tables.
         deterministic: use the policy's mean action (evaluation default).
         observation_names: names of the ``env_obs_dim`` observation entries.
+        direct_actor: act through :func:`agents.inference.extract_actor`
+            (the policy's torch modules called directly: the actions of
+            ``model.predict``, bit for bit, at a fraction of its cost);
+            ``False``, or an actor it does not reproduce, acts through
+            ``model.predict``.
 
     ``act(obs)`` takes environment observations ``(n, env_obs_dim)`` every
     control period and returns environment actions ``(n, 6)`` in
     ``[-1, 1]``: a new agent decision every ``spec.decision_period`` calls,
     held in between; for a residual agent (``spec.residual``) added to the
-    base controller's action, which runs every call.
+    base controller's action, which runs every call.  Between decisions a
+    stand-alone agent only checks the observation (shape, finite; it does not
+    use it) and returns its held action.
     """
 
     def __init__(self, model, spec: AgentSpec, env_id: str, env_obs_dim: int,
                  obs_mean=None, obs_var=None, clip_obs: float = 10.0, epsilon: float = 1e-8,
-                 name: str = "agent", deterministic: bool = True, observation_names=None):
+                 name: str = "agent", deterministic: bool = True, observation_names=None,
+                 direct_actor: bool = True):
         self.model = model
         # The harness hands a policy the observation columns it names.
         self.observation_names = None if observation_names is None else tuple(observation_names)
@@ -98,6 +106,15 @@ class AgentPolicy:
             from .residual import make_base_controller
 
             self._base = make_base_controller(spec.residual)
+        # The deterministic actor without predict()'s per-call overhead.
+        self._actor = None
+        if direct_actor and deterministic:
+            from .inference import UnsupportedActor, extract_actor
+
+            try:
+                self._actor = extract_actor(model)
+            except UnsupportedActor:
+                self._actor = None
         self.reset()
 
     def reset(self, seed: Optional[int] = None, num_envs: int = 1) -> None:
@@ -105,11 +122,26 @@ class AgentPolicy:
         self._history = HistoryBuffer(self.num_envs, self.env_obs_dim, self.spec)
         self._calls = 0
         self._agent_action = np.zeros((self.num_envs, ACTION_DIM), dtype=np.float32)
+        self._out = self._agent_action
         self._lstm = None
+        if self._actor is not None:
+            self._actor.reset()
         if self._base is not None:
             self._base.reset(seed=seed, num_envs=self.num_envs)
 
     def act(self, observation: np.ndarray) -> np.ndarray:
+        if self._calls % self.spec.decision_period and self._base is None:
+            # Between decisions a stand-alone agent holds its action: the
+            # observation is only checked (shape, finite), not used.
+            # (A bad one goes on to the full path, which names the problem.)
+            shape = np.shape(observation)
+            if np.isfinite(observation).all():
+                if shape == (self.num_envs, self.env_obs_dim):
+                    self._calls += 1
+                    return self._out.copy()
+                if shape == (self.env_obs_dim,) and self.num_envs == 1:
+                    self._calls += 1
+                    return self._out[0].copy()
         obs = np.asarray(observation, dtype=np.float32)
         single = obs.ndim == 1
         if single:
@@ -117,36 +149,46 @@ class AgentPolicy:
         if obs.ndim != 2 or obs.shape[1] != self.env_obs_dim:
             raise ValueError(f"{self.name}: observation must have shape (n, {self.env_obs_dim}) "
                              f"(made for {self.env_id}), got {np.asarray(observation).shape}")
-        if not np.isfinite(obs).all():
-            bad = tuple(int(i) for i in np.argwhere(~np.isfinite(obs))[0])
-            raise ValueError(f"{self.name}: observation must be finite, got {obs[bad]!r} at index {bad}")
         if obs.shape[0] != self.num_envs:
             if self._calls:
                 raise ValueError(f"{self.name}: got {obs.shape[0]} observations after reset(num_envs="
                                  f"{self.num_envs}); call reset() first")
             self.reset(num_envs=obs.shape[0])
-        if self._calls % self.spec.decision_period == 0:
-            first = self._calls == 0
-            if first:
-                self._history.reset(obs)
-            else:
-                self._history.push(obs, self._agent_action)
-            x = self._history.stacked()
-            if self._mean is not None:
-                x = np.clip((x - self._mean) / self._std, -self._clip, self._clip).astype(np.float32)
-            if self.recurrent:
-                starts = np.full(self.num_envs, first)
-                action, self._lstm = self.model.predict(x, state=self._lstm, episode_start=starts,
-                                                        deterministic=self.deterministic)
-            else:
-                action, _ = self.model.predict(x, deterministic=self.deterministic)
-            self._agent_action = np.clip(np.asarray(action, dtype=np.float32).reshape(self.num_envs, ACTION_DIM),
-                                         -1.0, 1.0)
+        decide = self._calls % self.spec.decision_period == 0
+        if not np.isfinite(obs).all():
+            bad = tuple(int(i) for i in np.argwhere(~np.isfinite(obs))[0])
+            raise ValueError(f"{self.name}: observation must be finite, got {obs[bad]!r} at index {bad}")
+        if decide:
+            self._decide(obs)
         self._calls += 1
-        out = self._agent_action * self._scale
+        out = self._out
         if self._base is not None:
             out = np.clip(np.asarray(self._base.act(obs), dtype=np.float32) + out, -1.0, 1.0)
+        else:
+            out = out.copy()
         return out[0] if single else out
+
+    def _decide(self, obs: np.ndarray) -> None:
+        """A new agent action from ``obs`` (float32, ``(n, env_obs_dim)``)."""
+        first = self._calls == 0
+        if first:
+            self._history.reset(obs)
+        else:
+            self._history.push(obs, self._agent_action)
+        x = self._history.stacked()
+        if self._mean is not None:
+            x = np.clip((x - self._mean) / self._std, -self._clip, self._clip).astype(np.float32)
+        starts = np.full(self.num_envs, first)
+        if self._actor is not None:
+            action = self._actor.act(x, starts)
+        elif self.recurrent:
+            action, self._lstm = self.model.predict(x, state=self._lstm, episode_start=starts,
+                                                    deterministic=self.deterministic)
+        else:
+            action, _ = self.model.predict(x, deterministic=self.deterministic)
+        self._agent_action = np.clip(np.asarray(action, dtype=np.float32).reshape(self.num_envs, ACTION_DIM),
+                                     -1.0, 1.0)
+        self._out = self._agent_action * self._scale
 
     def diagnostics(self) -> dict:
         """The base controller's estimates for a residual agent; else empty."""

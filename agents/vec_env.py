@@ -60,7 +60,9 @@ class SatVecEnv(VecEnv):
             copied into every per-environment info dict; empty by default
             because copying costs time every step.  For a finished episode
             the values of its last step are given.  ``"effort_reward"`` is
-            the sum of the reward's wheel and coil effort terms.
+            the sum of the reward's wheel and coil effort terms.  The
+            simulator is built with only these keys (its ``info_keys``), so
+            it does not assemble the rest of its info.
         **env_kwargs: everything :class:`~sat_attitude_env.EarthPointingVectorEnv`
             takes (``SatelliteConfig`` fields, ``observe_last_action`` ...).
 
@@ -85,8 +87,11 @@ class SatVecEnv(VecEnv):
         kwargs.pop("autoreset_mode", None)
         self.env_id = env_id
         self.env_kwargs = kwargs
-        self.sim = EarthPointingVectorEnv(num_envs, autoreset_mode="SameStep", **kwargs)
         self.info_keys = tuple(info_keys)
+        kwargs.pop("info_keys", None)
+        # The simulator builds only the info read here (the cheap path for training).
+        sim_keys = tuple(dict.fromkeys("reward_terms" if k == "effort_reward" else k for k in self.info_keys))
+        self.sim = EarthPointingVectorEnv(num_envs, autoreset_mode="SameStep", info_keys=sim_keys, **kwargs)
         self.render_mode = None
         self._actions: Optional[np.ndarray] = None
         self.residual, self.hold = residual, int(hold)

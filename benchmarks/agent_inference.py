@@ -1,0 +1,63 @@
+"""Cost of one ``AgentPolicy.act`` call per shipped agent, microseconds.
+
+    python benchmarks/agent_inference.py [--n 5] [--calls 20000]
+
+For each shipped agent: the mean cost per call over ``--calls`` calls
+with ``--n`` satellites (the evaluator calls ``act`` every 1-s control
+period; a stand-alone agent decides every ``decision_period`` calls), and
+separately the cost of a decision call and of a holding call, through
+Stable-Baselines3's ``predict()`` (``direct_actor=False``) and through the
+direct actor (:mod:`agents.inference`, the default).  One torch thread.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+
+from agents.policy import load_policy, pretrained_names
+
+
+def _time_calls(policy, obs: np.ndarray, calls: int) -> dict:
+    policy.reset(num_envs=obs.shape[0])
+    period = policy.spec.decision_period
+    decide, hold = [], []
+    clock = time.perf_counter
+    for k in range(calls):
+        t0 = clock()
+        policy.act(obs[k % len(obs)])
+        dt = clock() - t0
+        (decide if k % period == 0 else hold).append(dt)
+    total = sum(decide) + sum(hold)
+    return {"per_call_us": 1e6 * total / calls, "decision_us": 1e6 * float(np.mean(decide)),
+            "hold_us": 1e6 * float(np.mean(hold)) if hold else float("nan")}
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--n", type=int, default=5, help="satellites per act() call")
+    parser.add_argument("--calls", type=int, default=20000, help="act() calls timed per agent and path")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    rng = np.random.default_rng(0)
+    print(f"AgentPolicy.act, n = {args.n}, {args.calls} calls, one torch thread (us per call)")
+    print(f"{'agent':<16}{'path':<10}{'mean':>9}{'decision':>11}{'hold':>9}")
+    for name in pretrained_names():
+        for label, direct_actor in (("predict", False), ("direct", True)):
+            policy = load_policy(name)
+            if not direct_actor:
+                policy = type(policy)(policy.model, policy.spec, policy.env_id, policy.env_obs_dim,
+                                      obs_mean=policy._mean, obs_var=policy._std**2, clip_obs=policy._clip,
+                                      epsilon=0.0, name=name, observation_names=policy.observation_names,
+                                      direct_actor=False)
+            # Observations near the operating point (angles ~1e-3 rad, rates ~1e-6 rad/s, momenta ~1 N m s).
+            obs = (rng.standard_normal((64, args.n, policy.env_obs_dim)) * 1e-3).astype(np.float32)
+            r = _time_calls(policy, obs, args.calls)
+            print(f"{name:<16}{label:<10}{r['per_call_us']:>9.1f}{r['decision_us']:>11.1f}{r['hold_us']:>9.2f}")
+
+
+if __name__ == "__main__":
+    main()
