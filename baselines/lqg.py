@@ -77,11 +77,10 @@ from sat_attitude_env.config import SatelliteConfig
 from sat_attitude_env.dynamics import limit_wheel_torque
 from sat_attitude_env.field import dipole_field
 from sat_attitude_env.linear import linear_model
-from sat_attitude_env.observation import ObservationLayout
 
 from .gains import check_config
 from .limits import disturbance_coefficients
-from .paper import removal_dipole, validate_observation
+from .paper import observation_columns, removal_dipole, validate_observation
 
 __all__ = ["LQGDesign", "LQGBaseline", "design_lqg", "disturbance_torque_matrix", "lqg_step",
            "KernelParams", "DISTURBANCE_MODELS", "N_STATES"]
@@ -497,15 +496,8 @@ class LQGBaseline:
         self.momentum_removal = momentum_removal
         if name is not None:
             self.name = str(name)
-        if observation_names is None:
-            observation_names = ObservationLayout().names()
-        names = tuple(observation_names)
-        missing = [k for k in _NEEDED if k not in names]
-        if missing:
-            raise ValueError(f"observation_names lack {missing} (got {names})")
-        self.observation_names = names
-        self.obs_dim = len(names)
-        ix = {k: names.index(k) for k in _NEEDED}
+        self.observation_names, ix = observation_columns(observation_names, _NEEDED)
+        self.obs_dim = len(self.observation_names)
         inclination = math.radians(cfg.inclination_deg)
         self._params = KernelParams(
             i_roll=ix["roll_measured"], i_pitch=ix["pitch_measured"], i_h1=ix["wheel_momentum_1"],

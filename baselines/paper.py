@@ -44,7 +44,7 @@ from .observers import (RATE_FILTERS, RateFilter, pseudo_yaw_rate, rate_filter_u
                         steady_state_yaw_rate, yaw_observer_update)
 
 __all__ = ["PaperBaseline", "FullStateBaseline", "SteadyStateYawBaseline", "decoupling_torque",
-           "validate_observation", "controller_step", "removal_dipole", "PARAMS_SIZE", "STATE_SIZE"]
+           "observation_columns", "validate_observation", "controller_step", "removal_dipole", "PARAMS_SIZE", "STATE_SIZE"]
 
 _NEEDED = ("roll_measured", "pitch_measured", "wheel_momentum_1", "wheel_momentum_2",
            "wheel_momentum_3", "cos_orbit_phase", "sin_orbit_phase")
@@ -282,6 +282,20 @@ def _first_non_finite(obs):
     return -1
 
 
+def observation_columns(observation_names, needed, full_state: bool = False) -> tuple:
+    """``(names, index)``: the environment's observation names (default:
+    ``EarthPointing-v0``'s, or the full-state layout's) and the column of
+    each of the ``needed`` names; ``ValueError`` naming any that is missing.
+    A controller reads its inputs by name, so extra entries are ignored."""
+    if observation_names is None:
+        observation_names = ObservationLayout(full_state=full_state).names()
+    names = tuple(observation_names)
+    missing = [k for k in needed if k not in names]
+    if missing:
+        raise ValueError(f"observation_names lack {missing} (got {names})")
+    return names, {k: names.index(k) for k in needed}
+
+
 def validate_observation(observation, obs_dim: int) -> tuple:
     """``(array (n, obs_dim) float64, batched)``; ``ValueError`` on a wrong
     shape or a non-finite entry."""
@@ -362,16 +376,10 @@ class PaperBaseline:
         self.momentum_removal = bool(momentum_removal) and self.config.magnetic_field is not None
         if name is not None:
             self.name = str(name)
-        needed = _NEEDED + (("yaw_measured",) if self._yaw_source == "measured" else ())
-        if observation_names is None:
-            observation_names = ObservationLayout(full_state=self._yaw_source == "measured").names()
-        names = tuple(observation_names)
-        missing = [k for k in needed if k not in names]
-        if missing:
-            raise ValueError(f"observation_names lack {missing} (got {names})")
-        self.observation_names = names
-        self.obs_dim = len(names)
-        self._index = {k: names.index(k) for k in needed}
+        measured = self._yaw_source == "measured"
+        needed = _NEEDED + (("yaw_measured",) if measured else ())
+        self.observation_names, self._index = observation_columns(observation_names, needed, measured)
+        self.obs_dim = len(self.observation_names)
         self._dt = cfg.control_period
         self._kernel_params = self._make_kernel_params()
         self.reset()

@@ -116,10 +116,15 @@ def check_policy_config(policy, config: SatelliteConfig) -> None:
 def _yaw_estimate_reader(policy):
     """A function returning ``policy``'s current yaw estimates (rad) or
     ``None``: its ``yaw_estimate()`` when it has one (no copies), otherwise
-    ``diagnostics().get("yaw_estimate")``."""
-    direct = getattr(policy, "yaw_estimate", None)
-    if callable(direct):
-        return direct
+    ``diagnostics().get("yaw_estimate")``.  A subclass that overrides
+    ``diagnostics`` below the class defining ``yaw_estimate`` is read
+    through ``diagnostics``: the most derived report is the policy's."""
+    def owner(name):
+        return next((k for k in type(policy).__mro__ if name in vars(k)), None)
+
+    direct, reported = owner("yaw_estimate"), owner("diagnostics")
+    if direct is not None and (reported is None or issubclass(direct, reported)):
+        return policy.yaw_estimate
     diagnostics = getattr(policy, "diagnostics", None)
     if diagnostics is None:
         return lambda: None

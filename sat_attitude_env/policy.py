@@ -16,7 +16,9 @@ reads when present:
   order; the evaluator hands it those columns of the environment's
   observation;
 * ``env_id``: the environment id it is meant for (the full-state one makes
-  the evaluator simulate ``EarthPointingFullState-v0``).
+  the evaluator simulate ``EarthPointingFullState-v0``);
+* ``yaw_estimate()``: the ``(n,)`` yaw estimates of ``diagnostics()``
+  without building the dict (read every step, so it should not copy).
 """
 
 from __future__ import annotations
