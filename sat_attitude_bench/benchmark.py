@@ -68,10 +68,13 @@ class BenchmarkJob:
 
 
 def run_scenario(job: BenchmarkJob) -> list:
-    """The summary rows (with seed 0's trace) of one scenario."""
+    """The summary rows (with seed 0's trace) of one scenario (of its
+    controllers and agents the job names; none: no rows)."""
     names = list(CONTROLLERS) if job.controllers is None else list(job.controllers)
     agents = load_agents(job.agents, job.train_timesteps, job.train_dir)
     policies = controllers_for(job.scenario, names) + agents
+    if not policies:
+        return []
     registered = names + [None] * len(agents)
     results = evaluate_many(policies, job.scenario, seeds=job.seeds, orbits=job.orbits, full_state=True,
                             record_every=job.record_every, transient_orbits=job.transient_orbits,
@@ -109,11 +112,17 @@ def benchmark(scenarios: Sequence[str] = BENCHMARK_SCENARIOS, seeds: Sequence[in
     if agent_names:
         check_agent_names(agent_names)
     in_process = ray_address is None and (workers == 1 or len(scenarios) == 1)
-    jobs = [BenchmarkJob(s, tuple(int(x) for x in seeds), orbits,
-                         None if agent_names is None else tuple(agent_names),
-                         None if controllers is None else tuple(controllers), train_timesteps, train_dir,
-                         record_every, transient_orbits, progress if in_process else False)
-            for s in scenarios]
+    agents = None if agent_names is None else tuple(agent_names)
+    names = tuple(CONTROLLERS) if controllers is None else tuple(controllers)
+    # Each scenario's controllers and agents are separate jobs, so that the
+    # workers share the load evenly; every satellite of a batch is simulated
+    # independently, so splitting a scenario changes no number.
+    parts = [part for part in ((names, ()), ((), agents)) if part != ((), ())] if not in_process else [
+        (names, agents)]
+    jobs = [BenchmarkJob(s, tuple(int(x) for x in seeds), orbits, part_agents, part_controllers,
+                         train_timesteps, train_dir, record_every, transient_orbits,
+                         progress if in_process else False)
+            for s in scenarios for part_controllers, part_agents in parts]
     grid = run_grid(run_scenario, jobs, workers, ray_address, progress=False if in_process else progress,
-                    desc="scenarios")
+                    desc="scenario jobs")
     return [row for rows in grid for row in rows]
