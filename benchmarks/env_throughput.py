@@ -8,7 +8,8 @@ Prints Markdown tables:
   ``CartPole-v1`` (all unwrapped, fixed zero/valid actions, autoreset by
   hand), with the full ``info`` and with ``info_keys=()``;
 * the native vectorised environment's env-steps/s at n = 1, 64, 1024, 4096
-  next to ``SyncVectorEnv`` of the single environment at n = 64;
+  next to ``SyncVectorEnv`` of the single environment at n = 64, and with
+  the IGRF field at n = 4096 (the IGRF rows need the igrf extra);
 * closed-loop evaluation: the paper's controller (stage 2) on 20 satellites
   batched, and the four stages side by side on 5 seeds each (what
   ``reproduce-paper`` runs), through the evaluator, in satellite-steps/s;
@@ -28,6 +29,7 @@ evaluation at least 3x ``Pendulum-v1``'s steps/s in satellite-steps/s.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import os
 import subprocess
@@ -39,6 +41,9 @@ import gymnasium as gym
 import numpy as np
 
 import sat_attitude_env
+
+# The IGRF rows need the igrf extra (ppigrf).
+IGRF = importlib.util.find_spec("ppigrf") is not None
 
 # One core: numpy must not spread the batched arithmetic over threads.
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -69,8 +74,8 @@ def vector_steps_per_s(env, n: int, steps: int) -> float:
     return n * steps / (time.perf_counter() - start)
 
 
-def vector_rate(n: int, steps: int) -> float:
-    env = gym.make_vec(sat_attitude_env.ENV_ID, num_envs=n, vectorization_mode="vector_entry_point")
+def vector_rate(n: int, steps: int, **kwargs) -> float:
+    env = gym.make_vec(sat_attitude_env.ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     return vector_steps_per_s(env, n, steps)
 
 
@@ -79,8 +84,8 @@ def sync_rate(n: int, steps: int) -> float:
     return vector_steps_per_s(env, n, steps)
 
 
-def best(fn, *args, repeats: int) -> float:
-    return max(fn(*args) for _ in range(repeats))
+def best(fn, *args, repeats: int, **kwargs) -> float:
+    return max(fn(*args, **kwargs) for _ in range(repeats))
 
 
 def closed_loop_rate(policies: int, seeds: int, orbits: float) -> float:
@@ -161,6 +166,9 @@ def main(argv=None) -> int:
     cases = {"Pendulum-v1": ("Pendulum-v1", {}), "CartPole-v1": ("CartPole-v1", {}),
              sat_attitude_env.ENV_ID: (sat_attitude_env.ENV_ID, {}),
              f"{sat_attitude_env.ENV_ID}, info_keys=()": (sat_attitude_env.ENV_ID, {"info_keys": ()})}
+    if IGRF:
+        cases[f"{sat_attitude_env.ENV_ID}, magnetic_field='igrf'"] = (sat_attitude_env.ENV_ID,
+                                                                     {"magnetic_field": "igrf"})
     rates = {}
     for _ in range(repeats):  # interleaved repeats
         for label, (env_id, kwargs) in cases.items():
@@ -170,6 +178,7 @@ def main(argv=None) -> int:
         steps = max(20, (20000 if not args.quick else 2000) // n)
         vec[n] = best(vector_rate, n, steps, repeats=repeats)
     sync64 = best(sync_rate, 64, 20 if args.quick else 200, repeats=repeats)
+    igrf4096 = best(vector_rate, 4096, 20, repeats=repeats, magnetic_field="igrf") if IGRF else None
     orbits = 0.2 if args.quick else 1.0
     closed = {"stage 2, 20 satellites": best(closed_loop_rate, 1, 20, orbits, repeats=min(repeats, 3)),
               "stages 1-4 x 5 seeds": best(closed_loop_rate, 4, 5, orbits, repeats=min(repeats, 3))}
@@ -191,6 +200,8 @@ def main(argv=None) -> int:
     print("|---:|---:|---:|")
     for n, rate in vec.items():
         print(f"| {n} | {rate:,.0f} | {f'{sync64:,.0f}' if n == 64 else ''} |")
+    if igrf4096 is not None:
+        print(f"| 4096, magnetic_field='igrf' | {igrf4096:,.0f} | |")
     target = vec[4096] >= 3e6
     print(f"\nTarget: at least 3,000,000 env-steps/s at n = 4096: {'met' if target else 'MISSED'}"
           f" ({vec[4096]:,.0f}; aim 5,000,000).  At n = 1 no slower than the single environment: "
@@ -212,7 +223,8 @@ def main(argv=None) -> int:
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"single_steps_per_s": rates, "vector_env_steps_per_s": vec,
-                       "sync_vector_env_steps_per_s_n64": sync64, "closed_loop_sat_steps_per_s": closed,
+                       "sync_vector_env_steps_per_s_n64": sync64, "igrf_vector_env_steps_per_s_n4096": igrf4096,
+                       "closed_loop_sat_steps_per_s": closed,
                        "cold_start_s": cold, "peak_rss_mb_n4096": peak,
                        "baseline_rss_mb": base, "pendulum_cost_ratio": ratio}, f, indent=2)
     return 0

@@ -35,8 +35,14 @@ def validate_info_keys(info_keys) -> tuple:
     return keys
 
 
+_TERM_NAMES = ("attitude", "wheel_effort", "coil_effort")
+
+
 def _slices(keys) -> list:
-    return [(key, TRUTH[key][0], TRUTH[key][0] + TRUTH[key][1]) for key in keys]
+    """``(key, first, stop)`` columns of the vector-valued truth ``info`` keys
+    among ``keys`` (``time`` and ``reward_terms`` are built apart)."""
+    return [(key, TRUTH[key][0], TRUTH[key][0] + TRUTH[key][1]) for key in keys
+            if key not in ("time", "reward_terms")]
 
 
 def make_config(config: Optional[SatelliteConfig], fields: dict) -> SatelliteConfig:
@@ -199,7 +205,8 @@ class EarthPointingEnv(gym.Env):
         self.observation_space = spaces.Box(self._params.low, self._params.high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(6,), dtype=np.float32)
         self._state = EpisodeState.empty(self._params, 1)
-        self._slices = _slices(k for k in self.info_keys if k != "reward_terms")
+        self._slices = _slices(self.info_keys)
+        self._time = "time" in self.info_keys
         self._terms = "reward_terms" in self.info_keys
         self._step_mode = np.array([STEP], dtype=np.int8)
         self._observe_mode = np.array([OBSERVE], dtype=np.int8)
@@ -267,12 +274,11 @@ class EarthPointingEnv(gym.Env):
     def _finish(self, obs, truth, stepped):
         row = truth[0]
         info = {key: row[lo:hi] for key, lo, hi in self._slices}
-        if "time" in info:
+        if self._time:
             info["time"] = float(row[TRUTH["time"][0]])
         if stepped and self._terms:
             k = TRUTH["reward_terms"][0]
-            info["reward_terms"] = {"attitude": float(row[k]), "wheel_effort": float(row[k + 1]),
-                                    "coil_effort": float(row[k + 2])}
+            info["reward_terms"] = dict(zip(_TERM_NAMES, row[k:k + 3].tolist()))
         if self.render_mode is not None:
             self._history.append((float(row[TRUTH["time"][0]]), tuple(row[0:3]),
                                   (obs[0, 0], obs[0, 1]), tuple(self._state.x[0, 7:10])))

@@ -77,10 +77,20 @@ class EarthPointingVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
         self._state = EpisodeState.empty(self._params, n)
-        self._slices = _slices(k for k in self.info_keys if k != "reward_terms")
+        self._slices = _slices(self.info_keys)
+        self._time = "time" in self.info_keys
         self._terms = "reward_terms" in self.info_keys
         self._rngs: list = [None] * n
         self._all = np.ones(n, dtype=bool)
+        # info with its Gymnasium masks laid out once: a step copies the
+        # template and fills in the arrays (cheaper than building it).
+        self._template = {}
+        for key in self.info_keys:
+            if key != "reward_terms":
+                self._template[key] = None
+                self._template["_" + key] = self._all
+        self._terms_template = {"attitude": None, "wheel_effort": None, "coil_effort": None,
+                                "_attitude": self._all, "_wheel_effort": self._all, "_coil_effort": self._all}
         self._step_all = np.full(n, STEP, dtype=np.int8)
         self._options: dict = {}
         self._started = False
@@ -177,17 +187,19 @@ class EarthPointingVectorEnv(VectorEnv):
         self._state.start(i, draw_episode(rng, self.config, self._options), rng)
 
     def _info(self, truth, mask):
-        info = {key: truth[:, lo:hi] for key, lo, hi in self._slices}
-        if "time" in info:
+        info = self._template.copy()
+        for key, lo, hi in self._slices:
+            info[key] = truth[:, lo:hi]
+        if self._time:
             info["time"] = truth[:, TRUTH["time"][0]]
-        for key in list(info):
-            info["_" + key] = self._all
         if mask is not None and self._terms:
             k = TRUTH["reward_terms"][0]
-            info["reward_terms"] = {
-                "attitude": truth[:, k], "wheel_effort": truth[:, k + 1], "coil_effort": truth[:, k + 2],
-                "_attitude": mask, "_wheel_effort": mask, "_coil_effort": mask,
-            }
+            terms = self._terms_template.copy()
+            terms["attitude"], terms["wheel_effort"], terms["coil_effort"] = (
+                truth[:, k], truth[:, k + 1], truth[:, k + 2])
+            if mask is not self._all:
+                terms["_attitude"] = terms["_wheel_effort"] = terms["_coil_effort"] = mask
+            info["reward_terms"] = terms
             info["_reward_terms"] = mask
         return info
 
