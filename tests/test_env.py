@@ -241,6 +241,15 @@ def test_nonfinite_state_terminates_with_finite_observation():
         obs, r, te, tr, info = env.step(np.zeros(6))
     assert te and info["state_finite"] is False
     assert np.all(np.isfinite(obs)) and np.isfinite(r)
+    # The stand-in observation lies in the observation space, as every other does.
+    assert env.observation_space.contains(obs)
+    venv = EarthPointingVectorEnv(num_envs=2)
+    venv.reset(seed=0, options={"body_rate": (1e200, 1e200, 0.0)})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        vobs, _, vte, _, vinfo = venv.step(np.zeros((2, 6)))
+    assert vte.all() and not vinfo["state_finite"].any()
+    assert all(venv.single_observation_space.contains(o) for o in vobs)
 
 
 def test_pickle_round_trip_continues_identically():
