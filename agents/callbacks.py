@@ -13,7 +13,8 @@ the ``paper`` scenario (the environment's default physics, disturbances
 and noise, not the training overrides) with seeds ``eval_seed + i``,
 ``eval_orbits`` long, deterministic actions, the current normalisation
 statistics frozen.  Score = mean over episodes of the worst-axis
-max |angle| after the transient window + the number of terminations;
+max |angle| after the transient window + the number of terminations
+(averaged over ``eval_scenarios`` when more than ``paper`` is asked for);
 the lowest score's model is kept in ``best/``.
 """
 
@@ -30,19 +31,30 @@ __all__ = ["evaluate_model", "make_callback"]
 
 
 def evaluate_model(model, spec, env_id: str, episodes: int, orbits: float, seed: int,
-                   transient_orbits: float) -> dict:
-    """Score ``model`` (see the module docstring); returns ``{"mean_return",
-    "max_abs_angle_rad": {axis: max over episodes}, "terminations", "score"}``."""
+                   transient_orbits: float, scenarios=("paper",)) -> dict:
+    """Score ``model`` (see the module docstring) on each of ``scenarios``;
+    returns the first scenario's ``{"mean_return", "max_abs_angle_rad":
+    {axis: max over episodes}, "worst_axis_max_rad": [per episode],
+    "terminations", "score"}`` and, under ``"scenarios"``, that dict for
+    every scenario.  ``score`` is the mean of the scenarios' scores."""
     # The evaluator scores the environment's own reward and angles (never
     # the training-only reward_scales shaping).
-    policy = policy_for_model(model, spec, env_id, name="eval")
-    rows = evaluate_many([policy], "paper", seeds=range(seed, seed + episodes), orbits=orbits,
-                         transient_orbits=transient_orbits, full_state=env_id == FULL_STATE_ENV_ID)[0]
-    worst = {axis: max(r.max_abs_rad[axis] for r in rows) for axis in ("yaw", "roll", "pitch")}
-    terminations = sum(bool(r.terminated) for r in rows)
-    score = sum(max(r.max_abs_rad.values()) for r in rows) / len(rows) + terminations
-    return {"mean_return": sum(r.ret for r in rows) / len(rows), "max_abs_angle_rad": worst,
-            "terminations": int(terminations), "score": float(score)}
+    per = {}
+    for name in scenarios:
+        policy = policy_for_model(model, spec, env_id, name="eval")
+        rows = evaluate_many([policy], name, seeds=range(seed, seed + episodes), orbits=orbits,
+                             transient_orbits=transient_orbits, full_state=env_id == FULL_STATE_ENV_ID)[0]
+        worst = {axis: max(r.max_abs_rad[axis] for r in rows) for axis in ("yaw", "roll", "pitch")}
+        terminations = sum(bool(r.terminated) for r in rows)
+        per_episode = [float(max(r.max_abs_rad.values())) for r in rows]
+        score = sum(per_episode) / len(rows) + terminations
+        per[name] = {"mean_return": sum(r.ret for r in rows) / len(rows), "max_abs_angle_rad": worst,
+                     "worst_axis_max_rad": per_episode, "terminations": int(terminations), "score": float(score)}
+    first = dict(per[scenarios[0]])
+    first["score"] = float(sum(r["score"] for r in per.values()) / len(per))
+    if len(per) > 1:
+        first["scenarios"] = per
+    return first
 
 
 def make_callback(run):
@@ -56,6 +68,12 @@ def make_callback(run):
         def _on_rollout_start(self) -> None:
             t = self.model.num_timesteps
             args = run.args
+            freeze = run.hp.get("actor_freeze_timesteps") or 0
+            if freeze:
+                # Critic warm-up after an imitation warm start (agents.imitation).
+                from .imitation import set_actor_trainable
+
+                set_actor_trainable(self.model, t >= freeze)
             if args.eval_freq and t - run.progress["last_eval"] >= args.eval_freq:
                 self._evaluate()
             if run.stop_requested or t - run.progress["last_checkpoint"] >= args.checkpoint_freq:
@@ -72,7 +90,7 @@ def make_callback(run):
             args = run.args
             result = {"timesteps": int(self.model.num_timesteps),
                       **evaluate_model(self.model, run.spec, args.env, args.eval_episodes, args.eval_orbits,
-                                       args.eval_seed, run.eval_transient_orbits),
+                                       args.eval_seed, run.eval_transient_orbits, tuple(args.eval_scenarios)),
                       "wall_clock_s": run.elapsed()}
             for axis, value in result["max_abs_angle_rad"].items():
                 self.logger.record(f"eval/max_abs_{axis}", value)

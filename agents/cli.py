@@ -118,5 +118,10 @@ def register(sub) -> None:
     p.add_argument("--ray-address", default=None,
                    help="run the grid's runs as Ray tasks on this cluster ('auto', 'ray://host:port', "
                         "'local'); needs the distributed extra")
+    p.add_argument("--eval-scenarios", nargs="+", default=["paper"],
+                   help="scenarios each evaluation runs (default: paper); the score is their mean")
+    p.add_argument("--warm-start", default=None, choices=("lqg",),
+                   help="behaviour-clone this classical controller before learning (PPO; default: the "
+                        "hyperparameter file's warm_start, if any)")
     p.add_argument("--stop-after", type=int, default=None, help=argparse.SUPPRESS)
     p.set_defaults(func=_train)

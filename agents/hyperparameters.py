@@ -43,7 +43,9 @@ HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 _PACKAGE_PARENT = HYPERPARAMS_DIR.parent.parent
 #: RL Zoo keys that describe the environment or the run, not the algorithm.
 _ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "normalize_kwargs", "env_wrapper",
-             "env_kwargs", "frame_stack", "callback", "vec_env_wrapper", "monitor_kwargs")
+             "env_kwargs", "frame_stack", "callback", "vec_env_wrapper", "monitor_kwargs",
+             # agents.train's own (not RL Zoo keys): agents.imitation's warm start.
+             "warm_start", "actor_freeze_timesteps")
 #: torch classes a policy_kwargs expression may name, by their module.
 _TORCH_NAMES = {
     "torch.nn": ("ReLU", "Tanh", "ELU", "SELU", "LeakyReLU", "SiLU", "GELU", "Mish", "Sigmoid",
@@ -255,6 +257,8 @@ def load_hyperparams(algo: str, env_id: str, path=None) -> dict:
         "normalize": normalize,
         "agent": agent,
         "env_kwargs": dict(raw.get("env_kwargs") or {}),
+        "warm_start": raw.get("warm_start"),
+        "actor_freeze_timesteps": int(float(raw.get("actor_freeze_timesteps") or 0)),
         "raw": raw,
         "path": str(file),
     }

@@ -14,7 +14,9 @@ RecurrentPPO and the residual agent), at ~1/5 of the cost.
 The path reproduced, per algorithm (Stable-Baselines3 2.x / sb3-contrib):
 
 * PPO (``ActorCriticPolicy``): flatten, ``mlp_extractor.policy_net``,
-  ``action_net`` (the Gaussian's mean), clipped to the action space.
+  ``action_net`` (the Gaussian's mean), clipped to the action space.  For
+  :class:`agents.asymmetric.AsymmetricActorCriticPolicy` ``act`` is given
+  the actor's columns only (its ``ActorSlice`` keeps exactly those).
 * SAC (``SACPolicy``): flatten, ``actor.latent_pi``, ``actor.mu``,
   ``tanh``, mapped from ``[-1, 1]`` to the action space as ``predict``
   does (``unscale_action``).
@@ -117,6 +119,12 @@ def extract_actor(model) -> DirectActor:
             kind = "recurrent"
     else:
         raise UnsupportedActor(f"policy {type(policy).__name__} is not reproduced")
+    from .asymmetric import ActorSlice
+
+    if type(extractor) is ActorSlice:
+        # An asymmetric critic's policy: the actor reads the first actor_dim
+        # columns, which are all act() is given.
+        return DirectActor(kind, policy, space.low, space.high)
     if type(extractor) is not FlattenExtractor:
         raise UnsupportedActor(f"features extractor {type(extractor).__name__} is not reproduced")
     return DirectActor(kind, policy, space.low, space.high)

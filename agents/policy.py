@@ -97,8 +97,12 @@ class AgentPolicy:
         self.name = name
         self.deterministic = deterministic
         self.recurrent = hasattr(model, "_last_lstm_states")
-        self._mean = None if obs_mean is None else np.asarray(obs_mean, dtype=np.float64)
-        self._std = None if obs_var is None else np.sqrt(np.asarray(obs_var, dtype=np.float64) + epsilon)
+        # An asymmetric critic's privileged columns follow the agent
+        # observation in training; the actor reads (and is given) only the latter.
+        self._actor_dim = spec.actor_dim(self.env_obs_dim)
+        k = self._actor_dim
+        self._mean = None if obs_mean is None else np.asarray(obs_mean, dtype=np.float64)[:k]
+        self._std = None if obs_var is None else np.sqrt(np.asarray(obs_var, dtype=np.float64)[:k] + epsilon)
         self._clip = float(clip_obs)
         self._scale = spec.action_scale.astype(np.float32)
         self._base = None
@@ -181,6 +185,10 @@ class AgentPolicy:
         starts = np.full(self.num_envs, first)
         if self._actor is not None:
             action = self._actor.act(x, starts)
+        elif self.spec.privileged:
+            # predict() takes the training layout; the actor ignores the padding.
+            x = np.concatenate([x, np.zeros((len(x), self.spec.privileged_dim), dtype=np.float32)], axis=1)
+            action, _ = self.model.predict(x, deterministic=self.deterministic)
         elif self.recurrent:
             action, self._lstm = self.model.predict(x, state=self._lstm, episode_start=starts,
                                                     deterministic=self.deterministic)

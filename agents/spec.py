@@ -15,9 +15,13 @@ from typing import Optional
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["ACTION_DIM", "AgentSpec", "HistoryBuffer", "training_env_kwargs"]
+__all__ = ["ACTION_DIM", "PRIVILEGED_KEYS", "AgentSpec", "HistoryBuffer"]
 
 ACTION_DIM = 6
+
+#: Simulator truth an asymmetric critic may read (each 3 numbers, SI units):
+#: attitude (rad), body rate (rad/s), wheel momentum (N m s), disturbance torque (N m).
+PRIVILEGED_KEYS = ("attitude", "body_rate", "wheel_momentum", "disturbance_torque")
 
 
 @dataclass(frozen=True)
@@ -41,6 +45,11 @@ class AgentSpec:
         residual: name of a base controller (``"paper"``, see
             :mod:`agents.residual`) whose action the agent's is added to,
             or empty for a standalone agent.
+        privileged: training-only truth for an asymmetric critic
+            (:mod:`agents.asymmetric`): names of :data:`PRIVILEGED_KEYS`
+            appended, from the simulator's info at the same instant, after
+            the agent observation during training.  The actor never reads
+            them; at run time the agent is given its observation alone.
     """
 
     history: int = 1
@@ -50,6 +59,7 @@ class AgentSpec:
     coil_scale: float = 1.0
     reward_scales: tuple = ()
     residual: str = ""
+    privileged: tuple = ()
 
     def __post_init__(self):
         for name in ("history", "decision_period"):
@@ -75,6 +85,14 @@ class AgentSpec:
             if self.residual not in BASE_CONTROLLERS:
                 raise ValueError(f"AgentSpec.residual={self.residual!r}: must be '' or one of {BASE_CONTROLLERS}")
 
+        privileged = tuple(self.privileged or ())
+        bad = [k for k in privileged if k not in PRIVILEGED_KEYS] + (
+            ["(repeated)"] if len(set(privileged)) != len(privileged) else [])
+        if bad:
+            raise ValueError(f"AgentSpec.privileged={self.privileged!r}: must be distinct names of "
+                             f"{PRIVILEGED_KEYS}, got {bad}")
+        object.__setattr__(self, "privileged", privileged)
+
     @classmethod
     def from_dict(cls, d: dict) -> "AgentSpec":
         known = {f.name for f in dataclasses.fields(cls)}
@@ -86,7 +104,17 @@ class AgentSpec:
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d["reward_scales"] = list(self.reward_scales)
+        d["privileged"] = list(self.privileged)
         return d
+
+    def actor_dim(self, env_obs_dim: int) -> int:
+        """Size of the agent observation the actor reads."""
+        return self.history * (int(env_obs_dim) + (ACTION_DIM if self.include_actions else 0))
+
+    @property
+    def privileged_dim(self) -> int:
+        """Size of the privileged truth appended in training (3 per key)."""
+        return 3 * len(self.privileged)
 
     def shaped_reward(self, attitude: np.ndarray, reward_terms_effort: np.ndarray) -> np.ndarray:
         """The ``reward_scales`` reward from true ``attitude`` ``(n, 3)`` rad
@@ -101,29 +129,18 @@ class AgentSpec:
         return np.array([self.wheel_scale] * 3 + [self.coil_scale] * 3)
 
     def observation_space(self, env_space: spaces.Box) -> spaces.Box:
-        """The agent's observation space given the environment's."""
+        """The model's observation space given the environment's: the agent
+        observation, then (in training only) the privileged truth."""
         low = [np.tile(env_space.low, self.history)]
         high = [np.tile(env_space.high, self.history)]
         if self.include_actions:
             low.append(-np.ones(ACTION_DIM * self.history, dtype=np.float32))
             high.append(np.ones(ACTION_DIM * self.history, dtype=np.float32))
+        if self.privileged:
+            low.append(np.full(self.privileged_dim, -np.inf, dtype=np.float32))
+            high.append(np.full(self.privileged_dim, np.inf, dtype=np.float32))
         return spaces.Box(np.concatenate(low).astype(np.float32), np.concatenate(high).astype(np.float32),
                           dtype=np.float32)
-
-
-def training_env_kwargs(env_kwargs: dict, spec: AgentSpec) -> dict:
-    """Environment keyword arguments for training an agent with ``spec``:
-    the decision period becomes the simulator's zero-order-hold period
-    (``control_period`` and ``substeps`` multiplied by it).  A residual
-    agent's base controller runs at the environment's own period instead."""
-    out = dict(env_kwargs)
-    if spec.decision_period > 1 and not spec.residual:
-        from sat_attitude_env import SatelliteConfig
-
-        base = SatelliteConfig()
-        out["control_period"] = float(env_kwargs.get("control_period", base.control_period)) * spec.decision_period
-        out["substeps"] = int(env_kwargs.get("substeps", base.substeps)) * spec.decision_period
-    return out
 
 
 class HistoryBuffer:

@@ -49,7 +49,7 @@ from .callbacks import make_callback
 from .errors import ChecksumError, HyperparamsError, RunDirError, TrainingInterrupted
 from .hyperparameters import load_hyperparams
 from .rundir import PRODUCER, load_checkpoint, prepare_run_dir, save_agent_files, save_checkpoint, write_json
-from .spec import AgentSpec, training_env_kwargs
+from .spec import AgentSpec
 
 __all__ = ["TrainArgs", "Run", "train", "TrainingInterrupted", "RunDirError", "ChecksumError",
            "HyperparamsError", "load_hyperparams"]
@@ -95,6 +95,9 @@ class TrainArgs:
     eval_transient_orbits: Optional[float] = None
     """Start of the scored window of an evaluation episode, orbits; default
     the environment's ``settle_time`` (2000 s).  Must be shorter than ``eval_orbits``."""
+    eval_scenarios: tuple = ("paper",)
+    """Scenarios of :mod:`sat_attitude_env.scenarios` each evaluation runs
+    (``paper``, ``generalization``, ...); the score is their mean."""
     eval_seed: int = 10_000
     """First seed of the evaluation satellites (the same at every evaluation)."""
     progress_bar: bool = True
@@ -105,6 +108,9 @@ class TrainArgs:
     """Torch device."""
     verbose: int = 0
     """SB3 verbosity (0 quiet, 1 logs every update)."""
+    warm_start: Optional[str] = None
+    """Behaviour-clone this expert (``lqg``) before learning (:mod:`agents.imitation`);
+    default the hyperparameter file's ``warm_start`` (if any)."""
     stop_after: Optional[int] = None
     """Stop after this many timesteps without finishing, as if killed (tests)."""
     command: Optional[str] = field(default=None, repr=False)
@@ -123,6 +129,15 @@ class Run:
         self.n_envs = int(args.n_envs or self.hp["n_envs"])
         self.timesteps = int(args.timesteps or self.hp["n_timesteps"])
         self.gamma = float(self.hp["algo_kwargs"].get("gamma", 0.99))
+        self.warm_start = None
+        if args.warm_start or self.hp["warm_start"]:
+            from .imitation import WarmStart
+
+            ws = self.hp["warm_start"] or {}
+            ws = {"expert": ws} if isinstance(ws, str) else dict(ws)
+            if args.warm_start:
+                ws["expert"] = args.warm_start
+            self.warm_start = WarmStart.from_dict(ws)
         default = SatelliteConfig()
         transient = args.eval_transient_orbits
         self.eval_transient_orbits = (default.settle_time / default.orbit_period if transient is None
@@ -162,12 +177,10 @@ class Run:
             "hyperparams_file": self.hp["path"],
             "timesteps": self.timesteps,
             "num_timesteps": int(model.num_timesteps) if model is not None else 0,
-            # A residual agent trains on the 1-s simulator and holds each
-            # decision itself; the others hold it in the simulator's period.
-            "simulated_seconds_per_timestep": float(
-                spec.decision_period if spec.residual else
-                training_env_kwargs(env_kwargs_for(self.args.env, self.hp["env_kwargs"]), spec)
-                .get("control_period", 1.0)),
+            # Every agent's decision is held for decision_period control periods.
+            "simulated_seconds_per_timestep": float(spec.decision_period * float(
+                env_kwargs_for(self.args.env, self.hp["env_kwargs"]).get(
+                    "control_period", SatelliteConfig().control_period))),
             "agent": spec.to_dict(),
             "env_kwargs": self.hp["env_kwargs"],
             "normalize": self.hp["normalize"],
@@ -277,9 +290,16 @@ def train(args: TrainArgs):
             model, state, _ = load_checkpoint(run.dir, model_cls, venv, args.device)
             run.progress = dict(state["progress"])
         else:
-            model = model_cls(run.hp["policy"], venv, seed=args.seed, verbose=args.verbose,
-                              tensorboard_log=str(run.dir / "tb"), device=args.device,
-                              **run.hp["algo_kwargs"])
+            policy, algo_kwargs = _policy_and_kwargs(run, venv)
+            model = model_cls(policy, venv, seed=args.seed, verbose=args.verbose,
+                              tensorboard_log=str(run.dir / "tb"), device=args.device, **algo_kwargs)
+            if run.warm_start is not None:
+                from .imitation import warm_start
+
+                run.progress["warm_start"] = warm_start(model, venv, run.spec, args.env, run.hp["env_kwargs"],
+                                                        run.warm_start, args.seed)
+                # The imitated actor is evaluated at the first rollout (timestep 0).
+                run.progress["last_eval"] = -args.eval_freq
         run.write_manifest("running", model)
         remaining = run.timesteps - model.num_timesteps
         if remaining > 0:
@@ -310,6 +330,27 @@ def train(args: TrainArgs):
         return model
     finally:
         venv.close()
+
+
+#: Policy names of the hyperparameter files that are this package's classes.
+CUSTOM_POLICIES = ("AsymmetricMlpPolicy",)
+
+
+def _policy_and_kwargs(run: Run, venv):
+    """The policy (a name SB3 knows, or a class of :data:`CUSTOM_POLICIES`)
+    and the algorithm's keyword arguments for ``run``."""
+    name, kwargs = run.hp["policy"], dict(run.hp["algo_kwargs"])
+    if name == "AsymmetricMlpPolicy":
+        from .asymmetric import AsymmetricActorCriticPolicy
+        from .imitation import _env_obs_dim
+
+        if not run.spec.privileged:
+            raise HyperparamsError(f"{run.hp['path']}: AsymmetricMlpPolicy needs the agent spec's "
+                                   "'privileged' truth for its critic")
+        kwargs["policy_kwargs"] = dict(kwargs.get("policy_kwargs") or {}) | {
+            "actor_dim": run.spec.actor_dim(_env_obs_dim(venv))}
+        return AsymmetricActorCriticPolicy, kwargs
+    return name, kwargs
 
 
 class _CallableModule(types.ModuleType):

@@ -16,7 +16,7 @@ scaling, history, episode statistics, normalisation) in the order
 
 from __future__ import annotations
 
-from typing import Any, Iterable, Optional, Sequence
+from typing import Any, Callable, Iterable, Optional, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -24,7 +24,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 from sat_attitude_env import ENV_ID, EarthPointingVectorEnv
 
-from .spec import AgentSpec, training_env_kwargs
+from .spec import AgentSpec
 from .wrappers import VecAgentWrapper
 
 __all__ = ["SatVecEnv", "env_kwargs_for", "make_training_env", "agent_sat_vec_env", "vec_env_state", "set_vec_env_state"]
@@ -66,12 +66,24 @@ class SatVecEnv(VecEnv):
         **env_kwargs: everything :class:`~sat_attitude_env.EarthPointingVectorEnv`
             takes (``SatelliteConfig`` fields, ``observe_last_action`` ...).
 
-    With ``residual`` (a name of :data:`agents.residual.BASE_CONTROLLERS`)
-    the actions are corrections: every step runs ``hold`` 1-s periods in
-    which the base controller acts on the raw observation and the held
-    correction is added.  The reward, flags and info are those of the last
-    period (or of the period that ended the episode; the new episode then
-    runs the rest of the hold on the base controller alone).
+    The action-repeat layer (one for every agent): each step holds the
+    action for ``hold`` control periods of the simulator.  The reward is
+    the **mean over the held periods** of the per-period reward (the
+    environment's, or ``reward_fn(attitude (n, 3), effort (n,))`` of the
+    truth, e.g. :meth:`agents.spec.AgentSpec.shaped_reward`), the same rule
+    as :class:`agents.wrappers.AgentWrapper` on one environment.  An episode
+    ends at the first period that ends it: its reward is the mean over its
+    periods, its flags and info those of that period; the satellite then
+    runs the rest of the hold in its new episode with no action (with the
+    base controller alone, for a residual agent).  With ``residual`` (a
+    name of :data:`agents.residual.BASE_CONTROLLERS`) the actions are
+    corrections: in every period the base controller acts on the raw
+    observation and the held correction is added.
+
+    ``last_info`` is the simulator's info of the last reset or step (for
+    a satellite whose episode just ended: its new episode's first instant),
+    read by :class:`agents.wrappers.VecAgentWrapper` for the critic's
+    privileged truth.
 
     Seeding follows SB3: :meth:`seed` stores ``seed + i`` for
     sub-environment ``i``, used by the next :meth:`reset` only.  A reset
@@ -82,15 +94,19 @@ class SatVecEnv(VecEnv):
     """
 
     def __init__(self, num_envs: int = 8, env_id: str = ENV_ID, info_keys: Iterable[str] = (),
-                 residual: str = "", hold: int = 1, **env_kwargs: Any):
+                 residual: str = "", hold: int = 1, reward_fn: Optional[Callable] = None, **env_kwargs: Any):
         kwargs = env_kwargs_for(env_id, env_kwargs)
         kwargs.pop("autoreset_mode", None)
         self.env_id = env_id
         self.env_kwargs = kwargs
         self.info_keys = tuple(info_keys)
         kwargs.pop("info_keys", None)
+        if isinstance(hold, bool) or not isinstance(hold, (int, np.integer)) or hold < 1:
+            raise ValueError(f"hold={hold!r}: must be an integer >= 1")
+        self.reward_fn = reward_fn
         # The simulator builds only the info read here (the cheap path for training).
-        sim_keys = tuple(dict.fromkeys("reward_terms" if k == "effort_reward" else k for k in self.info_keys))
+        needed = self.info_keys + (("attitude", "reward_terms") if reward_fn is not None else ())
+        sim_keys = tuple(dict.fromkeys("reward_terms" if k == "effort_reward" else k for k in needed))
         self.sim = EarthPointingVectorEnv(num_envs, autoreset_mode="SameStep", info_keys=sim_keys, **kwargs)
         self.render_mode = None
         self._actions: Optional[np.ndarray] = None
@@ -101,9 +117,7 @@ class SatVecEnv(VecEnv):
             make_base_controller(residual)  # validates the name
             self._base = RowResetController(lambda: make_base_controller(residual), num_envs)
             self._restart = np.ones(num_envs, dtype=bool)
-            self._obs = None
-        elif self.hold != 1:
-            raise ValueError("hold > 1 is for residual agents; otherwise set the control period")
+        self._obs = None
         super().__init__(num_envs, self.sim.single_observation_space, self.sim.single_action_space)
 
     @property
@@ -121,8 +135,9 @@ class SatVecEnv(VecEnv):
             raise ValueError(f"seed() must seed every sub-environment, got {seeds}")
         options = self._options[0] if self._options and self._options[0] else None
         obs, info = self.sim.reset(seed=seeds, options=options)
+        self.last_info = info
+        self._obs = obs
         if self.residual:
-            self._obs = obs
             self._restart[:] = True
         self.reset_infos = self._split_info(info, None)
         self._reset_seeds()
@@ -135,11 +150,15 @@ class SatVecEnv(VecEnv):
     def step_wait(self):
         if self._actions is None:
             raise RuntimeError("step_async() must come before step_wait()")
-        if self.residual:
-            return self._step_residual()
+        if self.residual or self.hold > 1:
+            return self._step_held()
         obs, reward, terminated, truncated, info = self.sim.step(self._actions)
+        self.last_info = info
+        self._obs = obs
         self._actions = None
         dones = terminated | truncated
+        if self.reward_fn is not None:
+            reward = self._period_reward(info, reward, dones)
         infos = self._split_info(info, dones)
         if dones.any():
             final_obs = info["final_obs"]
@@ -154,29 +173,52 @@ class SatVecEnv(VecEnv):
                     infos[i][key] = np.copy(self._info_value(final_info, key)[i])
         return obs, reward.astype(np.float32), dones, infos
 
-    def _step_residual(self):
+    def _period_reward(self, info: dict, reward: np.ndarray, done: np.ndarray) -> np.ndarray:
+        """One control period's reward: the environment's, or ``reward_fn``
+        of the true attitude and the effort terms (a finished episode's
+        last values for rows in ``done``)."""
+        if self.reward_fn is None:
+            return reward
+        attitude, effort = info["attitude"], self._info_value(info, "effort_reward")
+        if done.any():
+            final = info["final_info"]
+            attitude = np.where(done[:, None], self._info_value(final, "attitude"), attitude)
+            effort = np.where(done, self._info_value(final, "effort_reward"), effort)
+        return self.reward_fn(attitude, effort)
+
+    def _step_held(self):
+        """``hold`` control periods with the action held (added to the base
+        controller's, for a residual agent); the reward is the mean over the
+        periods of the episode the action was taken in."""
         n = self.num_envs
-        correction, self._actions = self._actions, None
+        held, self._actions = self._actions, None
         ended = np.zeros(n, dtype=bool)
-        reward = np.zeros(n)
+        total = np.zeros(n)
+        periods = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
         success = np.zeros(n, dtype=bool)
         final_obs = [None] * n
         values = {}
         for _ in range(self.hold):
-            base = self._base.act(self._obs, self._restart)
-            self._restart[:] = False
-            action = np.clip(base + np.where(ended[:, None], 0.0, correction), -1.0, 1.0)
+            live = ~ended
+            # A finished episode's satellite runs the rest of the hold in its
+            # new episode without the old action (on the base controller alone).
+            action = np.where(ended[:, None], 0.0, held)
+            if self.residual:
+                base = self._base.act(self._obs, self._restart)
+                self._restart[:] = False
+                # In float32, as AgentPolicy and AgentWrapper add them.
+                action = np.clip(base.astype(np.float32) + action.astype(np.float32), -1.0, 1.0)
             obs, r, term, trunc, info = self.sim.step(action)
             done = term | trunc
-            live = ~ended
-            reward = np.where(live, r, reward)
+            r = self._period_reward(info, r, done)
+            total += np.where(live, r, 0.0)
+            periods += live
             for key in self.info_keys:
                 v = self._info_value(info, key)
-                if key in ("attitude",) and done.any():
-                    v = v.copy()
-                    fv = self._info_value(info["final_info"], key)
-                    v[done] = fv[done]
+                if done.any():
+                    v = np.where(done.reshape((n,) + (1,) * (np.ndim(v) - 1)),
+                                 self._info_value(info["final_info"], key), v)
                 values[key] = v if key not in values else np.where(
                     live.reshape((n,) + (1,) * (np.ndim(v) - 1)), v, values[key])
             for i in np.flatnonzero(done & live):
@@ -184,8 +226,10 @@ class SatVecEnv(VecEnv):
                 terminated[i] = term[i]
                 success[i] = bool(info["final_info"].get("is_success", np.zeros(n, bool))[i])
             ended |= done
-            self._restart |= done
+            if self.residual:
+                self._restart |= done
             self._obs = obs
+        self.last_info = info
         infos = [{"TimeLimit.truncated": False} for _ in range(n)]
         for key, v in values.items():
             for i in range(n):
@@ -194,7 +238,7 @@ class SatVecEnv(VecEnv):
             infos[i]["terminal_observation"] = final_obs[i]
             infos[i]["TimeLimit.truncated"] = not terminated[i]
             infos[i]["is_success"] = bool(success[i])
-        return self._obs.copy(), reward.astype(np.float32), ended, infos
+        return self._obs.copy(), (total / periods).astype(np.float32), ended, infos
 
     def close(self) -> None:
         self.sim.close()
@@ -230,8 +274,9 @@ class SatVecEnv(VecEnv):
     def get_state(self) -> dict:
         """Everything needed to continue bit for bit (see :func:`vec_env_state`)."""
         state = {"sim": self.sim}
+        state["obs"] = self._obs
         if self.residual:
-            state |= {"base": self._base.controller, "restart": self._restart.copy(), "obs": self._obs}
+            state |= {"base": self._base.controller, "restart": self._restart.copy()}
         return state
 
     def set_state(self, state: dict) -> None:
@@ -240,10 +285,10 @@ class SatVecEnv(VecEnv):
             raise ValueError("checkpointed simulator does not match this environment "
                              f"(num_envs {sim.num_envs} vs {self.num_envs}, or another config)")
         self.sim = sim
+        self._obs = state.get("obs")
         if self.residual:
             self._base.controller = state["base"]
             self._restart = state["restart"].copy()
-            self._obs = state["obs"]
 
     # Internals
 
@@ -316,14 +361,19 @@ def set_vec_env_state(venv, state: dict) -> None:
 
 def agent_sat_vec_env(n_envs: int, env_id: str, env_kwargs: Optional[dict], spec,
                       info_keys: Iterable[str] = ()) -> SatVecEnv:
-    """The :class:`SatVecEnv` an agent with ``spec`` steps: the decision
-    period as the simulator's control period, or, for a residual agent,
-    held over 1-s periods of the base controller."""
-    kwargs = training_env_kwargs(env_kwargs_for(env_id, env_kwargs), spec)
-    if spec.residual:
-        return SatVecEnv(n_envs, env_id, info_keys=info_keys, residual=spec.residual,
-                         hold=spec.decision_period, **kwargs)
-    return SatVecEnv(n_envs, env_id, info_keys=info_keys, **kwargs)
+    """The :class:`SatVecEnv` an agent with ``spec`` steps: its action held
+    for ``spec.decision_period`` control periods (over the base controller,
+    for a residual agent), rewarded by ``spec``'s training reward."""
+    kwargs = env_kwargs_for(env_id, env_kwargs)
+    if isinstance(kwargs.get("randomization"), dict):
+        # Hyperparameter files (YAML) give the randomisation as a mapping.
+        from sat_attitude_env import DomainRandomization
+
+        kwargs["randomization"] = DomainRandomization(**{
+            k: tuple(v) if isinstance(v, list) else v for k, v in kwargs["randomization"].items()})
+    reward_fn = spec.shaped_reward if spec.reward_scales else None
+    return SatVecEnv(n_envs, env_id, info_keys=info_keys, residual=spec.residual, hold=spec.decision_period,
+                     reward_fn=reward_fn, **kwargs)
 
 
 def make_training_env(
@@ -338,9 +388,8 @@ def make_training_env(
 ):
     """The vectorised training environment with the agent-side layers.
 
-    Order (inside out): :class:`SatVecEnv` (with ``control_period`` set to
-    the agent's decision period, see :func:`agents.wrappers.training_env_kwargs`)
-    → action scaling → history → ``VecMonitor`` (episode return and length,
+    Order (inside out): :class:`SatVecEnv` (the action held for the
+    agent's decision period, the training reward) → action scaling → history → ``VecMonitor`` (episode return and length,
     in the original reward) → ``VecNormalize`` (when ``normalize`` is a
     dict of its keyword arguments; ``gamma`` is the agent's).
 
@@ -348,7 +397,7 @@ def make_training_env(
     (as a dict).  Returns the outermost VecEnv.
     """
     spec = AgentSpec.from_dict(agent or {})
-    info_keys = ("attitude", "effort_reward") if spec.reward_scales else ()
+    info_keys = spec.privileged
     venv = VecAgentWrapper(agent_sat_vec_env(n_envs, env_id, env_kwargs, spec, info_keys), spec)
     if monitor:
         venv = VecMonitor(venv)

@@ -26,10 +26,11 @@ agent's full range is 1e-3 N m of the wheels' 0.1 N m, ten times the
 largest torque the paper's loops ask for; the finer resolution is what
 lets a Gaussian policy hold 1e-4 N m commands.
 
-Decision period ``r`` (s): the action is held for ``r`` control periods of
-the 1-s environment.  For training this hold is the simulator's own
-zero-order hold (``control_period = r``, ``substeps = r``: the same RK4
-steps, ``r`` times fewer Python calls); at evaluation the policy holds its
+Decision period ``r``: the action is held for ``r`` control periods of
+the 1-s environment, in training by one action-repeat layer
+(:class:`agents.vec_env.SatVecEnv`'s ``hold``, for stand-alone and residual
+agents alike; :class:`AgentWrapper` on one environment) whose reward is
+the mean of the ``r`` periods' rewards; at evaluation the policy holds its
 action for ``r`` steps of the benchmark environment and reads the
 observation at each decision instant, so both see the same process.
 
@@ -47,9 +48,9 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
-from .spec import ACTION_DIM, AgentSpec, HistoryBuffer, training_env_kwargs
+from .spec import ACTION_DIM, AgentSpec, HistoryBuffer
 
-__all__ = ["AgentSpec", "HistoryBuffer", "AgentWrapper", "VecAgentWrapper", "training_env_kwargs"]
+__all__ = ["AgentSpec", "HistoryBuffer", "AgentWrapper", "VecAgentWrapper"]
 
 
 def _clip_action(action, n=None) -> np.ndarray:
@@ -60,10 +61,13 @@ def _clip_action(action, n=None) -> np.ndarray:
 
 class VecAgentWrapper(VecEnvWrapper):
     """SB3 ``VecEnvWrapper``: action scaling and history for a vectorised
-    environment whose control period already is the decision period (see
-    :func:`training_env_kwargs`).  ``terminal_observation`` in the infos is
+    environment that already holds each action for the decision period and
+    gives the training reward (:class:`agents.vec_env.SatVecEnv`).  ``terminal_observation`` in the infos is
     replaced by the agent's stacked observation of that last step, so value
     bootstrapping on truncation sees what the policy would have seen.
+    With ``spec.privileged`` the simulator's truth of the same instant is
+    appended to every observation (for an asymmetric critic; the
+    simulator must give those info keys, as :func:`make_training_env` asks).
     """
 
     def __init__(self, venv, spec: AgentSpec):
@@ -77,7 +81,21 @@ class VecAgentWrapper(VecEnvWrapper):
     def reset(self):
         obs = self.venv.reset()
         self.history.reset(obs)
-        return self.history.stacked()
+        return self._observation()
+
+    def _observation(self, rows=slice(None), truth=None) -> np.ndarray:
+        """The stacked agent observation, followed by the privileged truth
+        (``AgentSpec.privileged``) of the current instant, or of ``truth``
+        (a per-key mapping for ``rows``)."""
+        stacked = self.history.stacked(rows)
+        if not self.agent_spec.privileged:
+            return stacked
+        if truth is None:
+            info = self.venv.last_info
+            truth = {key: np.asarray(info[key])[rows] for key in self.agent_spec.privileged}
+        parts = [stacked] + [np.asarray(truth[key], dtype=np.float32).reshape(len(stacked), -1)
+                             for key in self.agent_spec.privileged]
+        return np.concatenate(parts, axis=1)
 
     def step_async(self, actions):
         self._actions = _clip_action(actions, self.num_envs)
@@ -85,8 +103,6 @@ class VecAgentWrapper(VecEnvWrapper):
 
     def step_wait(self):
         obs, rewards, dones, infos = self.venv.step_wait()
-        if self.agent_spec.reward_scales:
-            rewards = self._shape(infos)
         finals = np.flatnonzero(dones)
         if finals.size:
             last = obs.copy()
@@ -94,20 +110,13 @@ class VecAgentWrapper(VecEnvWrapper):
                 last[i] = infos[i]["terminal_observation"]
             self.history.push(last, self._actions)
             for i in finals:
-                infos[i]["terminal_observation"] = self.history.stacked([i])[0]
+                # infos hold the finished episode's last values (SatVecEnv).
+                truth = {key: infos[i][key][None] for key in self.agent_spec.privileged}
+                infos[i]["terminal_observation"] = self._observation([i], truth)[0]
             self.history.reset(obs, dones)
         else:
             self.history.push(obs, self._actions)
-        return self.history.stacked(), rewards, dones, infos
-
-    def _shape(self, infos) -> np.ndarray:
-        try:
-            attitude = np.array([info["attitude"] for info in infos])
-            effort = np.array([info["effort_reward"] for info in infos])
-        except KeyError:
-            raise ValueError("reward_scales needs the simulator's truth: build the SatVecEnv with "
-                             "info_keys=('attitude', 'effort_reward')") from None
-        return self.agent_spec.shaped_reward(attitude, effort).astype(np.float32)
+        return self._observation(), rewards, dones, infos
 
     def get_state(self) -> dict:
         return {"obs": self.history.obs.copy(), "act": self.history.act.copy()}

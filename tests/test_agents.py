@@ -27,7 +27,8 @@ from agents.hyperparameters import HYPERPARAMS_DIR, load_hyperparams, parse_poli
 from agents.policy import AgentLoadError, load_policy  # noqa: E402
 from agents.train import TrainArgs, train  # noqa: E402
 from agents.vec_env import SatVecEnv  # noqa: E402
-from agents.wrappers import AgentSpec, AgentWrapper, VecAgentWrapper, training_env_kwargs  # noqa: E402
+from agents.vec_env import agent_sat_vec_env, make_training_env  # noqa: E402
+from agents.wrappers import AgentSpec, AgentWrapper, VecAgentWrapper  # noqa: E402
 from sat_attitude_env import ENV_ID, FULL_STATE_ENV_ID, EarthPointingEnv  # noqa: E402
 
 torch.set_num_threads(1)
@@ -134,8 +135,7 @@ def test_vec_env_autoreset_truncation_and_termination():
 
 def test_vec_agent_wrapper_history_and_terminal_observation():
     spec = AgentSpec(**(SPEC | {"reward_scales": ()}))
-    kwargs = training_env_kwargs(ENV_KWARGS, spec)
-    venv = VecAgentWrapper(SatVecEnv(2, **kwargs), spec)
+    venv = VecAgentWrapper(agent_sat_vec_env(2, ENV_ID, ENV_KWARGS, spec), spec)
     assert venv.observation_space.shape == (3 * 7 + 3 * 6,)
     venv.seed(0)
     obs = venv.reset()
@@ -152,21 +152,41 @@ def test_vec_agent_wrapper_history_and_terminal_observation():
     assert not obs[0, 21:].any()  # the new episode's history starts afresh
 
 
-def test_decision_period_in_simulator_equals_holding_actions():
-    """Training's coarse control period is the same physics as holding each
-    action for decision_period steps of the 1-s environment."""
-    spec = AgentSpec(**SPEC)
-    coarse = EarthPointingEnv(**training_env_kwargs(ENV_KWARGS, spec))
-    fine = AgentWrapper(EarthPointingEnv(**ENV_KWARGS), spec)
-    coarse.reset(seed=5)
-    fine.reset(seed=5)
+@pytest.mark.parametrize("residual", ["", "paper"])
+@pytest.mark.parametrize("shaped", [True, False])
+def test_one_action_repeat_rule_rl_zoo_and_batched_paths(residual, shaped):
+    """The RL Zoo path (AgentWrapper on one 1-s environment) and the batched
+    training path (SatVecEnv's hold) give the same rewards, states and
+    episode ends for the same actions: the mean over the held periods."""
+    spec = AgentSpec(**(SPEC | {"residual": residual} | ({} if shaped else {"reward_scales": []})))
+    kwargs = ENV_KWARGS | {"episode_orbits": 0.05}
+    batched = agent_sat_vec_env(1, ENV_ID, kwargs, spec, info_keys=("attitude",))
+    zoo = AgentWrapper(EarthPointingEnv(**kwargs), spec)
+    batched.seed(5)
+    batched.reset()
+    zoo.reset(seed=5)
     rng = np.random.default_rng(0)
-    for _ in range(10):
+    scale = spec.action_scale
+    ends = 0
+    for _ in range(2 * int(0.05 * 6959 / 5) + 3):
         a = rng.uniform(-1, 1, 6).astype(np.float32)
-        _, _, _, _, info_c = coarse.step(a * spec.action_scale)
-        _, _, _, _, info_f = fine.step(a)
-        np.testing.assert_allclose(info_c["attitude"], info_f["attitude"], rtol=0, atol=1e-9)  # quaternion renormalisation only
-        assert info_c["time"] == info_f["time"]
+        batched.step_async((a * scale).astype(np.float32)[None])
+        _, reward_b, done_b, infos = batched.step_wait()
+        _, reward_z, term, trunc, info_z = zoo.step(a)
+        np.testing.assert_allclose(reward_b[0], reward_z, rtol=1e-6)
+        np.testing.assert_allclose(infos[0]["attitude"], info_z["attitude"], rtol=0, atol=1e-12)
+        assert bool(done_b[0]) == (term or trunc)
+        if term or trunc:
+            ends += 1
+            assert infos[0]["TimeLimit.truncated"] == (trunc and not term)
+            zoo.reset()
+            break
+    assert ends == 1
+    # Not just the last period's reward: a hold whose periods differ averages them.
+    single = EarthPointingEnv(**kwargs)
+    single.reset(seed=5)
+    rewards = [single.step(np.zeros(6, dtype=np.float32))[1] for _ in range(spec.decision_period)]
+    assert max(rewards) > min(rewards)
 
 
 # Training through the project's own code
@@ -485,7 +505,7 @@ def test_packaged_hyperparams_resolve_from_any_directory(tmp_path, monkeypatch):
 
 def test_reward_shaping_same_in_vec_and_single_wrappers():
     spec = AgentSpec(**(SPEC | {"reward_scales": (1e-3, 1e-2, 0.1), "decision_period": 1}))
-    venv = VecAgentWrapper(SatVecEnv(1, info_keys=("attitude", "effort_reward"), **ENV_KWARGS), spec)
+    venv = VecAgentWrapper(agent_sat_vec_env(1, ENV_ID, ENV_KWARGS, spec), spec)
     single = AgentWrapper(EarthPointingEnv(**ENV_KWARGS), spec)
     venv.seed(2)
     venv.reset()

@@ -1,0 +1,266 @@
+"""A warm start by imitation: behaviour cloning of a classical controller.
+
+Before reinforcement learning, the actor is fitted by least squares to the
+actions a classical *expert* takes on the training satellites (behaviour
+cloning), so that fine-tuning starts from a controller that already holds
+the attitude instead of from one that tumbles.
+
+The expert (:data:`EXPERTS`; ``"lqg"``: :class:`baselines.lqg.LQGBaseline`)
+is designed for the nominal satellite *at the agent's decision period*
+(``control_period`` = decision period): it decides at the instants the
+agent decides, and its Kalman filter assumes the zero-order hold the
+agent's action gets, so its actions are ones the agent can reproduce.  The expert drives
+``n_envs`` training satellites (the training environment: its
+randomisation, initial ranges and episode length) for ``orbits`` orbits;
+each satellite restarts its expert when its episode ends
+(:class:`agents.residual.RowResetController`).  Recorded per decision:
+the agent observation the actor will see (the stacked history, whose
+action part is the expert's actions in agent units) and the target, the
+expert's action in agent units, clipped to ``[-1, 1]``.
+
+The observation-normalisation statistics of the training environment's
+``VecNormalize`` are set from the expert's data and then kept fixed
+(:data:`FROZEN_COUNT`), the actor (``mlp_extractor.policy_net``
+and ``action_net``) is fitted to the targets by Adam on the mean squared
+error, and the Gaussian's ``log_std`` is set to ``log_std`` (the
+exploration fine-tuning starts with).  DAgger is not done: the expert's
+filter assumes its own actions are applied, so it cannot label states the
+agent's actions lead to.
+
+While the critic is untrained its advantages are noise, and PPO's first
+updates can undo the imitation; ``actor_freeze_timesteps`` (a
+hyperparameter) keeps the actor fixed while the critic learns
+(:func:`set_actor_trainable`, called at rollout boundaries).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .spec import AgentSpec
+
+__all__ = ["EXPERTS", "WarmStart", "collect_expert_data", "make_expert", "set_actor_trainable", "warm_start"]
+
+#: Experts by name.
+EXPERTS = ("lqg",)
+
+#: The observation statistics' sample count after a warm start: so large
+#: that ``VecNormalize``'s running updates leave them where imitation set them.
+FROZEN_COUNT = 1e15
+
+
+@dataclass(frozen=True)
+class WarmStart:
+    """Behaviour-cloning settings (the hyperparameter file's ``warm_start``).
+
+    Attributes:
+        expert: a name of :data:`EXPERTS`.
+        n_envs: satellites the expert drives.
+        orbits: how long it drives them, orbits.
+        epochs: passes over the data.
+        batch_size: samples per Adam step.
+        learning_rate: Adam's step size.
+        log_std: the Gaussian's log standard deviation afterwards (agent units).
+        dagger_iterations: DAgger rounds after the first fit: the actor
+            drives new satellites, the expert labels the states it reaches,
+            and the actor is refitted on all the data so far.
+        dagger_epochs: passes over the aggregated data in each round.
+    """
+
+    expert: str = "lqg"
+    n_envs: int = 32
+    orbits: float = 2.0
+    epochs: int = 20
+    batch_size: int = 256
+    learning_rate: float = 1e-3
+    log_std: float = -2.5
+    dagger_iterations: int = 0
+    dagger_epochs: int = 10
+
+    def __post_init__(self):
+        if self.expert not in EXPERTS:
+            raise ValueError(f"warm_start.expert={self.expert!r}: must be one of {EXPERTS}")
+        for name in ("n_envs", "epochs", "batch_size", "dagger_iterations", "dagger_epochs"):
+            v = getattr(self, name)
+            low = 0 if name == "dagger_iterations" else 1
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+                raise ValueError(f"warm_start.{name}={v!r}: must be an integer >= {low}")
+        for name in ("orbits", "learning_rate"):
+            v = getattr(self, name)
+            if not np.isfinite(v) or v <= 0:
+                raise ValueError(f"warm_start.{name}={v!r}: must be positive")
+        if not np.isfinite(self.log_std):
+            raise ValueError(f"warm_start.log_std={self.log_std!r}: must be finite")
+
+    @classmethod
+    def from_dict(cls, d) -> "WarmStart":
+        if isinstance(d, str):
+            return cls(expert=d)
+        if not isinstance(d, dict):
+            raise ValueError(f"warm_start={d!r}: must be an expert's name or a mapping")
+        return cls(**d)
+
+
+def make_expert(name: str, decision_period_s: float, observation_names):
+    """A fresh expert for the nominal satellite (not the randomised truth)
+    deciding every ``decision_period_s`` seconds and holding its action."""
+    from sat_attitude_env import SatelliteConfig
+
+    if name == "lqg":
+        from baselines.lqg import LQGBaseline
+
+        base = SatelliteConfig()
+        steps = decision_period_s / base.control_period
+        config = base.replace(control_period=float(decision_period_s), substeps=int(round(base.substeps * steps)))
+        return LQGBaseline(config=config, observation_names=observation_names)
+    raise ValueError(f"expert {name!r}: must be one of {EXPERTS}")
+
+
+def collect_expert_data(spec: AgentSpec, env_id: str, env_kwargs: dict, settings: WarmStart, seed: int,
+                        actor=None):
+    """``(obs, targets, stats)``: training observations ``(m, d)`` (agent
+    observation, then any privileged truth) and expert actions in agent
+    units ``(m, 6)`` from ``settings.n_envs`` satellites over
+    ``settings.orbits`` orbits; ``stats`` summarises the episodes.  The
+    expert's actions drive the satellites, or, given ``actor`` (training
+    observations -> agent actions), the actor's do (DAgger) while the
+    expert, still assuming its own actions, labels each state."""
+    from .residual import RowResetController
+    from .vec_env import make_training_env
+
+    venv = make_training_env(env_id, settings.n_envs, env_kwargs, spec.to_dict(), normalize=None, monitor=False,
+                             seed=seed)
+    try:
+        sat = venv.venv
+        sim = sat.sim
+        names = sim.observation_names
+        period = sim.config.control_period * sat.hold
+        expert = RowResetController(lambda: make_expert(settings.expert, period, names), venv.num_envs)
+        scale = spec.action_scale
+        steps = int(np.ceil(settings.orbits * sim.config.orbit_period / period))
+        obs = venv.reset()
+        restart = np.ones(venv.num_envs, dtype=bool)
+        xs, ys = [], []
+        episodes = terminations = 0
+        for _ in range(steps):
+            raw = venv.history.obs[:, -1]
+            target = np.clip(expert.act(raw, restart) / scale, -1.0, 1.0).astype(np.float32)
+            xs.append(obs)
+            ys.append(target)
+            obs, _, dones, infos = venv.step(target if actor is None else actor(obs))
+            restart = dones.copy()
+            episodes += int(dones.sum())
+            terminations += sum(1 for i in np.flatnonzero(dones) if not infos[i]["TimeLimit.truncated"])
+        return (np.concatenate(xs), np.concatenate(ys),
+                {"samples": int(steps * venv.num_envs), "episodes_ended": episodes, "terminations": terminations})
+    finally:
+        venv.close()
+
+
+def _actor_parameters(policy) -> list:
+    return list(policy.mlp_extractor.policy_net.parameters()) + list(policy.action_net.parameters())
+
+
+def set_actor_trainable(model, trainable: bool) -> None:
+    """Freeze (``False``) or release the actor of a PPO-family ``model``
+    (``policy_net``, ``action_net`` and ``log_std``); frozen parameters get
+    no gradient, so the optimiser leaves them as they are."""
+    policy = model.policy
+    for p in _actor_parameters(policy) + [policy.log_std]:
+        p.requires_grad_(trainable)
+
+
+def warm_start(model, venv, spec: AgentSpec, env_id: str, env_kwargs: dict, settings: WarmStart,
+               seed: int) -> dict:
+    """Behaviour cloning of ``model``'s actor (see the module docstring);
+    sets ``venv``'s ``VecNormalize`` observation statistics.  Returns a
+    summary (samples, final loss, wall clock) for the run manifest."""
+    import torch as th
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from .rundir import find_layer
+
+    t0 = time.perf_counter()
+    policy = model.policy
+    if not hasattr(policy, "mlp_extractor") or hasattr(policy, "lstm_actor"):
+        raise ValueError(f"warm_start: behaviour cloning is implemented for PPO's MLP actor, not "
+                         f"{type(policy).__name__}")
+    x, y, stats = collect_expert_data(spec, env_id, env_kwargs, settings, seed)
+    norm = find_layer(venv, VecNormalize)
+    actor_dim = spec.actor_dim(_env_obs_dim(venv))
+    if norm is not None and norm.norm_obs:
+        # From the expert's data, fixed for every round and for fine-tuning:
+        # the actor's inputs must keep meaning what they meant when it was
+        # fitted (fine-tuning's first rollouts, from an actor still far from
+        # the expert, would otherwise move them and undo the imitation).
+        norm.obs_rms.mean = x.mean(axis=0, dtype=np.float64)
+        norm.obs_rms.var = x.var(axis=0, dtype=np.float64)
+        norm.obs_rms.count = FROZEN_COUNT
+        mean, std = norm.obs_rms.mean[:actor_dim], np.sqrt(norm.obs_rms.var[:actor_dim] + norm.epsilon)
+        clip = norm.clip_obs
+    else:
+        mean, std, clip = np.zeros(actor_dim), np.ones(actor_dim), np.inf
+
+    def normalise(obs):
+        return np.clip((obs[:, :actor_dim] - mean) / std, -clip, clip).astype(np.float32)
+
+    def act(obs):
+        with th.no_grad():
+            out = policy.action_net(policy.mlp_extractor.forward_actor(th.as_tensor(normalise(obs))))
+        return np.clip(out.numpy(), -1.0, 1.0)
+
+    xs, ys = [normalise(x)], [y.astype(np.float32)]
+    del x
+    optimiser = th.optim.Adam(_actor_parameters(policy), lr=settings.learning_rate)
+    generator = th.Generator().manual_seed(int(seed))
+    rounds = [{"samples": stats["samples"], "terminations": stats["terminations"],
+               "mse": _fit(policy, optimiser, generator, xs, ys, settings.epochs, settings.batch_size)}]
+    for k in range(settings.dagger_iterations):
+        # New satellites each round (seeds offset by the round).
+        xk, yk, sk = collect_expert_data(spec, env_id, env_kwargs, settings, seed + 7919 * (k + 1), actor=act)
+        xs.append(normalise(xk))
+        ys.append(yk.astype(np.float32))
+        del xk
+        rounds.append({"samples": sk["samples"], "terminations": sk["terminations"],
+                       "mse": _fit(policy, optimiser, generator, xs, ys, settings.dagger_epochs,
+                                   settings.batch_size)})
+    with th.no_grad():
+        policy.log_std.fill_(float(settings.log_std))
+    return {"settings": asdict(settings), "rounds": rounds, "final_mse": rounds[-1]["mse"],
+            "target_rms": float(np.sqrt(np.mean(np.square(ys[0], dtype=np.float64)))),
+            "wall_clock_s": time.perf_counter() - t0}
+
+
+def _fit(policy, optimiser, generator, xs: list, ys: list, epochs: int, batch_size: int) -> float:
+    """Adam on the mean squared error of the actor's mean action over the
+    data ``xs`` (normalised actor observations) -> ``ys``; the last epoch's loss."""
+    import torch as th
+
+    xa, ya = th.as_tensor(np.concatenate(xs)), th.as_tensor(np.concatenate(ys))
+    loss = float("nan")
+    policy.set_training_mode(True)
+    for _ in range(epochs):
+        order = th.randperm(len(xa), generator=generator)
+        total = 0.0
+        for start in range(0, len(xa), batch_size):
+            idx = order[start:start + batch_size]
+            pred = policy.action_net(policy.mlp_extractor.forward_actor(xa[idx]))
+            batch_loss = th.mean((pred - ya[idx]) ** 2)
+            optimiser.zero_grad()
+            batch_loss.backward()
+            optimiser.step()
+            total += float(batch_loss.detach()) * len(idx)
+        loss = total / len(xa)
+    policy.set_training_mode(False)
+    return loss
+
+
+def _env_obs_dim(venv) -> int:
+    """The environment observation size under the agent layers of ``venv``."""
+    from .rundir import find_layer
+    from .wrappers import VecAgentWrapper
+
+    return find_layer(venv, VecAgentWrapper).venv.observation_space.shape[0]
