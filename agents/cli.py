@@ -15,6 +15,7 @@ import sys
 from sat_attitude_env import ENV_ID
 from sat_attitude_env.parallel import run_grid
 
+from . import curves
 from .algorithms import ALGORITHMS
 from .errors import USER_ERRORS, TrainingInterrupted
 from .train import TrainArgs, train
@@ -125,3 +126,10 @@ def register(sub) -> None:
                         "hyperparameter file's warm_start, if any)")
     p.add_argument("--stop-after", type=int, default=None, help=argparse.SUPPRESS)
     p.set_defaults(func=_train)
+
+    c = sub.add_parser(
+        "learning-curves", help="plot evaluation worst-axis max angle against environment steps and wall clock",
+        description="Learning curves from run directories' eval.jsonl (agents/curves.py): mean and "
+                    "min-max over the seeds of each method.  Needs matplotlib only.")
+    curves.add_arguments(c)
+    c.set_defaults(func=curves.run_from_args)

@@ -68,6 +68,11 @@ class WarmStart:
             drives new satellites, the expert labels the states it reaches,
             and the actor is refitted on all the data so far.
         dagger_epochs: passes over the aggregated data in each round.
+        noise: standard deviation (agent units) of Gaussian noise added to
+            the action the expert's satellites execute (DART, Laskey et
+            al. 2017): the data then covers the states just off the
+            expert's path, labelled with the expert's own action.  The
+            expert's filter takes the noise for the torque noise it models.
     """
 
     expert: str = "lqg"
@@ -79,6 +84,7 @@ class WarmStart:
     log_std: float = -2.5
     dagger_iterations: int = 0
     dagger_epochs: int = 10
+    noise: float = 0.0
 
     def __post_init__(self):
         if self.expert not in EXPERTS:
@@ -92,6 +98,8 @@ class WarmStart:
             v = getattr(self, name)
             if not np.isfinite(v) or v <= 0:
                 raise ValueError(f"warm_start.{name}={v!r}: must be positive")
+        if not np.isfinite(self.noise) or self.noise < 0:
+            raise ValueError(f"warm_start.noise={self.noise!r}: must be >= 0")
         if not np.isfinite(self.log_std):
             raise ValueError(f"warm_start.log_std={self.log_std!r}: must be finite")
 
@@ -143,6 +151,7 @@ def collect_expert_data(spec: AgentSpec, env_id: str, env_kwargs: dict, settings
         steps = int(np.ceil(settings.orbits * sim.config.orbit_period / period))
         obs = venv.reset()
         restart = np.ones(venv.num_envs, dtype=bool)
+        rng = np.random.default_rng(seed)
         xs, ys = [], []
         episodes = terminations = 0
         for _ in range(steps):
@@ -150,7 +159,10 @@ def collect_expert_data(spec: AgentSpec, env_id: str, env_kwargs: dict, settings
             target = np.clip(expert.act(raw, restart) / scale, -1.0, 1.0).astype(np.float32)
             xs.append(obs)
             ys.append(target)
-            obs, _, dones, infos = venv.step(target if actor is None else actor(obs))
+            executed = target if actor is None else actor(obs)
+            if settings.noise:
+                executed = np.clip(executed + settings.noise * rng.standard_normal(executed.shape), -1.0, 1.0)
+            obs, _, dones, infos = venv.step(executed)
             restart = dones.copy()
             episodes += int(dones.sum())
             terminations += sum(1 for i in np.flatnonzero(dones) if not infos[i]["TimeLimit.truncated"])

@@ -25,9 +25,13 @@ sat_attitude_env/EarthPointing-v0:
     # Every episode a new disturbance (the generalization scenario's draw)
     # and the robustness scenario's ranges: nothing to memorise.
     randomization: {disturbance_coefficients: 3.0, inertia: 0.1, sensor_noise_scale: [1.0, 2.0]}
+  # Behaviour cloning of the LQG at the decision period, its satellites
+  # driven with DART noise (0.05 agent units) so the data covers states just
+  # off its path; DAgger rounds diverged (the LQG's filter cannot label states
+  # its own actions did not produce).
   warm_start: {expert: lqg, n_envs: 48, orbits: 3.0, epochs: 30, batch_size: 512,
-               learning_rate: 1.0e-3, log_std: -2.5}
-  actor_freeze_timesteps: 200000
+               learning_rate: 1.0e-3, log_std: -3.5, noise: 0.05}
+  actor_freeze_timesteps: 300000
   n_steps: 512
   batch_size: 1024
   n_epochs: 5
@@ -39,4 +43,4 @@ sat_attitude_env/EarthPointing-v0:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), log_std_init=-2.5)"
+  policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), log_std_init=-3.5)"
