@@ -102,7 +102,7 @@ class EpisodeState:
     def empty(cls, params: EpisodeParams, n: int) -> "EpisodeState":
         return cls(np.zeros((n, 10)), np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n),
                    np.zeros((n, 6)), np.zeros((n, N_SAT)),
-                   NoiseBlocks(n, params.layout.noise_channels(params.config)))
+                   NoiseBlocks(n, params.layout.noise_groups(params.config)))
 
     @property
     def num_envs(self) -> int:

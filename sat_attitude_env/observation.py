@@ -106,11 +106,19 @@ class ObservationLayout:
     def field_range(config: SatelliteConfig) -> float:
         return 3.0 * config.earth_magnetic_moment / config.orbit_radius**3
 
-    def noise_channels(self, config: SatelliteConfig) -> int:
-        """Standard-normal draws per step: roll, pitch, [yaw], [3 tachometer],
-        [3 magnetometer]."""
-        return (2 + self.full_state + 3 * (config.tachometer_sigma > 0.0)
-                + 3 * self.magnetometer)
+    def noise_groups(self, config: SatelliteConfig) -> tuple:
+        """The sensors that draw noise each step, ``(sensor, channels)`` in
+        channel order (:class:`~sat_attitude_env.sensors.NoiseBlocks`):
+        earth sensor (0: roll, pitch), [measured yaw (1)], [tachometers (2,
+        three)], [magnetometer (3, three)]."""
+        groups = [(0, 2)]
+        if self.full_state:
+            groups.append((1, 1))
+        if config.tachometer_sigma > 0.0:
+            groups.append((2, 3))
+        if self.magnetometer:
+            groups.append((3, 3))
+        return tuple(groups)
 
     def task(self, config: SatelliteConfig) -> np.ndarray:
         """The episode step's ``task`` array (:func:`sat_attitude_env.params.task_array`)."""
@@ -133,7 +141,7 @@ def measure(i, x, t, sat, phys, task, noise, p, last_action, obs, truth):
     ``x`` holds the states (:mod:`sat_attitude_env.dynamics`), ``sat`` the
     satellites' parameter rows; ``noise[p, i]`` is the satellite's row of
     standard-normal draws in the order of
-    :meth:`ObservationLayout.noise_channels`; ``last_action[i]`` its previous
+    :meth:`ObservationLayout.noise_groups`; ``last_action[i]`` its previous
     clipped action.  Every observed component saturates at its sensor's
     range, so it lies in the observation space.  (Whole arrays and an index
     rather than row views: a view costs reference counting in compiled

@@ -512,3 +512,21 @@ def test_igrf_field_is_the_igrf_along_the_orbit():
     _, info1 = low.reset(seed=0, options={"attitude": (0.0, 0.0, 0.0), "time": 1234.0})
     diff = np.linalg.norm(info1["magnetic_field"] - expected) / np.linalg.norm(expected)
     assert 1e-3 < diff < 0.5
+
+
+def test_observing_more_does_not_change_the_earth_sensor_noise():
+    # Every sensor draws from its own stream: a full-state, magnetometer or
+    # noisy-tachometer layout sees the same roll and pitch (and flies the
+    # same trajectory under the same actions) as the yaw-blind one.
+    rng = np.random.default_rng(4)
+    actions = rng.uniform(-1, 1, (300, 6)) * np.array([1e-3, 1e-3, 1e-3, 0.1, 0.1, 0.1])
+    envs = [EarthPointingEnv(**kw) for kw in (dict(), dict(full_state=True),
+                                                  dict(observe_magnetometer=True, tachometer_sigma=1e-3))]
+    for env in envs:
+        env.reset(seed=21)
+    for a in actions:
+        (o0, *_, i0), (o1, *_, i1), (o2, *_, i2) = (env.step(a) for env in envs)
+        np.testing.assert_array_equal(o0[:2], o1[:2])
+        np.testing.assert_array_equal(o0[:2], o2[:2])
+        np.testing.assert_array_equal(i0["attitude"], i1["attitude"])
+        np.testing.assert_array_equal(i0["attitude"], i2["attitude"])
