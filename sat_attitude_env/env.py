@@ -206,7 +206,7 @@ class EarthPointingEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(6,), dtype=np.float32)
         self._state = EpisodeState.empty(self._params, 1)
         self._slices = _slices(self.info_keys)
-        self._time = "time" in self.info_keys
+        self._info_time = "time" in self.info_keys
         self._terms = "reward_terms" in self.info_keys
         self._step_mode = np.array([STEP], dtype=np.int8)
         self._observe_mode = np.array([OBSERVE], dtype=np.int8)
@@ -274,7 +274,7 @@ class EarthPointingEnv(gym.Env):
     def _finish(self, obs, truth, stepped):
         row = truth[0]
         info = {key: row[lo:hi] for key, lo, hi in self._slices}
-        if self._time:
+        if self._info_time:
             info["time"] = float(row[TRUTH["time"][0]])
         if stepped and self._terms:
             k = TRUTH["reward_terms"][0]

@@ -78,10 +78,11 @@ class EarthPointingVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, n)
         self._state = EpisodeState.empty(self._params, n)
         self._slices = _slices(self.info_keys)
-        self._time = "time" in self.info_keys
+        self._info_time = "time" in self.info_keys
         self._terms = "reward_terms" in self.info_keys
         self._rngs: list = [None] * n
         self._all = np.ones(n, dtype=bool)
+        self._all.setflags(write=False)  # shared by every info's masks
         # info with its Gymnasium masks laid out once: a step copies the
         # template and fills in the arrays (cheaper than building it).
         self._template = {}
@@ -179,9 +180,6 @@ class EarthPointingVectorEnv(VectorEnv):
         raise ValueError(f"seed must be a non-negative integer, a list of num_envs={n} of them, "
                          f"or None; got {seed!r}")
 
-    def _time(self):
-        return self._state.time(self._params)
-
     def _start_episode(self, i: int) -> None:
         rng = self._rngs[i]
         self._state.start(i, draw_episode(rng, self.config, self._options), rng)
@@ -190,7 +188,7 @@ class EarthPointingVectorEnv(VectorEnv):
         info = self._template.copy()
         for key, lo, hi in self._slices:
             info[key] = truth[:, lo:hi]
-        if self._time:
+        if self._info_time:
             info["time"] = truth[:, TRUTH["time"][0]]
         if mask is not None and self._terms:
             k = TRUTH["reward_terms"][0]
@@ -212,6 +210,9 @@ class EarthPointingVectorEnv(VectorEnv):
         for key in list(final_info):
             if key.startswith("_"):
                 final_info[key] = ended.copy()
+        if "reward_terms" in final_info:
+            final_info["reward_terms"] = {key: (ended.copy() if key.startswith("_") else value)
+                                          for key, value in final_info["reward_terms"].items()}
         for i in idx:
             self._start_episode(i)
         new_obs, _, _, new_truth, _ = episode_step(self._params, self._state, self._state.last_action,

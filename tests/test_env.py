@@ -530,3 +530,21 @@ def test_observing_more_does_not_change_the_earth_sensor_noise():
         np.testing.assert_array_equal(o0[:2], o2[:2])
         np.testing.assert_array_equal(i0["attitude"], i1["attitude"])
         np.testing.assert_array_equal(i0["attitude"], i2["attitude"])
+
+
+def test_same_step_final_info_masks_name_the_ended_episodes():
+    venv = EarthPointingVectorEnv(num_envs=8, autoreset_mode="SameStep", episode_orbits=0.05,
+                                  attitude_limit=0.006, initial_attitude_range=5e-3)
+    venv.reset(seed=100)
+    for _ in range(400):
+        _, _, te, tr, info = venv.step(np.zeros((8, 6)))
+        ended = te | tr
+        if ended.any() and not ended.all():
+            final = info["final_info"]
+            for key in ("_attitude", "_wheel_effort", "_coil_effort"):
+                np.testing.assert_array_equal(final["reward_terms"][key], ended)
+            np.testing.assert_array_equal(final["_attitude"], ended)
+            with pytest.raises(ValueError):
+                info["_attitude"][0] = False  # the shared mask is read-only
+            return
+    pytest.fail("no step ended some episodes but not all")
