@@ -135,7 +135,7 @@ def _yaw_estimate_reader(policy):
 # simulation and the controllers together.
 
 @njit(cache=True)
-def _score_yaw(start, estimate, yaw_true, active, scored, elapsed, threshold, err_sq, true_sq,
+def _score_yaw(start, estimate, yaw_true, active, scored, elapsed, threshold, err_sq, true_sq, samples,
                settled_from, last_bad):
     """Accumulate one policy's yaw-estimate error (rows ``start ...`` of the batch)."""
     for k in range(estimate.shape[0]):
@@ -146,6 +146,7 @@ def _score_yaw(start, estimate, yaw_true, active, scored, elapsed, threshold, er
         if scored:
             err_sq[j] += err * err
             true_sq[j] += yaw_true[j] * yaw_true[j]
+            samples[j] += 1.0
         bad = abs(err) >= threshold
         if bad:
             settled_from[j] = elapsed
@@ -153,16 +154,19 @@ def _score_yaw(start, estimate, yaw_true, active, scored, elapsed, threshold, er
 
 
 @njit(cache=True)
-def _score_step(scored, dt, attitude, wheel_torque, dipole, wheel_momentum, nominal, reward, term, trunc,
-                active, max_abs, sum_sq, count, wheel, coil, excursion, ret, n_steps, terminated):
+def _score_step(scored, dt, limit, attitude, wheel_torque, dipole, wheel_momentum, nominal, reward, term,
+                trunc, active, max_abs, sum_sq, count, wheel, coil, excursion, ret, n_steps, terminated):
     """Accumulate one step's metrics of the running episodes; returns
-    whether any is still running."""
+    whether any is still running.  An angle that is no longer finite (the
+    step that terminated a diverged state) counts as ``limit``."""
     running = False
     for j in range(attitude.shape[0]):
         if not active[j]:
             continue
         for a in range(3):
             x = abs(attitude[j, a])
+            if not math.isfinite(x):
+                x = limit
             if scored:
                 if x > max_abs[j, a]:
                     max_abs[j, a] = x
@@ -271,6 +275,7 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
     sum_sq = np.zeros((n, 3))
     count = np.zeros(n)
     yaw_err_sq = np.zeros(n)
+    yaw_samples = np.zeros(n)  # scored steps with an estimate (a termination pads none)
     yaw_true_sq = np.zeros(n)
     has_yaw = np.zeros(k, dtype=bool)
     # Yaw-estimate settling: the elapsed time of the first sample after the
@@ -302,7 +307,7 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
             if est is not None:
                 has_yaw[i] = True
                 _score_yaw(sl.start, np.asarray(est, dtype=np.float64), yaw_true, active, score_yaw,
-                           (step + 1) * dt, YAW_SETTLE_THRESHOLD_RAD, yaw_err_sq, yaw_true_sq,
+                           (step + 1) * dt, YAW_SETTLE_THRESHOLD_RAD, yaw_err_sq, yaw_true_sq, yaw_samples,
                            settled_from, last_bad)
             if record is not None and record[i]:
                 j = sl.start
@@ -311,9 +316,10 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
                 traces[i]["yaw_estimate"].append(np.nan if est is None else float(est[0]))
                 traces[i]["wheel_momentum"].append(info["wheel_momentum"][j].copy())
         obs, reward, term, trunc, info = env.step(action)
-        running = _score_step((step + 1) * dt > transient, dt, info["attitude"], info["wheel_torque"],
-                              info["dipole"], info["wheel_momentum"], nominal, reward, term, trunc, active,
-                              max_abs, sum_sq, count, wheel, coil, excursion, ret, n_steps, terminated)
+        running = _score_step((step + 1) * dt > transient, dt, cfg.attitude_limit, info["attitude"],
+                              info["wheel_torque"], info["dipole"], info["wheel_momentum"], nominal, reward,
+                              term, trunc, active, max_abs, sum_sq, count, wheel, coil, excursion, ret,
+                              n_steps, terminated)
         if record is not None:
             for i, sl in enumerate(slices):
                 if record[i]:
@@ -344,8 +350,9 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
                 trace = {key: np.array(v) for key, v in traces[i].items()}
             yaw_rms = skill = settle = None
             if has_yaw[i]:
-                yaw_rms = math.sqrt(yaw_err_sq[j] / c)
-                true_rms = math.sqrt(yaw_true_sq[j] / c)
+                samples = max(yaw_samples[j], 1.0)
+                yaw_rms = math.sqrt(yaw_err_sq[j] / samples)
+                true_rms = math.sqrt(yaw_true_sq[j] / samples)
                 skill = 1.0 - yaw_rms / true_rms if true_rms > 0 else None
                 if not terminated[j] and not last_bad[j]:
                     settle = float(settled_from[j])

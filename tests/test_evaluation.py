@@ -149,3 +149,29 @@ def test_igrf_scenario_flies_every_controller_on_its_onboard_dipole():
     for rows in evaluate_many(policies, "igrf", seeds=[0], orbits=1.5):
         (r,) = rows
         assert not r.terminated and max(r.max_abs_rad.values()) < 3e-3, (r.controller, r.max_abs_rad)
+
+
+def test_a_diverged_state_scores_the_limit_not_nan():
+    from sat_attitude_env.scenarios import Scenario
+
+    class Zero:
+        name = "zero"
+
+        def reset(self, seed=None, num_envs=1):
+            self.n = num_envs
+
+        def act(self, obs):
+            return np.zeros((self.n, 6), dtype=np.float32)
+
+        def diagnostics(self):
+            return {"yaw_estimate": np.zeros(self.n)}
+
+    diverging = Scenario("diverging", "a state that overflows on the first step",
+                         dict(episode_orbits=0.1), reset_options=dict(body_rate=(1e200, 1e200, 0.0)))
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        (r,) = evaluate(Zero(), diverging, seeds=[0], transient_orbits=0.0)
+    assert r.terminated
+    assert all(math.isfinite(v) for v in r.rms_rad.values()) and r.max_abs_rad["yaw"] == LIMIT
+    assert r.rms_rad["yaw"] == pytest.approx(LIMIT)
