@@ -125,8 +125,11 @@ class DomainRandomization:
     disturbance_coefficients: float = 0.0
 
     def __post_init__(self):
-        object.__setattr__(self, "disturbance_coefficients", _non_negative(
-            "randomization.disturbance_coefficients", self.disturbance_coefficients))
+        factor = _non_negative("randomization.disturbance_coefficients", self.disturbance_coefficients)
+        if factor > 1000.0:
+            raise _bad("randomization.disturbance_coefficients", factor,
+                       "must be <= 1000 (times the configured disturbance)")
+        object.__setattr__(self, "disturbance_coefficients", factor)
         for name in ("inertia", "bias_momentum"):
             v = _non_negative(f"randomization.{name}", getattr(self, name))
             if v >= 1.0:
@@ -362,7 +365,9 @@ class SatelliteConfig:
             need = math.ceil(self.control_period * rate / MAX_STEP_ANGLE)
             raise _bad("control_period", self.control_period,
                        f"with substeps={self.substeps} gives RK4 steps of {step:g} s, too long for the "
-                       f"fastest motion ({rate:.3g} rad/s: nutation plus orbit rate); keep "
+                       f"fastest motion ({rate:.3g} rad/s: the nutation of bias_momentum={self.bias_momentum:g} "
+                       f"on inertia={self.inertia}, the orbit rate and initial_rate_range="
+                       f"{self.initial_rate_range:g}); keep "
                        f"control_period / substeps <= {MAX_STEP_ANGLE / rate:.3g} s "
                        f"(substeps >= {need})")
 
@@ -378,11 +383,13 @@ class SatelliteConfig:
         """An upper bound of the fastest rigid-body motion, rad/s: the
         nutation frequency ``H / sqrt(A B)`` (with the largest bias and
         smallest inertia randomisation can draw) plus twice the orbit rate
-        (the kinematic coupling).  It bounds the RK4 step."""
+        (the kinematic coupling) plus the largest initial body rate.  It
+        bounds the RK4 step."""
         a, b, _ = self.inertia
         dr = self.randomization
         spread = (1.0 - dr.inertia, 1.0 + dr.bias_momentum) if dr is not None else (1.0, 1.0)
-        return self.bias_momentum * spread[1] / (math.sqrt(a * b) * spread[0]) + 2.0 * self.orbit_rate
+        return (self.bias_momentum * spread[1] / (math.sqrt(a * b) * spread[0]) + 2.0 * self.orbit_rate
+                + math.sqrt(3.0) * self.initial_rate_range)
 
     @property
     def orbit_radius(self) -> float:

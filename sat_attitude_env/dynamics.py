@@ -76,9 +76,12 @@ def limit_commands(action, h1, h2, h3, bias, phys, torque, dipole):
     span = phys[P_MAX_WHEEL_MOMENTUM]
     tau_max = phys[P_MAX_WHEEL_TORQUE]
     m = phys[P_MAX_DIPOLE]
-    torque[0] = limit_wheel_torque(action[0] * tau_max, h1, 0.0, span, dt)
-    torque[1] = limit_wheel_torque(action[1] * tau_max, h2, 0.0, span, dt)
-    torque[2] = limit_wheel_torque(action[2] * tau_max, h3, bias, span, dt)
+    # The rating binds last: a wheel that starts outside its momentum range
+    # (a reset option against a randomised bias) is driven back at most at
+    # the rated torque.
+    torque[0] = min(max(limit_wheel_torque(action[0] * tau_max, h1, 0.0, span, dt), -tau_max), tau_max)
+    torque[1] = min(max(limit_wheel_torque(action[1] * tau_max, h2, 0.0, span, dt), -tau_max), tau_max)
+    torque[2] = min(max(limit_wheel_torque(action[2] * tau_max, h3, bias, span, dt), -tau_max), tau_max)
     for k in range(3):
         dipole[k] = action[3 + k] * m
 

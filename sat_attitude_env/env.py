@@ -28,8 +28,10 @@ def validate_info_keys(info_keys) -> tuple:
         return INFO_KEYS
     if isinstance(info_keys, str):
         raise ValueError(f"info_keys={info_keys!r}: must be a sequence of names, not one string")
+    if isinstance(info_keys, (bytes, bytearray)):
+        raise ValueError(f"info_keys={info_keys!r}: must be a sequence of names (strings)")
     keys = tuple(info_keys)
-    unknown = [k for k in keys if k not in INFO_KEYS]
+    unknown = [k for k in keys if not isinstance(k, str) or k not in INFO_KEYS]
     if unknown:
         raise ValueError(f"info_keys: unknown {unknown}; valid: {list(INFO_KEYS)}")
     return keys

@@ -50,9 +50,12 @@ class Episode:
 
 
 def _vector_option(options, name):
-    value = np.asarray(options[name], dtype=float) if not isinstance(options[name], str) else None
-    if value is None or value.shape != (3,):
-        raise ValueError(f"reset option {name!r} must be three real numbers, got {options[name]!r}")
+    raw = options[name]
+    value = None if isinstance(raw, str) else np.asarray(raw)
+    has_bool = isinstance(raw, (list, tuple)) and any(isinstance(v, (bool, np.bool_)) for v in raw)
+    if value is None or value.shape != (3,) or value.dtype.kind not in "fiu" or has_bool:
+        raise ValueError(f"reset option {name!r} must be three real numbers, got {raw!r}")
+    value = value.astype(float)
     if not np.all(np.isfinite(value)):
         raise ValueError(f"reset option {name!r} must be finite, got {options[name]!r}")
     return tuple(float(v) for v in value)

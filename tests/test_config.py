@@ -41,6 +41,7 @@ BAD = [
     ("igrf_epoch", 1850.0),
     ("igrf_degree", 14),
     ("raan_deg", 360.0),
+    ("initial_rate_range", 1.0),  # 1 rad/s: far too fast for 1-s RK4 steps
     ("episode_orbits", 0.0),
     ("attitude_limit", 2.0),
     ("disturbance_a0", (1.0, 2.0)),

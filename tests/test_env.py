@@ -115,6 +115,8 @@ def test_reset_options_set_the_state_exactly():
     {"attitude": (np.nan, 0.0, 0.0)},
     {"attitude": (1.0, 0.0, 0.0)},
     {"body_rate": "fast"},
+    {"body_rate": (1e-5 + 1j, 0.0, 0.0)},
+    {"wheel_momentum": (True, False, 12)},
     {"time": np.inf},
     {"wheel_momentum": (100.0, 0.0, 12.0)},
     "attitude",
@@ -462,8 +464,9 @@ def test_info_keys_select_what_info_holds():
     venv = EarthPointingVectorEnv(num_envs=2, info_keys=())
     venv.reset(seed=0)
     assert venv.step(np.zeros((2, 6)))[4] == {}
-    with pytest.raises(ValueError, match="info_keys"):
-        EarthPointingEnv(info_keys=("yaw",))
+    for bad in (("yaw",), b"attitude", "attitude", (1, 2)):
+        with pytest.raises(ValueError, match="info_keys"):
+            EarthPointingEnv(info_keys=bad)
 
 
 def test_kernels_run_as_plain_python():
