@@ -123,6 +123,12 @@ def check_config(config) -> SatelliteConfig:
     if config.magnetic_field is None:
         raise ValueError("config.magnetic_field=None: the baselines remove wheel momentum with "
                          "the coils and need an onboard field model")
+    if config.magnetic_field != "dipole":
+        raise ValueError(
+            f"config.magnetic_field={config.magnetic_field!r}: the controllers' onboard field model is "
+            "the non-tilted dipole (it needs only the orbit phase they observe; the tilted dipole and "
+            "the IGRF need the absolute time and position); build the controller from a nominal config "
+            "with magnetic_field='dipole' and simulate any field (the igrf scenario does)")
     return config
 
 

@@ -372,8 +372,7 @@ class PaperBaseline:
         if rate_filter not in RATE_FILTERS:
             raise ValueError(f"rate_filter={rate_filter!r}: must be one of {RATE_FILTERS}")
         self.rate_filter = rate_filter
-        # Without an onboard field model there is no field to push against.
-        self.momentum_removal = bool(momentum_removal) and self.config.magnetic_field is not None
+        self.momentum_removal = momentum_removal
         if name is not None:
             self.name = str(name)
         measured = self._yaw_source == "measured"

@@ -16,6 +16,7 @@ import pytest
 from scipy.linalg import expm
 
 from baselines.gains import check_config, design_gains, paper_gains, raised_gains
+from baselines.lqg import LQGBaseline
 from baselines.observers import RateFilter, YawObserver, rate_filter_gain
 from baselines.paper import (FullStateBaseline, PaperBaseline, SteadyStateYawBaseline,
                              decoupling_torque)
@@ -246,6 +247,11 @@ def test_bad_configs_and_observations_raise():
         PaperBaseline(SatelliteConfig(bias_momentum=0.0))
     with pytest.raises(ValueError, match="magnetic_field"):
         PaperBaseline(SatelliteConfig(magnetic_field=None))
+    for onboard in ("tilted_dipole", "igrf"):  # the onboard model is the dipole, whatever is simulated
+        with pytest.raises(ValueError, match="onboard field model"):
+            PaperBaseline(SatelliteConfig(magnetic_field=onboard))
+        with pytest.raises(ValueError, match="onboard field model"):
+            LQGBaseline(SatelliteConfig(magnetic_field=onboard))
     with pytest.raises(ValueError, match="SatelliteConfig"):
         check_config({"inertia": (1, 1, 1)})
     with pytest.raises(ValueError, match="gains"):
