@@ -1,5 +1,5 @@
 """What a controller can achieve against the configured disturbance: floors
-from the linear model of PHYSICS.md §4.
+from the linear model of docs/physics.md §4.
 
 Three results, for any :class:`~sat_attitude_env.config.SatelliteConfig`:
 

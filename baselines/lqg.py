@@ -4,7 +4,7 @@
 ``EarthPointing-v0`` (no yaw sensor), designed by :func:`design_lqg` from a
 nominal :class:`~sat_attitude_env.config.SatelliteConfig`:
 
-* **Model.** The linear model of PHYSICS.md §4
+* **Model.** The linear model of docs/physics.md §4
   (:func:`~sat_attitude_env.linear.linear_model`) at the nominal wheel
   momenta ``(0, 0, bias)``: all three axes with the gyroscopic coupling,
   state ``x = (psi1, psi2, psi3, psi1_dot, psi2_dot, psi3_dot)`` (rad,
@@ -45,7 +45,7 @@ nominal :class:`~sat_attitude_env.config.SatelliteConfig`:
   on the estimated plant state, the feed-forward of the estimated roll and
   pitch disturbance torque ``d_hat``, of the wheels' gyroscopic torque
   ``T_h`` and of the coil torque ``T_C_hat`` (the wheels absorb it as it
-  is applied: PHYSICS.md §8).
+  is applied: docs/physics.md §5).
 * **Momentum removal.** The paper method's law (:func:`removal_dipole`,
   the same arithmetic as :class:`~baselines.paper.PaperBaseline`):
   ``m = k (dh x B_b) / |B_b|^2``, ``k = 1 / removal_time_constant``, with

@@ -129,7 +129,7 @@ def _clip(x, lo, hi):
 
 @njit(cache=True)
 def removal_dipole(h1, h2, h3, bias, yaw, roll, pitch, bo1, bo2, bo3, time_constant, max_dipole):
-    """Magnetic momentum removal (PHYSICS.md §5.6), the law of
+    """Magnetic momentum removal (docs/physics.md §5, item 6), the law of
     the paper method (:class:`PaperBaseline`; :class:`~baselines.lqg.LQGBaseline` uses it too): dipole ``m = k (dh x B_b) /
     |B_b|^2`` (A m^2), ``dh = h - (0, 0, bias)`` (N m s),
     ``k = 1 / time_constant`` (1/s), saturated at ``max_dipole`` per coil

@@ -1,6 +1,6 @@
 """Configuration of the simulated satellite, its orbit, sensors and episode.
 
-:class:`SatelliteConfig` holds the paper's satellite (PHYSICS.md §2) as
+:class:`SatelliteConfig` holds the paper's satellite (docs/physics.md §2) as
 defaults.  It is validated when it is built: every bad value raises
 ``ValueError`` naming the field and the value.  Field names are public:
 ``gymnasium.make(env_id, **fields)`` passes them straight through.
@@ -168,13 +168,13 @@ class SatelliteConfig:
     SI units and radians throughout, except ``inclination_deg`` and
     ``dipole_tilt_deg`` which say so in their names.
 
-    Satellite and orbit (PHYSICS.md §2):
+    Satellite and orbit (docs/physics.md §2):
         inertia: principal moments ``(A, B, C)`` about ``b1, b2, b3``, kg m^2.
         bias_momentum: pitch-wheel bias ``h3`` along ``+b3``, N m s.
         orbit_period: circular-orbit period, s (sets ``Omega`` and the radius).
         inclination_deg: orbit inclination, degrees.
 
-    Environment torques (PHYSICS.md §3):
+    Environment torques (docs/physics.md §3):
         gravity_gradient: include the gravity-gradient torque.
         magnetic_field: ``"dipole"`` (non-tilted, orbit-periodic),
             ``"igrf"`` (the IGRF-14 main field at ``igrf_epoch``, the Earth

@@ -1,4 +1,4 @@
-"""Nonlinear attitude dynamics and the fixed-step RK4 integrator (PHYSICS.md §3).
+"""Nonlinear attitude dynamics and the fixed-step RK4 integrator (docs/physics.md §3).
 
 State of one satellite, a float64 row ``x`` of 10, all body axes unless said
 otherwise:

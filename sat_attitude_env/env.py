@@ -89,7 +89,7 @@ class EarthPointingEnv(gym.Env):
     measures roll and pitch only; yaw, a rotation about the local vertical,
     is invisible to it.  Attitude error angles are yaw ``psi1`` (about
     ``b1``, radial), roll ``psi2`` (about ``b2``, along-track) and pitch
-    ``psi3`` (about ``b3``, orbit normal).  Physics: ``PHYSICS.md``,
+    ``psi3`` (about ``b3``, orbit normal).  Physics: ``docs/physics.md``,
     equations in :mod:`sat_attitude_env.dynamics`.
 
     ## Action Space

@@ -1,4 +1,4 @@
-"""Geomagnetic field models along the circular orbit (PHYSICS.md §3).
+"""Geomagnetic field models along the circular orbit (docs/physics.md §3).
 
 Compiled scalar functions (Numba).  ``phys`` is the shared physics array of
 :mod:`sat_attitude_env.params` (``P_*`` entries).

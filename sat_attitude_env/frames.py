@@ -1,4 +1,4 @@
-"""Frames, rotations and the yaw-roll-pitch angle convention (PHYSICS.md §1).
+"""Frames, rotations and the yaw-roll-pitch angle convention (docs/physics.md §1).
 
 Frames
 ------

@@ -1,4 +1,4 @@
-"""The linearised model of PHYSICS.md §4 as state-space matrices.
+"""The linearised model of docs/physics.md §4 as state-space matrices.
 
 Small angles on a circular orbit, with the wheel momenta ``h = (h1, h2, H)``
 held as parameters.  State ``x = (psi1, psi2, psi3, psi1_dot, psi2_dot,
@@ -35,7 +35,7 @@ class LinearModel:
 
 
 def linear_coefficients(config: SatelliteConfig, wheel_momentum=None, inertia=None) -> dict:
-    """The coefficients ``b1, a2, c2, a3, b3, c3`` of PHYSICS.md §4.
+    """The coefficients ``b1, a2, c2, a3, b3, c3`` of docs/physics.md §4.
 
     ``wheel_momentum`` (N m s, default ``(0, 0, bias)``) and ``inertia``
     (kg m^2, default the config's) may differ from the config, as for a
@@ -62,7 +62,7 @@ def linear_coefficients(config: SatelliteConfig, wheel_momentum=None, inertia=No
 
 
 def linear_model(config: SatelliteConfig, wheel_momentum=None, inertia=None) -> LinearModel:
-    """State-space matrices of PHYSICS.md §4 (arguments as for
+    """State-space matrices of docs/physics.md §4 (arguments as for
     :func:`linear_coefficients`)."""
     k = linear_coefficients(config, wheel_momentum, inertia)
     a, b, c, w = k["A"], k["B"], k["C"], k["Omega"]

@@ -2,7 +2,7 @@
 
 * Earth (horizon) sensor: roll and pitch of the nadir direction,
   ``roll = atan2(r3, r1)``, ``pitch = atan2(-r2, r1)``, where ``r`` is the
-  radial unit vector in body axes (PHYSICS.md §3;
+  radial unit vector in body axes (docs/physics.md §3;
   :func:`sat_attitude_env.frames.nadir_angles`).  A rotation about the
   nadir leaves both unchanged: yaw is not measured.
 * Wheel tachometers: the wheel momenta, optionally with white noise.

@@ -1,4 +1,4 @@
-"""Environment torques (PHYSICS.md §3): gravity gradient, magnetic, disturbance.
+"""Environment torques (docs/physics.md §3): gravity gradient, magnetic, disturbance.
 
 Compiled scalar functions (Numba), called by the integrator for one
 satellite at a time and callable from Python.  ``sat`` holds the

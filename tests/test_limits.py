@@ -1,4 +1,4 @@
-"""The limits of baselines.limits against the figures of PHYSICS.md §10 and
+"""The limits of baselines.limits against the figures of docs/physics.md §8 and
 against independent checks (the free motion of the augmented model)."""
 
 import argparse

@@ -1,4 +1,4 @@
-"""The simulator against independent references (PHYSICS.md §3-§4)."""
+"""The simulator against independent references (docs/physics.md §3-§4)."""
 
 import dataclasses
 import math
@@ -178,7 +178,7 @@ def test_one_satellite_equals_a_batch_bit_for_bit():
 
 def test_gravity_gradient_sign_restores_roll():
     # With A > C the bare gravity-gradient roll stiffness 3 (C - A) W^2 is
-    # destabilising; the bias term W H makes c2 > 0 (PHYSICS.md §4).
+    # destabilising; the bias term W H makes c2 > 0 (docs/physics.md §4).
     lm = linear_model(PAPER)
     assert lm.a[4, 1] < 0  # -c2 / B
     no_bias = linear_model(PAPER.replace(bias_momentum=0.0))
