@@ -122,6 +122,7 @@ import numpy as np
 
 from sat_attitude_env.config import SatelliteConfig
 from sat_attitude_env.linear import linear_model
+from sat_attitude_env.validation import output_file
 
 from .gains import Gains, check_config, paper_gains
 
@@ -524,7 +525,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     """Add ``limits`` to the subparsers ``sub`` of a command line."""
     p = sub.add_parser("limits", help="what a controller can achieve: perfect-measurement and "
                                       "yaw-blind floors, unobservable disturbance modes")
-    p.add_argument("--json", metavar="PATH", help="write the result as JSON")
+    p.add_argument("--json", metavar="PATH", type=output_file, help="write the result as JSON")
     p.add_argument("--set", metavar="FIELD=VALUE", action="append", default=[],
                    help="override a SatelliteConfig field, e.g. --set bias_momentum=15.5 (repeatable)")
     p.set_defaults(func=run)

@@ -16,7 +16,8 @@ from baselines.registry import CONTROLLERS, make_controller
 from sat_attitude_env import ENV_ID
 from sat_attitude_env.evaluation import evaluate, summarize
 from sat_attitude_env.scenarios import SCENARIOS, get_scenario
-from sat_attitude_env.validation import comma_list, non_negative_float, positive_float, positive_int
+from sat_attitude_env.validation import (comma_list, non_negative_float, non_negative_int, output_dir,
+                                         output_file, positive_float, positive_int)
 
 from .benchmark import BENCHMARK_SCENARIOS, benchmark
 from .figures import require_matplotlib, save_history_figure, save_stage_figures
@@ -188,7 +189,7 @@ def register(sub) -> None:
                      help=f"'{_OPEN_LOOP}' (zero action, open loop), a controller ({controllers}), "
                           "a shipped agent or a model directory")
     sim.add_argument("--orbits", type=positive_float, default=1.0, help="episode length, orbits")
-    sim.add_argument("--seed", type=int, default=0, help="reset seed")
+    sim.add_argument("--seed", type=non_negative_int, default=0, help="reset seed")
     sim.add_argument("--json", action="store_true", help="print the summary as JSON")
     sim.set_defaults(func=_simulate)
 
@@ -200,7 +201,8 @@ def register(sub) -> None:
     ev.add_argument("--scenario", choices=sorted(SCENARIOS), default="paper", help="scenario")
     ev.add_argument("--seeds", type=positive_int, default=5, help="episodes: seeds 0..N-1")
     _window_options(ev, "episode length, orbits (default: the scenario's)")
-    ev.add_argument("--json", metavar="PATH", default=None, help="write the summary and episodes as JSON")
+    ev.add_argument("--json", metavar="PATH", type=output_file, default=None,
+                    help="write the summary and episodes as JSON")
     ev.set_defaults(func=_evaluate)
 
     rp = sub.add_parser("reproduce-paper", help="the paper's stages 1-4 side by side with its results",
@@ -210,8 +212,8 @@ def register(sub) -> None:
     rp.add_argument("--transient-orbits", type=non_negative_float, default=1.0,
                     help="initial window excluded from the angle and yaw-estimate metrics, orbits")
     rp.add_argument("--seeds", type=positive_int, default=5, help="episodes per controller: seeds 0..N-1")
-    rp.add_argument("--json", metavar="PATH", default=None, help="write the rows as JSON")
-    rp.add_argument("--figures", metavar="DIR", default=None,
+    rp.add_argument("--json", metavar="PATH", type=output_file, default=None, help="write the rows as JSON")
+    rp.add_argument("--figures", metavar="DIR", type=output_dir, default=None,
                     help="write PNG figures (paper Figs. 4-7 analogues); needs the plot extra")
     rp.set_defaults(func=_reproduce)
 
@@ -236,7 +238,7 @@ def register(sub) -> None:
     bm.add_argument("--ray-address", default=None,
                     help="run the scenarios as Ray tasks on this cluster ('auto', 'ray://host:port', or "
                          "'local'); needs the distributed extra")
-    bm.add_argument("--json", metavar="PATH", default=None, help="write the rows as JSON")
-    bm.add_argument("--figure", metavar="PATH", default=None,
+    bm.add_argument("--json", metavar="PATH", type=output_file, default=None, help="write the rows as JSON")
+    bm.add_argument("--figure", metavar="PATH", type=output_file, default=None,
                     help="write a PNG of the angle histories (log scale); needs the plot extra")
     bm.set_defaults(func=_benchmark)

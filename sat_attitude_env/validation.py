@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 from typing import Iterable
 
-__all__ = ["positive_int", "positive_float", "non_negative_float", "comma_list",
+__all__ = ["positive_int", "non_negative_int", "positive_float", "non_negative_float", "comma_list",
+           "output_file", "output_dir",
            "check_finite_positive", "check_finite_non_negative", "check_choice", "check_window"]
 
 
@@ -22,6 +24,46 @@ def positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
     return value
+
+
+def non_negative_int(text: str) -> int:
+    """argparse type: an integer >= 0 (a seed)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+    return value
+
+
+def _writable_parent(path: str) -> str:
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        raise argparse.ArgumentTypeError(f"{path!r}: directory {parent!r} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise argparse.ArgumentTypeError(f"{path!r}: directory {parent!r} is not writable")
+    return path
+
+
+def output_file(text: str) -> str:
+    """argparse type: a file to write at the end of a run; its directory must
+    exist and be writable now, so a long run does not fail at its end."""
+    if os.path.isdir(text):
+        raise argparse.ArgumentTypeError(f"{text!r} is a directory, not a file")
+    return _writable_parent(text)
+
+
+def output_dir(text: str) -> str:
+    """argparse type: a directory to write into (created if missing); it or
+    its parent must be writable now."""
+    if os.path.isdir(text):
+        if not os.access(text, os.W_OK):
+            raise argparse.ArgumentTypeError(f"{text!r} is not writable")
+        return text
+    if os.path.exists(text):
+        raise argparse.ArgumentTypeError(f"{text!r} exists and is not a directory")
+    return _writable_parent(text)
 
 
 def _finite_float(text: str, low: float, strict: bool) -> float:

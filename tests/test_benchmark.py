@@ -224,3 +224,20 @@ def test_every_registered_subcommand_documents_every_option():
     missing = [f"{name} --{action.dest.replace('_', '-')}" for name, p in sub.choices.items()
                for action in p._actions if action.dest != "help" and not action.help]
     assert not missing, f"options without help text: {missing}"
+
+
+@pytest.mark.parametrize("argv", [
+    ["benchmark", "--json", "/nonexistent-dir/rows.json"],
+    ["benchmark", "--figure", "/nonexistent-dir/f.png"],
+    ["evaluate", "--json", "/nonexistent-dir/rows.json"],
+    ["reproduce-paper", "--figures", __file__],
+    ["limits", "--json", "/nonexistent-dir/limits.json"],
+    ["simulate", "--seed", "-1"],
+])
+def test_unwritable_outputs_and_bad_seeds_fail_before_the_run(argv, capsys):
+    from sat_attitude_bench.cli import main
+
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2
+    assert "error: argument" in capsys.readouterr().err
