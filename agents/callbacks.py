@@ -27,7 +27,7 @@ from sat_attitude_env.evaluation import evaluate_many
 
 from .policy import policy_for_model
 
-__all__ = ["evaluate_model", "make_callback"]
+__all__ = ["evaluate_model", "make_callback", "record_evaluation"]
 
 
 def evaluate_model(model, spec, env_id: str, episodes: int, orbits: float, seed: int,
@@ -87,22 +87,30 @@ def make_callback(run):
             return not (self.stopping or (stop is not None and self.model.num_timesteps >= stop))
 
         def _evaluate(self) -> None:
-            args = run.args
-            result = {"timesteps": int(self.model.num_timesteps),
-                      **evaluate_model(self.model, run.spec, args.env, args.eval_episodes, args.eval_orbits,
-                                       args.eval_seed, run.eval_transient_orbits, tuple(args.eval_scenarios)),
-                      "wall_clock_s": run.elapsed()}
+            result = record_evaluation(run, self.model)
             for axis, value in result["max_abs_angle_rad"].items():
                 self.logger.record(f"eval/max_abs_{axis}", value)
             self.logger.record("eval/mean_return", result["mean_return"])
             self.logger.record("eval/terminations", result["terminations"])
-            with open(run.dir / "eval.jsonl", "a") as f:
-                f.write(json.dumps(result) + "\n")
             run.progress["last_eval"] = result["timesteps"]
-            best = run.progress.get("best_score")
-            if best is None or result["score"] < best:
-                run.progress["best_score"] = result["score"]
-                run.progress["best_timesteps"] = result["timesteps"]
-                run.save_model(self.model, "best")
 
     return TrainingCallback()
+
+
+def record_evaluation(run, model, **extra) -> dict:
+    """Evaluate ``model`` for ``run`` (its ``eval_*`` arguments), append the
+    result (with ``extra``, e.g. an imitation round) to ``eval.jsonl``, and
+    keep the model in ``best/`` when it scores lowest so far."""
+    args = run.args
+    result = {"timesteps": int(model.num_timesteps), **extra,
+              **evaluate_model(model, run.spec, args.env, args.eval_episodes, args.eval_orbits,
+                               args.eval_seed, run.eval_transient_orbits, tuple(args.eval_scenarios)),
+              "wall_clock_s": run.elapsed()}
+    with open(run.dir / "eval.jsonl", "a") as f:
+        f.write(json.dumps(result) + "\n")
+    best = run.progress.get("best_score")
+    if best is None or result["score"] < best:
+        run.progress["best_score"] = result["score"]
+        run.progress["best_timesteps"] = result["timesteps"]
+        run.save_model(model, "best")
+    return result

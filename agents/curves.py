@@ -12,9 +12,9 @@ window; a run's point is the mean over its episodes, and an evaluation in
 which any episode terminated is marked.  Runs are grouped into *methods*
 by their manifest (algorithm, hyperparameter file, warm start); the runs
 of a method are its seeds.  The x axes are environment steps (1-s control
-periods simulated: the run's timesteps times its
-``simulated_seconds_per_timestep``) and the run's wall clock (including
-any warm start).  Per method and scenario the curve is the mean over
+periods simulated: the run's decisions times its
+``simulated_seconds_per_timestep``; an imitation warm start's decisions,
+evaluated after each of its rounds, come first) and the run's wall clock.  Per method and scenario the curve is the mean over
 seeds at each evaluation both have, and the band the min-max over seeds
 (only a line with one seed).  Angles are plotted in radians on a log axis.
 
@@ -48,17 +48,19 @@ def read_run(run_dir) -> dict:
     points: dict = {}
     path = run_dir / "eval.jsonl"
     lines = path.read_text().splitlines() if path.is_file() else []
-    for line in lines:
-        if not line.strip():
-            continue
-        e = json.loads(line)
+    entries = [json.loads(line) for line in lines if line.strip()]
+    # Decisions simulated by an imitation warm start come before the RL timesteps.
+    imitation = max((e.get("imitation_decisions", 0) for e in entries), default=0)
+    for e in entries:
+        decisions = (e["imitation_decisions"] if e.get("phase") == "imitation"
+                     else imitation + e["timesteps"])
         scenarios = e.get("scenarios") or {"paper": e}
         for name, r in scenarios.items():
             per_episode = r.get("worst_axis_max_rad")
             worst = (float(np.mean(per_episode)) if per_episode
                      else float(max(r["max_abs_angle_rad"].values())))
             points.setdefault(name, []).append(
-                (float(e["timesteps"]) * per_step, float(e["wall_clock_s"]), worst, bool(r["terminations"])))
+                (float(decisions) * per_step, float(e["wall_clock_s"]), worst, bool(r["terminations"])))
     if not points:
         raise ValueError(f"{run_dir}: no evaluations in {path} (train with --eval-freq > 0)")
     return {"label": method_label(manifest), "run": str(run_dir), "points": points}

@@ -23,9 +23,17 @@ The observation-normalisation statistics of the training environment's
 (:data:`FROZEN_COUNT`), the actor (``mlp_extractor.policy_net``
 and ``action_net``) is fitted to the targets by Adam on the mean squared
 error, and the Gaussian's ``log_std`` is set to ``log_std`` (the
-exploration fine-tuning starts with).  DAgger is not done: the expert's
-filter assumes its own actions are applied, so it cannot label states the
-agent's actions lead to.
+exploration fine-tuning starts with).
+
+Covering the states the learner will visit (its small errors compound
+over a day): DART (``noise``: the expert's satellites execute its action
+plus Gaussian noise) and DAgger (``dagger_iterations``: the fitted actor
+drives new satellites, the expert labels every state, the actor is
+refitted on everything so far).  In both the executed action is not the
+expert's, and its Kalman filter, which predicts with the torque it
+believes was applied, is told the wheel torque actually executed
+(:func:`_tell_applied`); otherwise it reads the difference as a torque
+disturbance and its labels drift.
 
 While the critic is untrained its advantages are noise, and PPO's first
 updates can undo the imitation; ``actor_freeze_timesteps`` (a
@@ -156,12 +164,14 @@ def collect_expert_data(spec: AgentSpec, env_id: str, env_kwargs: dict, settings
         episodes = terminations = 0
         for _ in range(steps):
             raw = venv.history.obs[:, -1]
-            target = np.clip(expert.act(raw, restart) / scale, -1.0, 1.0).astype(np.float32)
+            wanted = expert.act(raw, restart)
+            target = np.clip(wanted / scale, -1.0, 1.0).astype(np.float32)
             xs.append(obs)
             ys.append(target)
             executed = target if actor is None else actor(obs)
             if settings.noise:
                 executed = np.clip(executed + settings.noise * rng.standard_normal(executed.shape), -1.0, 1.0)
+            _tell_applied(expert.controller, wanted, executed * scale)
             obs, _, dones, infos = venv.step(executed)
             restart = dones.copy()
             episodes += int(dones.sum())
@@ -170,6 +180,23 @@ def collect_expert_data(spec: AgentSpec, env_id: str, env_kwargs: dict, settings
                 {"samples": int(steps * venv.num_envs), "episodes_ended": episodes, "terminations": terminations})
     finally:
         venv.close()
+
+
+def _tell_applied(lqg, wanted: np.ndarray, executed: np.ndarray) -> None:
+    """Tell the LQG's filter the wheel torque the satellites will really get
+    (``executed``, environment units) instead of its own (``wanted``), so
+    that its next prediction, and so its next label, is of the state the
+    executed actions lead to (DAgger, DART).  The filter's known-torque
+    state is ``-applied wheel torque + gyroscopic and coil terms``
+    (:func:`baselines.lqg.lqg_step`); the wheel momentum limits, which bind
+    only at saturated wheels, and the coils' difference (their torque,
+    ~1e-5 N m, a fraction of whose error matters) are left as the
+    expert's.  Without this the expert takes the agent's deviations for an
+    unknown torque and its labels drift (measured: DAgger rounds then
+    diverged)."""
+    tau = lqg.config.max_wheel_torque
+    delta = (np.clip(executed[:, :3], -1.0, 1.0) - np.clip(wanted[:, :3], -1.0, 1.0)) * tau
+    lqg._torque -= delta
 
 
 def _actor_parameters(policy) -> list:
@@ -186,10 +213,12 @@ def set_actor_trainable(model, trainable: bool) -> None:
 
 
 def warm_start(model, venv, spec: AgentSpec, env_id: str, env_kwargs: dict, settings: WarmStart,
-               seed: int) -> dict:
+               seed: int, on_round=None) -> dict:
     """Behaviour cloning of ``model``'s actor (see the module docstring);
-    sets ``venv``'s ``VecNormalize`` observation statistics.  Returns a
-    summary (samples, final loss, wall clock) for the run manifest."""
+    sets ``venv``'s ``VecNormalize`` observation statistics.  After each
+    fit (round ``k``, 0 the first) ``on_round(decisions, k)`` is called
+    with the decisions simulated so far.  Returns a summary (samples and
+    loss per round, wall clock) for the run manifest."""
     import torch as th
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -230,6 +259,8 @@ def warm_start(model, venv, spec: AgentSpec, env_id: str, env_kwargs: dict, sett
     generator = th.Generator().manual_seed(int(seed))
     rounds = [{"samples": stats["samples"], "terminations": stats["terminations"],
                "mse": _fit(policy, optimiser, generator, xs, ys, settings.epochs, settings.batch_size)}]
+    if on_round is not None:
+        on_round(stats["samples"], 0)
     for k in range(settings.dagger_iterations):
         # New satellites each round (seeds offset by the round).
         xk, yk, sk = collect_expert_data(spec, env_id, env_kwargs, settings, seed + 7919 * (k + 1), actor=act)
@@ -239,6 +270,8 @@ def warm_start(model, venv, spec: AgentSpec, env_id: str, env_kwargs: dict, sett
         rounds.append({"samples": sk["samples"], "terminations": sk["terminations"],
                        "mse": _fit(policy, optimiser, generator, xs, ys, settings.dagger_epochs,
                                    settings.batch_size)})
+        if on_round is not None:
+            on_round(sum(r["samples"] for r in rounds), k + 1)
     with th.no_grad():
         policy.log_std.fill_(float(settings.log_std))
     return {"settings": asdict(settings), "rounds": rounds, "final_mse": rounds[-1]["mse"],

@@ -67,7 +67,8 @@ class TrainArgs:
     env: str = ENV_ID
     """Registered environment id; the hyperparameter file is keyed by it."""
     timesteps: Optional[int] = None
-    """Total agent decisions over all environments; default the file's ``n_timesteps``."""
+    """Total agent decisions over all environments; default the file's ``n_timesteps``
+    (0: only the warm start, no reinforcement learning)."""
     seed: int = 0
     """Seed of the algorithm, the training satellites (``seed + i``) and torch."""
     n_envs: Optional[int] = None
@@ -127,7 +128,8 @@ class Run:
         self.hp = load_hyperparams(args.algo, args.env, args.hyperparams)
         self.spec = AgentSpec.from_dict(self.hp["agent"])
         self.n_envs = int(args.n_envs or self.hp["n_envs"])
-        self.timesteps = int(args.timesteps or self.hp["n_timesteps"])
+        # 0 is a run of its warm start alone (no reinforcement learning).
+        self.timesteps = int(self.hp["n_timesteps"] if args.timesteps is None else args.timesteps)
         self.gamma = float(self.hp["algo_kwargs"].get("gamma", 0.99))
         self.warm_start = None
         if args.warm_start or self.hp["warm_start"]:
@@ -294,12 +296,17 @@ def train(args: TrainArgs):
             model = model_cls(policy, venv, seed=args.seed, verbose=args.verbose,
                               tensorboard_log=str(run.dir / "tb"), device=args.device, **algo_kwargs)
             if run.warm_start is not None:
+                from .callbacks import record_evaluation
                 from .imitation import warm_start
 
+                def evaluate_round(decisions: int, k: int) -> None:
+                    # The imitation's learning curve: one evaluation per round.
+                    if args.eval_freq:
+                        record_evaluation(run, model, phase="imitation", imitation_round=k,
+                                          imitation_decisions=decisions)
+
                 run.progress["warm_start"] = warm_start(model, venv, run.spec, args.env, run.hp["env_kwargs"],
-                                                        run.warm_start, args.seed)
-                # The imitated actor is evaluated at the first rollout (timestep 0).
-                run.progress["last_eval"] = -args.eval_freq
+                                                        run.warm_start, args.seed, on_round=evaluate_round)
         run.write_manifest("running", model)
         remaining = run.timesteps - model.num_timesteps
         if remaining > 0:

@@ -107,9 +107,12 @@ def test_warm_start_imitates_the_lqg_then_fine_tunes_with_a_frozen_actor(tmp_pat
     from agents.rundir import find_layer
 
     assert find_layer(model.get_env(), VecNormalize).obs_rms.count >= FROZEN_COUNT
-    # The imitated actor is evaluated at timestep 0, then after the rollouts.
+    # The imitated actor is evaluated after each imitation round, then after the rollouts.
     evals = [json.loads(line) for line in (run / "eval.jsonl").read_text().splitlines()]
-    assert evals[0]["timesteps"] == 0 and len(evals) >= 2
+    assert [e.get("imitation_decisions") for e in evals[:2]] == [140, 280]
+    assert evals[2]["timesteps"] > 0 and "phase" not in evals[2]
+    curve = learning_curves([run])["ppo/h"]["paper"]
+    assert curve["env_steps"][:3] == [1400.0, 2800.0, (280 + evals[2]["timesteps"]) * 10.0]
     # The actor stayed frozen (actor_freeze_timesteps not reached), the critic learned.
     again = train(TrainArgs(algo="ppo", hyperparams=hyperparams(tmp_path, ws, freeze=10_000), timesteps=1,
                             out=str(tmp_path / "warm0"), eval_freq=0, progress_bar=False))

@@ -1,11 +1,14 @@
-# Stand-alone PPO warm-started by imitation of the LQG reference, with an
-# asymmetric critic, on the disturbance randomisation (`sat-attitude train
-# --algo ppo --hyperparams ppo_lqg`; agents.train's own keys, not an RL Zoo file:
+# Stand-alone PPO policy trained by imitation of the LQG reference (behaviour
+# cloning with DART noise, then DAgger), with an asymmetric critic for optional
+# PPO fine-tuning, on the disturbance randomisation (`sat-attitude train --algo ppo
+# --hyperparams ppo_lqg`; agents.train's own keys, not an RL Zoo file:
 # `policy: AsymmetricMlpPolicy`, `warm_start`, `actor_freeze_timesteps`).
-# Timesteps are agent decisions of 10 simulated seconds.  Choices: agents/README.md.
+# n_timesteps 0: the imitation alone.  PPO fine-tuning (`--timesteps N`) made the
+# imitated actor worse in every run tried (agents/README.md); its settings below
+# are those runs'.  Timesteps are agent decisions of 10 simulated seconds.
 sat_attitude_env/EarthPointing-v0:
   n_envs: 16
-  n_timesteps: !!float 4e6
+  n_timesteps: 0
   policy: AsymmetricMlpPolicy
   normalize: "{'norm_obs': True, 'norm_reward': True, 'clip_obs': 10.0}"
   env_wrapper:
@@ -21,16 +24,18 @@ sat_attitude_env/EarthPointing-v0:
   env_kwargs:
     # The benchmark's initial conditions: wider ones (+-0.01 rad, +-1 N m s)
     # saturate the expert's wheels and it loses a third of the satellites.
-    episode_orbits: 4.0
+    # Episodes of a benchmark day.
+    episode_orbits: 12.5
     # Every episode a new disturbance (the generalization scenario's draw)
     # and the robustness scenario's ranges: nothing to memorise.
     randomization: {disturbance_coefficients: 3.0, inertia: 0.1, sensor_noise_scale: [1.0, 2.0]}
-  # Behaviour cloning of the LQG at the decision period, its satellites
-  # driven with DART noise (0.05 agent units) so the data covers states just
-  # off its path; DAgger rounds diverged (the LQG's filter cannot label states
-  # its own actions did not produce).
-  warm_start: {expert: lqg, n_envs: 48, orbits: 3.0, epochs: 30, batch_size: 512,
-               learning_rate: 1.0e-3, log_std: -3.5, noise: 0.05}
+  # Behaviour cloning of the LQG at the decision period on day-long episodes
+  # (the states a benchmark day reaches), its satellites driven with DART
+  # noise (0.075 agent units), then 3 DAgger rounds; the LQG's filter is told
+  # the wheel torque actually executed (agents/imitation.py).
+  warm_start: {expert: lqg, n_envs: 24, orbits: 12.5, epochs: 30, batch_size: 512,
+               learning_rate: 1.0e-3, log_std: -3.5, noise: 0.075,
+               dagger_iterations: 3, dagger_epochs: 10}
   actor_freeze_timesteps: 300000
   n_steps: 512
   batch_size: 1024
