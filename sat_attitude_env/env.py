@@ -13,6 +13,7 @@ from .config import SatelliteConfig
 from .episode import OBSERVE, STEP, EpisodeParams, EpisodeState, episode_step
 from .observation import TRUTH, ObservationLayout
 from .params import describe_satellite
+from .render import strip_chart
 from .task import draw_episode, validate_options
 
 __all__ = ["EarthPointingEnv", "INFO_KEYS", "validate_action", "validate_info_keys", "make_config"]
@@ -251,8 +252,6 @@ class EarthPointingEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without render_mode; pass render_mode='rgb_array'")
             return None
-        from .render import strip_chart
-
         return strip_chart(self._history, self.config)
 
     # Internals

@@ -11,9 +11,9 @@ import math
 from numba import njit
 
 from .igrf import igrf_field_orbit
-from .params import (N_PHYS, P_COS_INC, P_COS_RAAN, P_COS_TILT, P_EARTH_RATE, P_FIELD_MODEL,
-                     P_FIELD_STRENGTH, P_IGRF_DEGREE, P_ORBIT_RADIUS, P_ORBIT_RATE, P_ROTATION_ANGLE,
-                     P_SIN_INC, P_SIN_RAAN, P_SIN_TILT)
+from .params import (FIELD_DIPOLE, FIELD_IGRF, FIELD_TILTED_DIPOLE, N_PHYS, P_COS_INC, P_COS_RAAN,
+                     P_COS_TILT, P_EARTH_RATE, P_FIELD_MODEL, P_FIELD_STRENGTH, P_IGRF_DEGREE,
+                     P_ORBIT_RADIUS, P_ORBIT_RATE, P_ROTATION_ANGLE, P_SIN_INC, P_SIN_RAAN, P_SIN_TILT)
 
 __all__ = ["dipole_field", "field_orbit", "tilted_dipole_field"]
 
@@ -51,12 +51,12 @@ def field_orbit(t, cos_u, sin_u, phys):
     field model."""
     model = phys[P_FIELD_MODEL]
     k = phys[P_FIELD_STRENGTH]
-    if model == 1.0:
+    if model == FIELD_DIPOLE:
         return dipole_field(k, phys[P_SIN_INC], phys[P_COS_INC], cos_u, sin_u)
-    if model == 2.0:
+    if model == FIELD_TILTED_DIPOLE:
         return tilted_dipole_field(k, phys[P_SIN_INC], phys[P_COS_INC], phys[P_SIN_TILT],
                                    phys[P_COS_TILT], phys[P_EARTH_RATE] * t, cos_u, sin_u)
-    if model == 3.0:
+    if model == FIELD_IGRF:
         d = int(phys[P_IGRF_DEGREE]) + 1
         return igrf_field_orbit(t, phys[P_ORBIT_RADIUS], phys[P_ORBIT_RATE], phys[P_COS_INC],
                                 phys[P_SIN_INC], phys[P_COS_RAAN], phys[P_SIN_RAAN],

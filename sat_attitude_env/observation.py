@@ -40,7 +40,8 @@ TRUTH = {
     "state_finite": (25, 1),
 }
 N_TRUTH = 26
-_RATE, _H, _FIELD, _DIST, _TIME = 3, 6, 15, 18, 21
+_RATE, _H, _FIELD, _DIST, _TIME = (TRUTH[key][0] for key in (
+    "body_rate", "wheel_momentum", "magnetic_field", "disturbance_torque", "time"))
 
 
 @dataclass(frozen=True)
@@ -157,7 +158,9 @@ def measure(i, x, t, sat, phys, task, noise, p, last_action, obs, truth):
     fb2 = c21 * bo1 + c22 * bo2 + c23 * bo3
     fb3 = c31 * bo1 + c32 * bo2 + c33 * bo3
     truth[i, 0], truth[i, 1], truth[i, 2] = yaw, roll, pitch
-    truth[i, _RATE], truth[i, _RATE + 1], truth[i, _RATE + 2] = x[i, 4] - omega * c13, x[i, 5] - omega * c23, x[i, 6] - omega * c33
+    truth[i, _RATE] = x[i, 4] - omega * c13
+    truth[i, _RATE + 1] = x[i, 5] - omega * c23
+    truth[i, _RATE + 2] = x[i, 6] - omega * c33
     truth[i, _H], truth[i, _H + 1], truth[i, _H + 2] = x[i, 7], x[i, 8], x[i, 9]
     truth[i, _FIELD], truth[i, _FIELD + 1], truth[i, _FIELD + 2] = fb1, fb2, fb3
     if phys[P_DISTURBANCE] != 0.0:
@@ -181,7 +184,9 @@ def measure(i, x, t, sat, phys, task, noise, p, last_action, obs, truth):
     if s > 0.0:
         h1, h2, h3 = h1 + s * noise[p, i, k], h2 + s * noise[p, i, k + 1], h3 + s * noise[p, i, k + 2]
         k += 3
-    obs[i, 2], obs[i, 3], obs[i, 4] = _clip(h1, -span, span), _clip(h2, -span, span), _clip(h3, bias - span, bias + span)
+    obs[i, 2] = _clip(h1, -span, span)
+    obs[i, 3] = _clip(h2, -span, span)
+    obs[i, 4] = _clip(h3, bias - span, bias + span)
     obs[i, 5], obs[i, 6] = cos_u, sin_u
     j = 7
     if task[T_FULL_STATE] != 0.0:

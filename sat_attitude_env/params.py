@@ -20,11 +20,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import EARTH_ROTATION_RATE, SatelliteConfig
+from .igrf import earth_rotation_angle, igrf_model
 
-__all__ = ["FIELD_MODEL_CODES", "PhysicsParams", "describe_satellite", "params_from_config", "satellite_row", "shared_physics", "task_array"]
+__all__ = ["FIELD_MODEL_CODES", "PhysicsParams", "describe_satellite", "params_from_config", "satellite_row",
+           "shared_physics", "task_array"]
 
 #: ``SatelliteConfig.magnetic_field`` values in the order of their code ``phys[P_FIELD_MODEL]`` (0: no field).
 FIELD_MODEL_CODES = (None, "dipole", "tilted_dipole", "igrf")
+FIELD_DIPOLE, FIELD_TILTED_DIPOLE, FIELD_IGRF = 1, 2, 3
 
 # Columns of a satellite's ``sat`` row.
 S_INERTIA = 0  # A, B, C, kg m^2
@@ -137,8 +140,6 @@ def shared_physics(config: SatelliteConfig) -> np.ndarray:
     raan = math.radians(config.raan_deg)
     phys[P_COS_RAAN], phys[P_SIN_RAAN] = math.cos(raan), math.sin(raan)
     if config.magnetic_field == "igrf":
-        from .igrf import earth_rotation_angle, igrf_model
-
         degree = config.igrf_degree
         phys[P_ROTATION_ANGLE] = earth_rotation_angle(config.igrf_epoch)
         phys[P_IGRF_DEGREE] = degree

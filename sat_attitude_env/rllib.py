@@ -13,6 +13,11 @@ from __future__ import annotations
 
 from typing import Mapping, Optional
 
+import gymnasium as gym
+
+# Importing the package (which this module's import does) registers the ids in every worker.
+from . import ENV_ID, FULL_STATE_ENV_ID
+
 __all__ = ["make_rllib_env", "register_rllib_env"]
 
 
@@ -24,10 +29,6 @@ def make_rllib_env(env_config: Optional[Mapping] = None):
     other key is a keyword of that environment (``SatelliteConfig`` fields,
     ``observe_last_action``, ...), validated as by ``gymnasium.make``.
     """
-    import gymnasium as gym
-
-    from . import ENV_ID  # importing the package registers the ids in this worker
-
     kwargs = dict(env_config or {})
     env_id = kwargs.pop("env_id", ENV_ID)
     return gym.make(env_id, **kwargs)
@@ -40,8 +41,7 @@ def register_rllib_env() -> tuple:
         from ray.tune.registry import register_env
     except ImportError as e:
         raise ImportError('register_rllib_env needs Ray: pip install "sat-attitude-env[distributed]"') from e
-    from . import ENV_ID, FULL_STATE_ENV_ID
-
     register_env(ENV_ID, make_rllib_env)
-    register_env(FULL_STATE_ENV_ID, lambda cfg: make_rllib_env({"env_id": FULL_STATE_ENV_ID, **dict(cfg or {})}))
+    register_env(FULL_STATE_ENV_ID,
+                 lambda cfg: make_rllib_env({"env_id": FULL_STATE_ENV_ID, **dict(cfg or {})}))
     return ENV_ID, FULL_STATE_ENV_ID

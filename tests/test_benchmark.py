@@ -235,8 +235,6 @@ def test_every_registered_subcommand_documents_every_option():
     ["simulate", "--seed", "-1"],
 ])
 def test_unwritable_outputs_and_bad_seeds_fail_before_the_run(argv, capsys):
-    from sat_attitude_bench.cli import main
-
     with pytest.raises(SystemExit) as e:
         main(argv)
     assert e.value.code == 2
