@@ -2,7 +2,7 @@
 
 ``python benchmarks/controller_throughput.py [--calls N]``
 
-For each controller (stages 1-4) and batch size ``n`` (1 and 20
+For each controller (stages 1-4 and the LQG reference) and batch size ``n`` (1 and 20
 satellites), the median over five repeats of the wall time of ``N`` calls
 of ``act()`` on a fixed stream of plausible observations (roll/pitch noise
 of the earth sensor's size, wheel momenta near the bias, the orbit phase
@@ -17,17 +17,19 @@ import time
 
 import numpy as np
 
+from baselines.lqg import LQGBaseline
 from baselines.paper import FullStateBaseline, PaperBaseline, SteadyStateYawBaseline
 from sat_attitude_env.observation import ObservationLayout
 
 
 def stage_policies() -> list:
-    """The four stages' controllers on the full-state layout."""
+    """The four stages' controllers and the LQG reference on the full-state layout."""
     names = ObservationLayout(full_state=True).names()
     return [FullStateBaseline(observation_names=names), PaperBaseline(observation_names=names),
             SteadyStateYawBaseline(observation_names=names),
             SteadyStateYawBaseline(raised=True, observation_names=names,
-                                   name="SteadyStateYawBaseline(raised)")]
+                                   name="SteadyStateYawBaseline(raised)"),
+            LQGBaseline(observation_names=names)]
 
 
 def observations(n: int, count: int, seed: int = 0) -> np.ndarray:
