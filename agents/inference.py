@@ -15,8 +15,8 @@ The path reproduced, per algorithm (Stable-Baselines3 2.x / sb3-contrib):
 
 * PPO (``ActorCriticPolicy``): flatten, ``mlp_extractor.policy_net``,
   ``action_net`` (the Gaussian's mean), clipped to the action space.  For
-  :class:`agents.asymmetric.AsymmetricActorCriticPolicy` ``act`` is given
-  the actor's columns only (its ``ActorSlice`` keeps exactly those).
+  :class:`agents.asymmetric.AsymmetricActorCriticPolicy` ``act`` keeps
+  the actor's columns, as its ``ActorSlice`` does.
 * SAC (``SACPolicy``): flatten, ``actor.latent_pi``, ``actor.mu``,
   ``tanh``, mapped from ``[-1, 1]`` to the action space as ``predict``
   does (``unscale_action``).
@@ -50,11 +50,12 @@ class DirectActor:
     hidden)``) is kept here; :meth:`reset` clears it.
     """
 
-    def __init__(self, kind: str, policy, low, high):
+    def __init__(self, kind: str, policy, low, high, columns: Optional[int] = None):
         import torch
 
         self._torch = torch
         self.kind = kind
+        self.columns = columns  # an ActorSlice's: the actor reads the first ``columns``
         self.policy = policy
         self.low = np.asarray(low, dtype=np.float32)
         self.high = np.asarray(high, dtype=np.float32)
@@ -69,7 +70,10 @@ class DirectActor:
 
     def act(self, obs: np.ndarray, episode_start: Optional[np.ndarray] = None) -> np.ndarray:
         torch, policy = self._torch, self.policy
-        x = np.ascontiguousarray(obs, dtype=np.float32)
+        x = np.asarray(obs, dtype=np.float32)
+        if self.columns is not None:
+            x = x[:, :self.columns]
+        x = np.ascontiguousarray(x)
         with torch.inference_mode():
             features = torch.from_numpy(x.reshape(len(x), -1))
             if self.kind == "sac":
@@ -123,8 +127,8 @@ def extract_actor(model) -> DirectActor:
 
     if type(extractor) is ActorSlice:
         # An asymmetric critic's policy: the actor reads the first actor_dim
-        # columns, which are all act() is given.
-        return DirectActor(kind, policy, space.low, space.high)
+        # columns (AgentPolicy gives it only those).
+        return DirectActor(kind, policy, space.low, space.high, columns=extractor.actor_dim)
     if type(extractor) is not FlattenExtractor:
         raise UnsupportedActor(f"features extractor {type(extractor).__name__} is not reproduced")
     return DirectActor(kind, policy, space.low, space.high)
