@@ -63,7 +63,10 @@ def markdown_table(rows: Sequence[dict], extra_columns: Sequence[tuple] = (),
         if reference is not None:
             head.append("worst axis / stage 2")
         head += [h for h, _ in extra_columns]
-        out.append(f"### Scenario `{scenario}`: {sc.description if sc else scenario}\n")
+        title = f"### Scenario `{scenario}`: {sc.description if sc else scenario}"
+        if sc is not None and abs(group[0]["orbits"] - sc.config().episode_orbits) > 1e-6:
+            title += f" (this run: {group[0]['orbits']:.2f} orbits)"
+        out.append(title + "\n")
         out.append("| " + " | ".join(head) + " |")
         out.append("|" + "---|" * len(head))
         any_terminated = False
