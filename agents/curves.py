@@ -5,13 +5,13 @@ against environment steps and wall clock, mean and spread over seeds.
         --json docs/figures/learning_curves.json
     python -m agents.curves RUN_DIR ...                          (the same)
 
-Each run directory's ``eval.jsonl`` (one line per evaluation during
+``LABEL=RUN_DIR`` puts a run in the method ``LABEL``.  Each run directory's ``eval.jsonl`` (one line per evaluation during
 training, :mod:`agents.callbacks`) gives, per evaluated scenario, the
 worst-axis max |angle| of every evaluation episode after the transient
 window; a run's point is the mean over its episodes, and an evaluation in
 which any episode terminated is marked.  Runs are grouped into *methods*
-by their manifest (algorithm, hyperparameter file, warm start); the runs
-of a method are its seeds.  The x axes are environment steps (1-s control
+by their manifest (algorithm, hyperparameter file and its contents, warm
+start); the runs of a method are its seeds.  The x axes are environment steps (1-s control
 periods simulated: the run's decisions times its
 ``simulated_seconds_per_timestep``; an imitation warm start's decisions,
 evaluated after each of its rounds, come first) and the run's wall clock.  Per method and scenario the curve is the mean over
@@ -27,6 +27,7 @@ Needs matplotlib only (no torch).
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 from pathlib import Path
 from typing import Optional, Sequence
@@ -38,7 +39,11 @@ __all__ = ["read_run", "method_label", "learning_curves", "main"]
 
 def read_run(run_dir) -> dict:
     """``{"label", "run", "points": {scenario: [(env_steps, wall_clock_s, worst_rad, terminated), ...]}}``
-    for one run directory; ``ValueError`` when it has no ``run.json`` or no evaluations."""
+    for one run directory (``"LABEL=DIR"`` names its method ``LABEL``);
+    ``ValueError`` when it has no ``run.json`` or no evaluations."""
+    label = None
+    if isinstance(run_dir, str) and "=" in run_dir:
+        label, run_dir = run_dir.split("=", 1)
     run_dir = Path(run_dir)
     try:
         manifest = json.loads((run_dir / "run.json").read_text())
@@ -50,7 +55,8 @@ def read_run(run_dir) -> dict:
     lines = path.read_text().splitlines() if path.is_file() else []
     entries = [json.loads(line) for line in lines if line.strip()]
     # Decisions simulated by an imitation warm start come before the RL timesteps.
-    imitation = max((e.get("imitation_decisions", 0) for e in entries), default=0)
+    warm = (manifest.get("progress") or {}).get("warm_start") or {}
+    imitation = sum(r["samples"] for r in warm.get("rounds", [])) or int(warm.get("samples", 0))
     for e in entries:
         decisions = (e["imitation_decisions"] if e.get("phase") == "imitation"
                      else imitation + e["timesteps"])
@@ -63,7 +69,9 @@ def read_run(run_dir) -> dict:
                 (float(decisions) * per_step, float(e["wall_clock_s"]), worst, bool(r["terminations"])))
     if not points:
         raise ValueError(f"{run_dir}: no evaluations in {path} (train with --eval-freq > 0)")
-    return {"label": method_label(manifest), "run": str(run_dir), "points": points}
+    hyper = json.dumps(manifest.get("hyperparams"), sort_keys=True, default=str)
+    return {"label": label or method_label(manifest), "run": str(run_dir), "points": points,
+            "hyperparams_hash": hashlib.sha256(hyper.encode()).hexdigest()[:6]}
 
 
 def method_label(manifest: dict) -> str:
@@ -80,6 +88,9 @@ def _aggregate(runs: list, scenario: str) -> Optional[dict]:
         return None
     # The evaluations every seed has (same eval_freq: the same steps).
     common = sorted(set.intersection(*(set(s[:, 0]) for s in series)))
+    if not common:
+        raise ValueError(f"runs {[r['run'] for r in runs]} share no evaluation step on {scenario!r} "
+                         "(different eval_freq?): give them separately")
     rows = []
     for s in series:
         index = {x: i for i, x in enumerate(s[:, 0])}
@@ -101,9 +112,14 @@ def learning_curves(run_dirs: Sequence, out: Optional[str] = None, json_out: Opt
     runs = [read_run(d) for d in run_dirs]
     if not runs:
         raise ValueError("learning_curves: no run directories given")
-    methods: dict = {}
+    # A method is a label and its hyperparameters: runs of one file that
+    # changed in between are told apart by a hash of the hyperparameters.
+    groups: dict = {}
     for r in runs:
-        methods.setdefault(r["label"], []).append(r)
+        groups.setdefault((r["label"], r["hyperparams_hash"]), []).append(r)
+    labels = [label for label, _ in groups]
+    methods = {(label if labels.count(label) == 1 else f"{label}#{h}"): group
+               for (label, h), group in groups.items()}
     scenarios = sorted({s for r in runs for s in r["points"]}, key=lambda s: (s != "paper", s))
     result = {label: {s: agg for s in scenarios if (agg := _aggregate(group, s)) is not None}
               for label, group in methods.items()}
@@ -158,7 +174,8 @@ def _plot(result: dict, scenarios: list, out: str, reference: dict) -> None:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("runs", nargs="+", help="run directories (their eval.jsonl and run.json)")
+    p.add_argument("runs", nargs="+", help="run directories (their eval.jsonl and run.json); "
+                                           "LABEL=DIR names the method a run belongs to")
     p.add_argument("--out", default="docs/figures/learning_curves.png", help="PNG to write")
     p.add_argument("--json", dest="json_out", default=None, help="JSON to write (default: --out with .json)")
     p.add_argument("--reference", default=None,

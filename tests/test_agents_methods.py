@@ -163,6 +163,9 @@ def test_learning_curves_on_tiny_runs(tmp_path):
     assert c["env_steps"][0] == first[0]["timesteps"] * 10
     lo, mid, hi = map(np.array, (c["min"], c["mean"], c["max"]))
     assert (lo <= mid).all() and (mid <= hi).all()
+    # LABEL=DIR names the method; one run alone has no band.
+    named = learning_curves([f"mine={runs[0]}"])
+    assert list(named) == ["mine"] and named["mine"]["paper"]["seeds"] == 1
     with pytest.raises(ValueError, match="no evaluations"):
         (tmp_path / "empty").mkdir()
         (tmp_path / "empty" / "run.json").write_text("{}")
