@@ -27,7 +27,7 @@ from sat_attitude_env.parallel import run_grid
 from sat_attitude_env.scenarios import SCENARIOS, get_scenario
 from sat_attitude_env.validation import check_choice, check_window
 
-from .policies import check_agent_names, load_agents, row_metadata
+from .policies import agents_extra_missing, check_agent_names, load_agents, row_metadata
 
 __all__ = ["BENCHMARK_SCENARIOS", "BenchmarkJob", "benchmark", "run_scenario"]
 
@@ -113,6 +113,9 @@ def benchmark(scenarios: Sequence[str] = BENCHMARK_SCENARIOS, seeds: Sequence[in
         check_agent_names(agent_names)
     in_process = ray_address is None and (workers == 1 or len(scenarios) == 1)
     agents = None if agent_names is None else tuple(agent_names)
+    if agents is None and agents_extra_missing():
+        load_agents()  # says once that there are no agent rows, and why
+        agents = ()
     names = tuple(CONTROLLERS) if controllers is None else tuple(controllers)
     # Each scenario's controllers and agents are separate jobs, so that the
     # workers share the load evenly; every satellite of a batch is simulated
