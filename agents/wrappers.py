@@ -3,7 +3,7 @@ environment every controller is scored on.
 
 Yaw is not measured, so a memoryless policy of the current observation
 cannot control it: yaw only shows through its coupling into roll
-(gyroscopic ``H psi1_dot`` term, PHYSICS.md §4) over hundreds of seconds.
+(gyroscopic ``H psi1_dot`` term, docs/physics.md §4) over hundreds of seconds.
 An MLP agent therefore sees a *history*; and because the dynamics are slow
 and the needed torques tiny, it also decides at a coarser *decision period*
 and in *scaled* action units.  All three are described by one
