@@ -14,6 +14,7 @@ import sys
 
 from sat_attitude_env import ENV_ID
 from sat_attitude_env.parallel import run_grid
+from sat_attitude_env.validation import non_negative_float, non_negative_int, positive_float, positive_int
 
 from . import curves
 from .algorithms import ALGORITHMS
@@ -84,10 +85,10 @@ def register(sub) -> None:
     )
     p.add_argument("--algo", choices=tuple(ALGORITHMS), default="ppo", help="algorithm (default %(default)s)")
     p.add_argument("--env", default=ENV_ID, help="environment id (default %(default)s)")
-    p.add_argument("--timesteps", type=int, default=None,
+    p.add_argument("--timesteps", type=non_negative_int, default=None,
                    help="total agent decisions over all envs (default: the file's n_timesteps)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the run (networks, environments, noise)")
-    p.add_argument("--n-envs", type=int, default=None, help="parallel satellites (default: the file's)")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="seed of the run (networks, environments, noise)")
+    p.add_argument("--n-envs", type=positive_int, default=None, help="parallel satellites (default: the file's)")
     p.add_argument("--out", required=True, help="run directory")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--overwrite", action="store_true",
@@ -95,26 +96,26 @@ def register(sub) -> None:
     p.add_argument("--hyperparams", default=None,
                    help="RL Zoo YAML file, or a packaged one by name from any directory (ppo_residual, "
                         "agents/hyperparams/ppo_residual.yml); default agents/hyperparams/<algo>.yml")
-    p.add_argument("--checkpoint-freq", type=int, default=200_000, help="timesteps between checkpoints")
-    p.add_argument("--keep-checkpoints", type=int, default=2,
+    p.add_argument("--checkpoint-freq", type=positive_int, default=200_000, help="timesteps between checkpoints")
+    p.add_argument("--keep-checkpoints", type=positive_int, default=2,
                    help="newest checkpoints kept (older ones are deleted)")
-    p.add_argument("--eval-freq", type=int, default=200_000, help="timesteps between evaluations (0: none)")
-    p.add_argument("--eval-episodes", type=int, default=4, help="satellites (seeds) per evaluation")
-    p.add_argument("--eval-orbits", type=float, default=1.0, help="evaluation episode length, orbits")
-    p.add_argument("--eval-transient-orbits", type=float, default=None,
+    p.add_argument("--eval-freq", type=non_negative_int, default=200_000, help="timesteps between evaluations (0: none)")
+    p.add_argument("--eval-episodes", type=positive_int, default=4, help="satellites (seeds) per evaluation")
+    p.add_argument("--eval-orbits", type=positive_float, default=1.0, help="evaluation episode length, orbits")
+    p.add_argument("--eval-transient-orbits", type=non_negative_float, default=None,
                    help="evaluation angles are scored after this many orbits (default: the environment's "
                         "settle_time, 2000 s)")
-    p.add_argument("--eval-seed", type=int, default=10_000,
+    p.add_argument("--eval-seed", type=non_negative_int, default=10_000,
                    help="first evaluation seed (kept apart from the training seeds)")
     p.add_argument("--no-progress-bar", dest="progress_bar", action="store_false",
                    help="no progress bar on stderr")
-    p.add_argument("--torch-threads", type=int, default=1, help="torch intra-op threads")
+    p.add_argument("--torch-threads", type=positive_int, default=1, help="torch intra-op threads")
     p.add_argument("--device", default="cpu", help="torch device")
-    p.add_argument("--verbose", type=int, default=0, help="Stable-Baselines3 verbosity (0, 1, 2)")
-    p.add_argument("--seeds", type=int, nargs="+", default=None,
+    p.add_argument("--verbose", type=int, choices=(0, 1, 2), default=0, help="Stable-Baselines3 verbosity (0, 1, 2)")
+    p.add_argument("--seeds", type=non_negative_int, nargs="+", default=None,
                    help="a multi-seed grid: one run per seed in OUT/seed_<S> (replaces --seed), "
                         "in parallel local processes, one torch thread each")
-    p.add_argument("--workers", type=int, default=None,
+    p.add_argument("--workers", type=positive_int, default=None,
                    help="grid processes (default: one per seed, at most the CPU count)")
     p.add_argument("--ray-address", default=None,
                    help="run the grid's runs as Ray tasks on this cluster ('auto', 'ray://host:port', "

@@ -127,7 +127,7 @@ class Run:
         self.dir = Path(args.out)
         self.hp = load_hyperparams(args.algo, args.env, args.hyperparams)
         self.spec = AgentSpec.from_dict(self.hp["agent"])
-        self.n_envs = int(args.n_envs or self.hp["n_envs"])
+        self.n_envs = int(self.hp["n_envs"] if args.n_envs is None else args.n_envs)
         # 0 is a run of its warm start alone (no reinforcement learning).
         self.timesteps = int(self.hp["n_timesteps"] if args.timesteps is None else args.timesteps)
         self.gamma = float(self.hp["algo_kwargs"].get("gamma", 0.99))

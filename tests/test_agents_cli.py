@@ -49,3 +49,15 @@ def test_train_names_the_extra_or_helps(argv):
     else:
         assert result.returncode != 0 and 'pip install "sat-attitude-env[agents]"' in result.stderr
         assert "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize("flag, value", [("--timesteps", "-5"), ("--n-envs", "0"), ("--checkpoint-freq", "0"),
+                                         ("--eval-orbits", "nan"), ("--seed", "-1"), ("--keep-checkpoints", "0")])
+def test_train_refuses_bad_counts_before_training(flag, value, capsys, tmp_path):
+    from sat_attitude_bench.cli import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["train", "--out", str(tmp_path / "run"), flag, value])
+    assert e.value.code == 2
+    assert f"argument {flag}" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
