@@ -14,7 +14,8 @@ import sys
 
 from sat_attitude_env import ENV_ID
 from sat_attitude_env.parallel import run_grid
-from sat_attitude_env.validation import non_negative_float, non_negative_int, positive_float, positive_int
+from sat_attitude_env.validation import (non_negative_float, non_negative_int, positive_float,
+                                         positive_int)
 
 from . import curves
 from .algorithms import ALGORITHMS
@@ -96,10 +97,12 @@ def register(sub) -> None:
     p.add_argument("--hyperparams", default=None,
                    help="RL Zoo YAML file, or a packaged one by name from any directory (ppo_residual, "
                         "agents/hyperparams/ppo_residual.yml); default agents/hyperparams/<algo>.yml")
-    p.add_argument("--checkpoint-freq", type=positive_int, default=200_000, help="timesteps between checkpoints")
+    p.add_argument("--checkpoint-freq", type=positive_int, default=200_000,
+                   help="timesteps between checkpoints")
     p.add_argument("--keep-checkpoints", type=positive_int, default=2,
                    help="newest checkpoints kept (older ones are deleted)")
-    p.add_argument("--eval-freq", type=non_negative_int, default=200_000, help="timesteps between evaluations (0: none)")
+    p.add_argument("--eval-freq", type=non_negative_int, default=200_000,
+                   help="timesteps between evaluations (0: none)")
     p.add_argument("--eval-episodes", type=positive_int, default=4, help="satellites (seeds) per evaluation")
     p.add_argument("--eval-orbits", type=positive_float, default=1.0, help="evaluation episode length, orbits")
     p.add_argument("--eval-transient-orbits", type=non_negative_float, default=None,
