@@ -7,6 +7,11 @@ policies can share one simulation (:func:`evaluate_many`): each gets its own
 slice of the batch, with the same seeds, so they face the same initial
 states, noise draws and disturbances.
 
+On a task whose ``info`` has a ``tracking_error`` (the maneuver task) the
+angles scored are that error, the body's deviation from the desired frame,
+and their maxima are also kept per phase of the plan (``info["phase"]``:
+dwell or slew).
+
 Metrics per episode (see :data:`METRICS`).  Angles are taken after the
 *transient window* (default: the first orbit, ``transient_orbits=1``), which
 covers the loops' settling (slowest attitude pole ~1e-3 rad/s, integral
@@ -46,6 +51,9 @@ METRICS = {
     "max_abs_rad": "max |yaw|, |roll|, |pitch| after the transient window, rad "
                    "(attitude_limit from a termination to the end of the window)",
     "rms_rad": "RMS yaw, roll, pitch after the transient window, rad (same rule)",
+    "max_abs_by_phase_rad": "on the maneuver task: max |tracking error| per axis after the transient "
+                            "window during dwells ('dwell') and during slews ('slew'), rad (None "
+                            "elsewhere; a termination counts as attitude_limit in both)",
     "yaw_estimate_rms_deg": "RMS of (policy's yaw_estimate - true yaw) after the transient, deg "
                             "(None if the policy reports none)",
     "yaw_estimate_skill": "1 - RMS(yaw estimate error) / RMS(true yaw) after the transient: "
@@ -73,6 +81,7 @@ class EpisodeResult:
     orbits: float
     max_abs_rad: dict
     rms_rad: dict
+    max_abs_by_phase_rad: Optional[dict]
     yaw_estimate_rms_deg: Optional[float]
     yaw_estimate_skill: Optional[float]
     yaw_estimate_settle_time_s: Optional[float]
@@ -88,7 +97,7 @@ class EpisodeResult:
     def as_dict(self) -> dict:
         """The metrics as JSON-ready values (no trace; ``ret`` as ``return``)."""
         d = {k: getattr(self, k) for k in ("controller", "scenario", "seed", "orbits", "max_abs_rad",
-                                           "rms_rad", "yaw_estimate_rms_deg", "yaw_estimate_skill",
+                                           "rms_rad", "max_abs_by_phase_rad", "yaw_estimate_rms_deg", "yaw_estimate_skill",
                                            "yaw_estimate_settle_time_s", "wheel_effort", "coil_effort",
                                            "peak_wheel_excursion")}
         d.update({"return": self.ret, "terminated": self.terminated,
@@ -189,6 +198,24 @@ def _score_step(scored, dt, limit, attitude, wheel_torque, dipole, wheel_momentu
     return running
 
 
+@njit(cache=True)
+def _score_phase(scored, error, phase, active, limit, by_phase):
+    """Keep the per-phase maxima ``by_phase[j, phase, axis]`` of the running
+    episodes' tracking error (a non-finite angle counts as ``limit``)."""
+    if not scored:
+        return
+    for j in range(error.shape[0]):
+        if not active[j]:
+            continue
+        k = 1 if phase[j] >= 0.5 else 0
+        for a in range(3):
+            x = abs(error[j, a])
+            if not math.isfinite(x):
+                x = limit
+            if x > by_phase[j, k, a]:
+                by_phase[j, k, a] = x
+
+
 def _wants_full_state(policy) -> bool:
     return getattr(policy, "env_id", ENV_ID) == FULL_STATE_ENV_ID
 
@@ -227,7 +254,8 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
             ``yaw_measured`` are unaffected by it.
         record_every: if > 0, keep a trace of the first seed of each policy
             every this many steps (time, attitude, yaw estimate, wheel
-            momentum, dipole) in ``EpisodeResult.trace``, up to its episode's
+            momentum, dipole; on the maneuver task also tracking error and
+            desired attitude) in ``EpisodeResult.trace``, up to its episode's
             end.
         record_orbits: stop recording after this many orbits (default: all).
         overrides: SatelliteConfig fields replacing the scenario's.
@@ -242,7 +270,7 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
     transient_orbits = check_finite_non_negative("transient_orbits", transient_orbits)
     sc = get_scenario(scenario_name)
     if full_state is None:
-        full_state = any(_wants_full_state(p) for p in policies)
+        full_state = sc.env_id is None and any(_wants_full_state(p) for p in policies)
     cfg = sc.config(orbits, **(overrides or {}))
     dt = cfg.control_period
     steps = cfg.episode_steps
@@ -254,6 +282,9 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
     n = k * s
     env = make_env(sc, n, orbits, full_state, **(overrides or {}))
     env_names = tuple(env.unwrapped.observation_names)
+    tracking = "tracking_error" in env.unwrapped.info_keys
+    error_key = "tracking_error" if tracking else "attitude"
+    by_phase = np.zeros((n, 2, 3))
     # Policies that read observations by name get them reordered to their layout.
     columns = []
     for p in policies:
@@ -287,7 +318,8 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
     excursion = np.zeros((n, 3))
     ret = np.zeros(n)
     rec_until = steps if record_orbits is None else int(record_orbits * cfg.orbit_period / dt)
-    traces = [dict(time=[], attitude=[], yaw_estimate=[], wheel_momentum=[], dipole=[])
+    traces = [dict(time=[], attitude=[], yaw_estimate=[], wheel_momentum=[], dipole=[],
+                   **(dict(tracking_error=[], desired_attitude=[]) if tracking else {}))
               for _ in policies] if record_every else None
     action = np.zeros((n, 6), dtype=np.float32)
     yaw_estimates = [_yaw_estimate_reader(p) for p in policies]
@@ -299,7 +331,7 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
                   if traces is not None else None)
         # The observation and info here are at elapsed time step * dt.
         score_yaw = step * dt > transient
-        yaw_true = info["attitude"][:, 0]
+        yaw_true = info[error_key][:, 0]
         for i, (p, sl) in enumerate(zip(policies, slices)):
             o = obs[sl] if columns[i] is None else obs[sl][:, columns[i]]
             action[sl] = p.act(o)
@@ -313,10 +345,16 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
                 j = sl.start
                 traces[i]["time"].append(float(info["time"][j]))
                 traces[i]["attitude"].append(info["attitude"][j].copy())
+                if tracking:
+                    traces[i]["tracking_error"].append(info["tracking_error"][j].copy())
+                    traces[i]["desired_attitude"].append(info["desired_attitude"][j].copy())
                 traces[i]["yaw_estimate"].append(np.nan if est is None else float(est[0]))
                 traces[i]["wheel_momentum"].append(info["wheel_momentum"][j].copy())
         obs, reward, term, trunc, info = env.step(action)
-        running = _score_step((step + 1) * dt > transient, dt, cfg.attitude_limit, info["attitude"],
+        if tracking:
+            _score_phase((step + 1) * dt > transient, info[error_key], info["phase"], active,
+                         cfg.attitude_limit, by_phase)
+        running = _score_step((step + 1) * dt > transient, dt, cfg.attitude_limit, info[error_key],
                               info["wheel_torque"], info["dipole"], info["wheel_momentum"], nominal, reward,
                               term, trunc, active, max_abs, sum_sq, count, wheel, coil, excursion, ret,
                               n_steps, terminated)
@@ -338,6 +376,7 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
     sum_sq += (missing * limit * limit)[:, None]
     count += missing
     np.maximum(max_abs, np.where((missing > 0)[:, None], limit, 0.0), out=max_abs)
+    np.maximum(by_phase, np.where((missing > 0)[:, None, None], limit, 0.0), out=by_phase)
 
     results = []
     for i, (p, sl) in enumerate(zip(policies, slices)):
@@ -360,6 +399,8 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
                 controller=p.name, scenario=sc.name, seed=seed, orbits=steps * dt / cfg.orbit_period,
                 max_abs_rad=dict(zip(_AXES, map(float, max_abs[j]))),
                 rms_rad=dict(zip(_AXES, map(float, rms))),
+                max_abs_by_phase_rad=({phase: dict(zip(_AXES, map(float, by_phase[j, k])))
+                                       for k, phase in enumerate(("dwell", "slew"))} if tracking else None),
                 yaw_estimate_rms_deg=None if yaw_rms is None else math.degrees(yaw_rms),
                 yaw_estimate_skill=skill, yaw_estimate_settle_time_s=settle,
                 wheel_effort=float(wheel[j]), coil_effort=float(coil[j]),
@@ -384,7 +425,9 @@ def summarize(rows: Sequence[EpisodeResult], **extra) -> dict:
     the mean over seeds of each metric with a ``*_std`` companion (the
     standard deviation over seeds), ``terminated`` (a count),
     ``worst_axis_max_rad`` (the mean over seeds of the largest per-axis
-    max), ``peak_wheel_excursion`` (the max), ``yaw_estimate_settled``
+    max; on the maneuver task also ``max_abs_by_phase_rad`` and
+    ``worst_axis_max_dwell_rad`` / ``worst_axis_max_slew_rad``),
+    ``peak_wheel_excursion`` (the max), ``yaw_estimate_settled``
     (how many episodes' yaw estimates settled; the settle time is the mean
     over those), plus the ``extra`` keys."""
     rows = list(rows)
@@ -403,6 +446,13 @@ def summarize(rows: Sequence[EpisodeResult], **extra) -> dict:
     has_estimate = rows[0].yaw_estimate_rms_deg is not None
     out["yaw_estimate_settled"] = (sum(r.yaw_estimate_settle_time_s is not None for r in rows)
                                    if has_estimate else None)
+    if rows[0].max_abs_by_phase_rad is not None:
+        out["max_abs_by_phase_rad"] = {
+            phase: {axis: float(np.mean([r.max_abs_by_phase_rad[phase][axis] for r in rows]))
+                    for axis in _AXES} for phase in ("dwell", "slew")}
+        for phase in ("dwell", "slew"):
+            out[f"worst_axis_max_{phase}_rad"] = float(np.mean(
+                [max(r.max_abs_by_phase_rad[phase].values()) for r in rows]))
     out["terminated"] = int(sum(r.terminated for r in rows))
     out["worst_axis_max_rad"] = float(np.mean([max(r.max_abs_rad.values()) for r in rows]))
     out["peak_wheel_excursion"] = max(max(r.peak_wheel_excursion) for r in rows)

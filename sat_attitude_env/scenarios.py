@@ -63,6 +63,11 @@ class Scenario:
             ``s + seed_offset``.
         yaw_settling: report the time for a yaw estimate to settle (the
             scenarios where yaw is observable).
+        env_id: the registered environment simulated (default: Earth
+            pointing, or its full-state twin when a controller measures yaw).
+        env_kwargs: the environment's keywords that are not
+            ``SatelliteConfig`` fields (e.g. the maneuver task's
+            ``maneuver``).
     """
 
     name: str
@@ -72,16 +77,20 @@ class Scenario:
     reset_options: Mapping = field(default_factory=dict)
     seed_offset: int = 0
     yaw_settling: bool = False
+    env_id: Optional[str] = None
+    env_kwargs: Mapping = field(default_factory=dict)
 
     def __post_init__(self):
         object.__setattr__(self, "fields", _frozen(self.fields))
         object.__setattr__(self, "reset_options", _frozen(self.reset_options))
+        object.__setattr__(self, "env_kwargs", _frozen(self.env_kwargs))
         if not isinstance(self.nominal, SatelliteConfig):
             raise ValueError(f"scenario {self.name!r}: nominal must be a SatelliteConfig, "
                              f"got {type(self.nominal).__name__}")
         if isinstance(self.seed_offset, bool) or not isinstance(self.seed_offset, int) or self.seed_offset < 0:
             raise ValueError(f"scenario {self.name!r}: seed_offset={self.seed_offset!r} must be an int >= 0")
-        validate_options(dict(self.reset_options), self.config())
+        if self.env_id is None:
+            validate_options(dict(self.reset_options), self.config())
 
     def env_fields(self, orbits: Optional[float] = None, **overrides) -> dict:
         """The ``gymnasium.make`` keywords: the scenario's fields, the episode
@@ -163,12 +172,19 @@ register_scenario(Scenario(
 
 
 def scenario(name, orbits: Optional[float] = None, full_state: bool = False, **overrides) -> tuple:
-    """``(env_id, config_fields)`` for scenario ``name``:
+    """``(env_id, kwargs)`` for scenario ``name``:
     ``gymnasium.make_vec(env_id, num_envs=n,
-    vectorization_mode="vector_entry_point", **config_fields)``.
+    vectorization_mode="vector_entry_point", **kwargs)``.
     ``orbits`` sets the episode length; ``overrides`` replace config
-    fields."""
-    fields = get_scenario(name).env_fields(orbits, **overrides)
+    fields.  ``full_state`` selects the Earth-pointing twin that measures
+    yaw; a scenario with its own ``env_id`` has none (``ValueError``)."""
+    sc = get_scenario(name)
+    fields = sc.env_fields(orbits, **overrides)
+    if sc.env_id is not None:
+        if full_state:
+            raise ValueError(f"scenario {sc.name!r} simulates {sc.env_id}, which has no full-state "
+                             "(measured yaw) variant")
+        return sc.env_id, fields | dict(sc.env_kwargs)
     return (FULL_STATE_ENV_ID if full_state else ENV_ID), fields
 
 
