@@ -23,7 +23,7 @@ from sat_attitude_env.validation import check_choice
 from .lqg import LQGBaseline
 from .paper import FullStateBaseline, PaperBaseline, SteadyStateYawBaseline
 
-__all__ = ["ControllerSpec", "CONTROLLERS", "register", "make_controller", "controllers_for",
+__all__ = ["ControllerSpec", "CONTROLLERS", "register", "make_controller", "controllers_for", "flies_on",
            "stage_policies"]
 
 
@@ -80,14 +80,34 @@ def make_controller(name: str, config=None, *, observation_names: Optional[Seque
     return spec.factory(config, observation_names=observation_names, name=label or spec.row_label)
 
 
+def flies_on(env_id: str, scenario) -> bool:
+    """Whether a controller or agent made for ``env_id`` can fly
+    ``scenario``: the Earth-pointing ids (with or without measured yaw) fly
+    the Earth-pointing scenarios, any other id only the scenarios that
+    simulate it."""
+    simulated = get_scenario(scenario).env_id
+    if simulated is None:
+        return env_id in (ENV_ID, FULL_STATE_ENV_ID)
+    return env_id == simulated
+
+
 def controllers_for(scenario, names: Optional[Sequence[str]] = None, full_state: bool = True) -> list:
-    """The controllers ``names`` (default: all registered) built from the
-    nominal config of ``scenario``, reading the full-state observation
+    """The controllers ``names`` (default: all registered that fly
+    ``scenario``, :func:`flies_on`) built from the nominal config of
+    ``scenario``.  On Earth pointing they read the full-state observation
     layout by name (so they can share one simulation with stage 1) unless
-    ``full_state`` is False."""
-    nominal = get_scenario(scenario).nominal
-    layout = ObservationLayout(full_state=full_state).names()
-    return [make_controller(n, nominal, observation_names=layout) for n in (list(CONTROLLERS) if names is None else names)]
+    ``full_state`` is False; a named controller that cannot fly the
+    scenario raises ``ValueError``."""
+    sc = get_scenario(scenario)
+    if names is None:
+        names = [n for n, spec in CONTROLLERS.items() if flies_on(spec.env_id, sc)]
+    for n in names:
+        check_choice("controller", n, CONTROLLERS)
+        if not flies_on(CONTROLLERS[n].env_id, sc):
+            raise ValueError(f"controller {n!r} is made for {CONTROLLERS[n].env_id} and cannot fly "
+                             f"scenario {sc.name!r}")
+    layout = ObservationLayout(full_state=full_state).names() if sc.env_id is None else None
+    return [make_controller(n, sc.nominal, observation_names=layout) for n in names]
 
 
 def stage_policies(config=None) -> list:

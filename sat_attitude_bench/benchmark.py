@@ -21,7 +21,7 @@ import importlib.util
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
-from baselines.registry import CONTROLLERS, controllers_for
+from baselines.registry import CONTROLLERS, controllers_for, flies_on
 from sat_attitude_env.evaluation import evaluate_many, summarize
 from sat_attitude_env.parallel import run_grid
 from sat_attitude_env.scenarios import SCENARIOS, get_scenario
@@ -69,14 +69,18 @@ class BenchmarkJob:
 
 def run_scenario(job: BenchmarkJob) -> list:
     """The summary rows (with seed 0's trace) of one scenario (of its
-    controllers and agents the job names; none: no rows)."""
+    controllers and agents the job names that fly it,
+    :func:`baselines.registry.flies_on`; none: no rows)."""
+    sc = get_scenario(job.scenario)
     names = list(CONTROLLERS) if job.controllers is None else list(job.controllers)
-    agents = load_agents(job.agents, job.train_timesteps, job.train_dir)
-    policies = controllers_for(job.scenario, names) + agents
+    names = [n for n in names if flies_on(CONTROLLERS[n].env_id, sc)]
+    agents = [a for a in load_agents(job.agents, job.train_timesteps, job.train_dir)
+              if flies_on(a.env_id, sc)]
+    policies = controllers_for(sc, names) + agents
     if not policies:
         return []
     registered = names + [None] * len(agents)
-    results = evaluate_many(policies, job.scenario, seeds=job.seeds, orbits=job.orbits, full_state=True,
+    results = evaluate_many(policies, sc, seeds=job.seeds, orbits=job.orbits, full_state=sc.env_id is None,
                             record_every=job.record_every, transient_orbits=job.transient_orbits,
                             progress=job.progress)
     rows = []
