@@ -17,11 +17,13 @@ floating-point noise.  Timesteps count agent decisions summed over the
 parallel environments (SB3's convention); one decision lasts
 ``decision_period`` simulated seconds.
 
-Ctrl-C (SIGINT) during :func:`train` asks for a stop: at the next rollout
-boundary (seconds later) a checkpoint is taken, ``run.json`` says
-``"interrupted"``, and :class:`TrainingInterrupted` (a
+Ctrl-C (SIGINT) or SIGTERM during :func:`train` asks for a stop: at the
+next rollout boundary (seconds later) a checkpoint is taken, ``run.json``
+says ``"interrupted"``, and :class:`TrainingInterrupted` (a
 ``KeyboardInterrupt``) is raised with the command that resumes.  A second
-Ctrl-C stops at once; the run then resumes from its previous checkpoint.
+signal stops at once; the run then resumes from its previous checkpoint.
+During a warm start (no checkpoint inside it) the first signal stops at
+once, ``run.json`` saying ``"interrupted"``.
 """
 
 from __future__ import annotations
@@ -243,28 +245,48 @@ class Run:
         return f"train(TrainArgs(..., out={str(self.dir)!r}, resume=True))"
 
 
+def _raise_keyboard_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+#: The stop signals and the handler each has when training does not hold it:
+#: Ctrl-C (SIGINT) and the polite kill of schedulers and shutdowns (SIGTERM).
+_STOP_SIGNALS = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
+
+
 @contextmanager
-def _stop_on_sigint(run: Run):
-    """While training, the first SIGINT sets ``run.stop_requested`` (the
-    callback checkpoints and stops at the next rollout boundary); the
-    second raises ``KeyboardInterrupt`` at once.  Only in the main thread
-    and only over Python's default handler (never over someone else's)."""
-    if threading.current_thread() is not threading.main_thread() or \
-            signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+def _stop_on_signals(run: Optional[Run]):
+    """While training, the first SIGINT or SIGTERM sets ``run.stop_requested``
+    (the callback checkpoints and stops at the next rollout boundary); the
+    second raises ``KeyboardInterrupt`` at once.  With ``run=None`` (no
+    rollout boundary to wait for: the warm start) the first raises at once.
+    Only in the main thread and only over the default handlers (never over
+    someone else's)."""
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
+    ours = [s for s, default in _STOP_SIGNALS.items() if signal.getsignal(s) is default]
+
+    def at_once():
+        for s in ours:
+            signal.signal(s, _raise_keyboard_interrupt)
 
     def handler(signum, frame):
         run.stop_requested = True
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-        print(f"sat-attitude train: stopping at the next rollout boundary to checkpoint {run.dir} "
-              "(Ctrl-C again to stop at once)", file=sys.stderr, flush=True)
+        at_once()
+        print(f"sat-attitude train: {signal.Signals(signum).name}: stopping at the next rollout boundary to "
+              f"checkpoint {run.dir} (Ctrl-C again to stop at once)", file=sys.stderr, flush=True)
 
-    signal.signal(signal.SIGINT, handler)
+    if run is None:
+        at_once()
+    else:
+        for s in ours:
+            signal.signal(s, handler)
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        for s in ours:
+            signal.signal(s, _STOP_SIGNALS[s])
 
 
 def train(args: TrainArgs):
@@ -274,7 +296,7 @@ def train(args: TrainArgs):
     run (without ``overwrite``), that holds no run of ours (``overwrite``
     never deletes one), or that has nothing to resume;
     :class:`HyperparamsError` (a ``ValueError``) for a bad hyperparameter
-    file; :class:`TrainingInterrupted` after Ctrl-C (see the module docstring).
+    file; :class:`TrainingInterrupted` after Ctrl-C or SIGTERM (see the module docstring).
     """
     import torch
 
@@ -305,13 +327,22 @@ def train(args: TrainArgs):
                         record_evaluation(run, model, phase="imitation", imitation_round=k,
                                           imitation_decisions=decisions)
 
-                run.progress["warm_start"] = warm_start(model, venv, run.spec, args.env, run.hp["env_kwargs"],
-                                                        run.warm_start, args.seed, on_round=evaluate_round)
+                try:
+                    # No checkpoint inside the warm start: a stop signal stops at once.
+                    with _stop_on_signals(None):
+                        run.progress["warm_start"] = warm_start(
+                            model, venv, run.spec, args.env, run.hp["env_kwargs"], run.warm_start, args.seed,
+                            on_round=evaluate_round)
+                except KeyboardInterrupt:
+                    run.progress["wall_clock_s"] = run.elapsed()
+                    run.write_manifest("interrupted", model)
+                    raise TrainingInterrupted(f"interrupted during the {run.warm_start.expert} warm start: "
+                                              "nothing to resume (start again with --overwrite)") from None
         run.write_manifest("running", model)
         remaining = run.timesteps - model.num_timesteps
         if remaining > 0:
             try:
-                with _stop_on_sigint(run):
+                with _stop_on_signals(run):
                     model.learn(remaining, callback=make_callback(run), reset_num_timesteps=not resuming,
                                 tb_log_name=args.algo, progress_bar=args.progress_bar)
             except KeyboardInterrupt:

@@ -303,6 +303,54 @@ def test_ctrl_c_checkpoints_at_the_next_rollout_and_resumes(tmp_path, monkeypatc
     np.testing.assert_allclose(params(resumed), params(whole), rtol=0, atol=1e-6)
 
 
+def test_sigterm_checkpoints_like_ctrl_c_and_resumes(tmp_path):
+    """A run killed by SIGTERM (a scheduler's or a shutdown's stop) checkpoints
+    at the next rollout boundary, says "interrupted" and resumes to the
+    uninterrupted run.  In a child process: unhandled, SIGTERM would kill the test run."""
+    hp = tiny_hyperparams(tmp_path, "ppo")
+    whole = train(tiny_args(tmp_path, "ppo", out="whole", timesteps=512))
+    out = tmp_path / "run"
+    child = f"""
+import os, signal, sys
+from agents.vec_env import SatVecEnv
+from sat_attitude_bench.cli import main
+original, calls = SatVecEnv.step_wait, [0]
+def step_wait(self):
+    calls[0] += 1
+    if calls[0] == 100:  # 200 timesteps: inside the rollout of timesteps 192-255
+        os.kill(os.getpid(), signal.SIGTERM)
+    return original(self)
+SatVecEnv.step_wait = step_wait
+rc = main(["train", "--algo", "ppo", "--timesteps", "512", "--out", {str(out)!r}, "--no-progress-bar",
+           "--hyperparams", {hp!r}, "--checkpoint-freq", "1000000", "--eval-freq", "128",
+           "--eval-episodes", "2", "--eval-orbits", "0.01", "--eval-transient-orbits", "0"])
+assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL, "SIGTERM's handler not restored"
+sys.exit(rc)
+"""
+    proc = subprocess.run([sys.executable, "-c", child], capture_output=True, text=True, timeout=600,
+                          env=dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1])))
+    assert proc.returncode == 130, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr and "--resume" in proc.stderr
+    manifest = json.loads((out / "run.json").read_text())
+    assert manifest["status"] == "interrupted" and manifest["progress"]["checkpoint_timesteps"] == 256
+    resumed = train(tiny_args(tmp_path, "ppo", timesteps=512, checkpoint_freq=10**6, resume=True))
+    np.testing.assert_allclose(params(resumed), params(whole), rtol=0, atol=1e-6)
+
+
+def test_a_stop_signal_during_the_warm_start_marks_the_run_interrupted(tmp_path, monkeypatch):
+    import agents.imitation
+
+    def interrupted_warm_start(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)
+        raise AssertionError("the signal should have stopped the warm start")
+
+    monkeypatch.setattr(agents.imitation, "warm_start", interrupted_warm_start)
+    with pytest.raises(TrainingInterrupted, match="during the lqg warm start: nothing to resume"):
+        train(tiny_args(tmp_path, "ppo", timesteps=512, warm_start="lqg"))
+    assert json.loads((tmp_path / "run" / "run.json").read_text())["status"] == "interrupted"
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
 def test_hard_interrupt_marks_the_run_and_cli_prints_one_line(tmp_path, monkeypatch, capsys):
     from sat_attitude_bench.cli import main
 
