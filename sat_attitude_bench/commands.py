@@ -70,7 +70,7 @@ def _simulate(args) -> int:
         if args.policy in CONTROLLERS:
             env_id = env_id or CONTROLLERS[args.policy].env_id
         else:
-            policy = resolve_policy(args.policy)
+            policy = resolve_policy(args.policy, None)
             env_id = env_id or policy.env_id
     env_id = env_id or ENV_ID
     try:

@@ -13,7 +13,7 @@ from typing import Optional, Sequence
 
 from agents.policy import PRETRAINED_DIR, load_policy, pretrained_names
 from agents.train import TrainArgs, train
-from baselines.registry import CONTROLLERS, make_controller
+from baselines.registry import CONTROLLERS, flies_on, make_controller
 from sat_attitude_env import FULL_STATE_ENV_ID
 from sat_attitude_env.scenarios import get_scenario
 
@@ -111,10 +111,19 @@ def row_metadata(policy, controller: Optional[str] = None) -> dict:
 def resolve_policy(name: str, scenario="paper", observation_names: Optional[Sequence[str]] = None):
     """The policy ``name`` for ``scenario``: a registered controller designed
     from the scenario's nominal satellite, else a learned agent (a shipped
-    name or a directory)."""
+    name or a directory; ``scenario=None``: any agent, whatever it flies).
+    A policy made for another environment than the scenario's raises
+    ``ValueError``."""
     if name in CONTROLLERS:
+        if not flies_on(CONTROLLERS[name].env_id, scenario):
+            raise ValueError(f"controller {name!r} is made for {CONTROLLERS[name].env_id} and cannot fly "
+                             f"scenario {get_scenario(scenario).name!r}")
         return make_controller(name, get_scenario(scenario).nominal, observation_names=observation_names)
     if name not in pretrained_names() and not os.path.isdir(name):
         raise ValueError(f"unknown policy {name!r}: not a controller ({', '.join(CONTROLLERS)}), a shipped "
                          f"agent ({', '.join(pretrained_names()) or 'none'}) or a directory")
-    return load_agents([name])[0]
+    agent = load_agents([name])[0]
+    if scenario is not None and not flies_on(agent.env_id, scenario):
+        raise ValueError(f"agent {name!r} is made for {agent.env_id} and cannot fly scenario "
+                         f"{get_scenario(scenario).name!r}")
+    return agent

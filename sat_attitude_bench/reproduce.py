@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from typing import Optional
 
-from baselines.registry import CONTROLLERS, controllers_for
+from baselines.registry import CONTROLLERS, controllers_for, flies_on
 from sat_attitude_env.evaluation import evaluate_many, summarize
 from sat_attitude_env.scenarios import ONE_DAY_ORBITS
 
@@ -32,11 +32,12 @@ PAPER_STAGE2_MAX = {"yaw": 7.44e-4, "roll": 1.1e-3, "pitch": 1.048e-3}
 
 def reproduce(orbits: float = 100.0, seeds: int = 5, transient_orbits: float = 1.0,
               record_every: int = 20, progress: Optional[bool] = False) -> tuple:
-    """Run every registered controller (stages first) on the ``paper``
+    """Run every registered Earth-pointing controller (stages first) on the ``paper``
     scenario; returns ``(rows, traces)``: summary rows with ``stage``,
     ``sees_yaw`` and ``paper_reported``, and the traces of seed 0 over the
     first day by stage (for the figures)."""
-    names = sorted(CONTROLLERS, key=lambda n: (CONTROLLERS[n].stage is None, CONTROLLERS[n].stage or 0))
+    names = sorted((n for n, spec in CONTROLLERS.items() if flies_on(spec.env_id, "paper")),
+                   key=lambda n: (CONTROLLERS[n].stage is None, CONTROLLERS[n].stage or 0))
     policies = controllers_for("paper", names)
     results = evaluate_many(policies, "paper", seeds=list(range(seeds)), orbits=orbits,
                             transient_orbits=transient_orbits, full_state=True, record_every=record_every,
