@@ -26,7 +26,7 @@ class RunDirError(RuntimeError):
 
 
 class TrainingInterrupted(KeyboardInterrupt):
-    """Training was stopped by Ctrl-C; ``str()`` says where it stopped and how to resume."""
+    """Training was stopped by Ctrl-C or SIGTERM; ``str()`` says where it stopped and how to resume."""
 
 
 #: Everything above but the interrupt: one line, exit status 2.

@@ -7,7 +7,9 @@ The run's files are verified against their own ``SHA256SUMS`` first; then
 ``model.zip``, ``vecnormalize.pkl`` (when present) and ``run.json`` are
 copied and ``agents/pretrained/SHA256SUMS`` is rewritten over every shipped
 agent (``<name>/<file>`` lines, ``sha256sum -c`` format).  The manifest
-records the exact command, timesteps and wall-clock of the run.
+records the exact command, timesteps and wall-clock of the run.  An
+existing ``<name>/`` is replaced only when it is a shipped agent (the files
+above, its ``run.json`` written by this module); anything else is refused.
 """
 
 from __future__ import annotations
@@ -32,7 +34,8 @@ def ship(run_dir, name: str, which: str = "final", pretrained=PRETRAINED_DIR) ->
     verify_checksums(source, ["model.zip"])
     load_policy(run_dir, which=which)  # spaces and statistics are consistent
     target = pretrained / name
-    if target.exists():
+    if target.exists() or target.is_symlink():
+        _check_shipped_agent(target)
         shutil.rmtree(target)
     target.mkdir(parents=True)
     for f in ("model.zip", "vecnormalize.pkl"):
@@ -47,6 +50,33 @@ def ship(run_dir, name: str, which: str = "final", pretrained=PRETRAINED_DIR) ->
     if pretrained == PRETRAINED_DIR:
         load_policy(name)
     return target
+
+
+#: The files a shipped agent's directory holds (``run.json`` always).
+SHIPPED_FILES = ("model.zip", "vecnormalize.pkl", "run.json")
+
+
+def _check_shipped_agent(target: Path) -> None:
+    """``ValueError`` unless ``target`` is a shipped agent this module wrote
+    (a directory of :data:`SHIPPED_FILES` alone whose ``run.json`` records
+    ``shipped_from``): shipping over a name deletes its directory, and
+    nothing else may be deleted."""
+    why = None
+    if target.is_symlink() or not target.is_dir():
+        why = "not a directory"
+    else:
+        others = sorted(p.name for p in target.iterdir() if p.name not in SHIPPED_FILES or not p.is_file())
+        try:
+            manifest = json.loads((target / "run.json").read_text())
+        except (OSError, ValueError):
+            manifest = None
+        if others:
+            why = f"holds files agents.ship does not ship: {others}"
+        elif not isinstance(manifest, dict) or "shipped_from" not in manifest:
+            why = "no run.json written by agents.ship"
+    if why is not None:
+        raise ValueError(f"{target} is not a shipped agent ({why}); not replacing it: ship under another "
+                         "name or move it away")
 
 
 def main(argv=None) -> int:

@@ -643,6 +643,33 @@ def test_ship_to_pretrained_and_load_by_name(tmp_path, monkeypatch):
         load_policy(pretrained / "tiny")
 
 
+
+def test_ship_replaces_only_a_shipped_agent(tmp_path, capsys):
+    from agents.ship import main, ship
+
+    train(tiny_args(tmp_path, "ppo", timesteps=256, eval_freq=0))
+    pretrained = tmp_path / "pretrained"
+    ship(tmp_path / "run", "tiny", pretrained=pretrained)
+    ship(tmp_path / "run", "tiny", pretrained=pretrained)  # a shipped agent is replaced
+    assert sorted(p.name for p in (pretrained / "tiny").iterdir()) == ["model.zip", "run.json", "vecnormalize.pkl"]
+    # Anything else named like the agent is left alone, with one line saying why.
+    (pretrained / "notes").mkdir()
+    (pretrained / "notes" / "todo.txt").write_text("mine")
+    with pytest.raises(SystemExit, match=r"agents.ship: .*notes is not a shipped agent.*not replacing it"):
+        main([str(tmp_path / "run"), "notes", "--pretrained", str(pretrained)])
+    assert (pretrained / "notes" / "todo.txt").read_text() == "mine"
+    # A run.json that agents.ship did not write, or files it never ships, are not a shipped agent either.
+    (pretrained / "notes" / "run.json").write_text("{}")
+    with pytest.raises(ValueError, match="not a shipped agent"):
+        ship(tmp_path / "run", "notes", pretrained=pretrained)
+    (pretrained / "tiny" / "extra.txt").write_text("mine")
+    with pytest.raises(ValueError, match=r"not a shipped agent.*extra.txt"):
+        ship(tmp_path / "run", "tiny", pretrained=pretrained)
+    (pretrained / "file").write_text("mine")
+    with pytest.raises(ValueError, match="not a shipped agent"):
+        ship(tmp_path / "run", "file", pretrained=pretrained)
+    assert (pretrained / "file").read_text() == "mine" and (pretrained / "tiny" / "extra.txt").exists()
+
 def test_shipped_agents_are_labelled_and_not_shadowed_by_directories(tmp_path, monkeypatch):
     train(tiny_args(tmp_path, "ppo", out="ppo", timesteps=64, eval_freq=0))
     shutil.copytree(tmp_path / "ppo", tmp_path / "myrun")
