@@ -20,7 +20,7 @@ from sat_attitude_env.validation import (comma_list, non_negative_float, non_neg
                                          output_file, positive_float, positive_int)
 
 from .benchmark import BENCHMARK_SCENARIOS, benchmark
-from .figures import require_matplotlib, save_history_figure, save_stage_figures
+from .figures import require_matplotlib, save_history_figure, save_maneuver_figure, save_stage_figures
 from .policies import AGENTS_EXTRA_HINT, agents_extra_missing, resolve_policy, row_metadata
 from .report import json_rows, markdown_table, to_json
 from .reproduce import reproduce
@@ -149,7 +149,7 @@ def _reproduce(args) -> int:
 
 
 def _benchmark(args) -> int:
-    if args.figure:
+    if args.figure or args.maneuver_figure:
         require_matplotlib()
     start = time.perf_counter()
     rows = benchmark(args.scenario, range(args.seeds), args.orbits, args.agents,
@@ -163,6 +163,11 @@ def _benchmark(args) -> int:
     if args.figure:
         save_history_figure(rows, args.figure)
         print(f"wrote {args.figure}", file=sys.stderr)
+    if args.maneuver_figure:
+        if save_maneuver_figure(rows, args.maneuver_figure):
+            print(f"wrote {args.maneuver_figure}", file=sys.stderr)
+        else:
+            print("note: no --maneuver-figure: no row flew the maneuver scenario", file=sys.stderr)
     return 0
 
 
@@ -241,4 +246,7 @@ def register(sub) -> None:
     bm.add_argument("--json", metavar="PATH", type=output_file, default=None, help="write the rows as JSON")
     bm.add_argument("--figure", metavar="PATH", type=output_file, default=None,
                     help="write a PNG of the angle histories (log scale); needs the plot extra")
+    bm.add_argument("--maneuver-figure", metavar="PATH", type=output_file, default=None,
+                    help="write a PNG of desired against true angles of seed 0's plan on the maneuver "
+                         "scenario; needs the plot extra")
     bm.set_defaults(func=_benchmark)

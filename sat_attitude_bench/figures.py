@@ -8,7 +8,7 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["require_matplotlib", "save_history_figure", "save_stage_figures"]
+__all__ = ["require_matplotlib", "save_history_figure", "save_maneuver_figure", "save_stage_figures"]
 
 _AXES = ("yaw", "roll", "pitch")
 #: Below this |angle| (rad) the log-scale history figure clips (noise floor).
@@ -39,9 +39,14 @@ def require_matplotlib():
     return plt
 
 
+def _tracking(rows, scenario) -> bool:
+    return any(r["scenario"] == scenario and r.get("trace") is not None and "tracking_error" in r["trace"]
+               for r in rows)
+
+
 def save_history_figure(rows: Sequence[dict], path: str) -> None:
-    """Each controller's true |yaw|, |roll|, |pitch| (seed 0; running max
-    over 600 s) on a log scale, one column per scenario, legend outside the
+    """Each controller's true |yaw|, |roll|, |pitch| (on the maneuver task:
+    its tracking error) (seed 0; running max over 600 s) on a log scale, one column per scenario, legend outside the
     axes: controllers a decade apart stay apart (a linear scale sized for
     the worst row flattens every good controller into one line)."""
     plt = require_matplotlib()
@@ -56,11 +61,12 @@ def save_history_figure(rows: Sequence[dict], path: str) -> None:
             if tr is None or len(tr["time"]) == 0:
                 continue
             for i in range(3):
-                envelope = _envelope(tr["time"], tr["attitude"][:, i])
+                envelope = _envelope(tr["time"], tr.get("tracking_error", tr["attitude"])[:, i])
                 axes[i, j].semilogy(tr["time"] / 3600.0, np.maximum(envelope, _FLOOR),
                                     lw=0.6, color=colours[r["controller"]], label=r["controller"])
         for i, axis in enumerate(_AXES):
-            axes[i, j].set_ylabel(f"|true {axis}| (rad), {_ENVELOPE_S:.0f} s max")
+            what = "tracking error" if _tracking(rows, scenario) else "true"
+            axes[i, j].set_ylabel(f"|{what} {axis}| (rad), {_ENVELOPE_S:.0f} s max")
             axes[i, j].grid(alpha=0.3, which="both")
         axes[0, j].set_title(f"scenario {scenario}, seed 0")
         axes[-1, j].set_xlabel("time (h)")
@@ -108,3 +114,42 @@ def save_stage_figures(traces: dict, directory: str, nominal_bias: float) -> lis
         plt.close(fig)
         paths.append(path)
     return paths
+
+
+def save_maneuver_figure(rows: Sequence[dict], path: str, scenario: str = "maneuver") -> bool:
+    """Desired against true yaw, roll and pitch (deg) of seed 0's plan on
+    ``scenario`` for every row that flew it, and each row's tracking error
+    (rad, log scale, running max over 600 s).  Returns False (and writes
+    nothing) when no row has a maneuver trace."""
+    group = [r for r in rows if r["scenario"] == scenario and r.get("trace") is not None
+             and "desired_attitude" in r["trace"] and len(r["trace"]["time"])]
+    if not group:
+        return False
+    plt = require_matplotlib()
+    fig, axes = plt.subplots(4, 1, figsize=(10, 11), sharex=True)
+    colours = {r["controller"]: plt.cm.tab10(i % 10) for i, r in enumerate(group)}
+    first = group[0]["trace"]
+    t0 = first["time"] / 3600.0
+    for i, axis in enumerate(_AXES):
+        axes[i].plot(t0, np.degrees(first["desired_attitude"][:, i]), color="black", lw=2.0, alpha=0.4,
+                     label="desired")
+        for r in group:
+            tr = r["trace"]
+            axes[i].plot(tr["time"] / 3600.0, np.degrees(tr["attitude"][:, i]), lw=0.7,
+                         color=colours[r["controller"]], label=r["controller"])
+        axes[i].set_ylabel(f"{axis} (deg)")
+        axes[i].grid(alpha=0.3)
+    for r in group:
+        tr = r["trace"]
+        worst = np.abs(tr["tracking_error"]).max(axis=1)
+        axes[3].semilogy(tr["time"] / 3600.0, np.maximum(_envelope(tr["time"], worst), _FLOOR), lw=0.7,
+                         color=colours[r["controller"]])
+    axes[3].set_ylabel(f"worst-axis |tracking error| (rad), {_ENVELOPE_S:.0f} s max")
+    axes[3].grid(alpha=0.3, which="both")
+    axes[3].set_xlabel("time (h)")
+    axes[0].legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8, frameon=False)
+    axes[0].set_title(f"scenario {scenario}, seed 0: desired and true attitude relative to the orbit frame")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90, bbox_inches="tight")
+    plt.close(fig)
+    return True

@@ -55,8 +55,12 @@ def markdown_table(rows: Sequence[dict], extra_columns: Sequence[tuple] = (),
         sc = SCENARIOS.get(scenario)
         reference = next((r for r in group if r.get("stage") == _REFERENCE_STAGE), None)
         settling = sc is not None and sc.yaw_settling
+        phases = "worst_axis_max_dwell_rad" in group[0]
         head = ["controller", "sees yaw", "max yaw", "max roll", "max pitch", "rms yaw", "rms roll",
-                "rms pitch", "yaw est. rms (deg)", "yaw est. skill"]
+                "rms pitch"]
+        if phases:
+            head += ["worst axis, dwells", "worst axis, slews"]
+        head += ["yaw est. rms (deg)", "yaw est. skill"]
         if settling:
             head.append("yaw est. < 0.1 deg after (s)")
         head += ["wheel effort (N m s)", "coil effort (A m² s)", "return", "terminated"]
@@ -75,6 +79,8 @@ def markdown_table(rows: Sequence[dict], extra_columns: Sequence[tuple] = (),
             sees = r.get("sees_yaw")
             cells = [r["controller"], "-" if sees is None else ("yes" if sees else "no")]
             cells += [_pm(m[a], ms[a]) for a in _AXES] + [_pm(q[a], qs[a]) for a in _AXES]
+            if phases:
+                cells += [f"{r['worst_axis_max_dwell_rad']:.3g}", f"{r['worst_axis_max_slew_rad']:.3g}"]
             cells += [_pm(r["yaw_estimate_rms_deg"], r["yaw_estimate_rms_deg_std"]),
                       _pm(r["yaw_estimate_skill"], r["yaw_estimate_skill_std"], "{:.2f}")]
             if settling:
@@ -95,6 +101,10 @@ def markdown_table(rows: Sequence[dict], extra_columns: Sequence[tuple] = (),
         text = (f"\nAngles in rad, mean ± std over {first['seeds']} seeds of each episode's max and RMS after "
                 f"the transient window; {first['orbits']:.2f} orbits per episode; efforts over the steps flown.  "
                 "Yaw-estimate skill: 1 - RMS(error) / RMS(true yaw); an estimate of constant zero scores 0.")
+        if phases:
+            text += ("  The angles are the tracking error (body against the desired frame); 'worst axis, "
+                     "dwells / slews': the mean over seeds of the largest per-axis max during the plan's "
+                     "dwells / slews.")
         if reference is not None:
             text += ("  'worst axis / stage 2': the mean over seeds of the largest per-axis max, relative to "
                      "the paper's method.")
