@@ -571,7 +571,6 @@ def test_reward_shaping_same_in_vec_and_single_wrappers():
 
 
 def test_row_reset_controller_matches_a_fresh_controller():
-    pytest.importorskip("baselines.paper")
     from agents.residual import RowResetController, make_base_controller
     from sat_attitude_env import EarthPointingVectorEnv
 
@@ -592,7 +591,6 @@ def test_row_reset_controller_matches_a_fresh_controller():
 
 
 def test_residual_agent_trains_and_replays(tmp_path):
-    pytest.importorskip("baselines.paper")
     import yaml
 
     from agents.vec_env import make_training_env

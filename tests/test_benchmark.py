@@ -135,7 +135,7 @@ def test_figure_without_matplotlib_fails_before_the_run(argv, monkeypatch, capsy
 
 def test_history_figure_is_log_scale_with_the_legend_outside(monkeypatch, tmp_path):
     plt = pytest.importorskip("matplotlib.pyplot")
-    np = pytest.importorskip("numpy")
+    import numpy as np
     from sat_attitude_bench import figures
 
     kept = []
