@@ -35,7 +35,7 @@ from .algorithms import get_algorithm
 from .errors import HyperparamsError
 
 __all__ = ["HYPERPARAMS_DIR", "HyperparamsError", "resolve_hyperparams_file", "packaged_hyperparams",
-           "parse_policy_kwargs", "load_hyperparams"]
+           "manifest_path", "parse_policy_kwargs", "load_hyperparams"]
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 #: The directory the ``agents`` package sits in: manifests record packaged
@@ -84,6 +84,19 @@ def resolve_hyperparams_file(path=None, algo: str = "ppo") -> Path:
                 return candidate.resolve()
     raise HyperparamsError(f"hyperparams={str(path)!r}: no such file, and not a packaged file "
                            f"(packaged: {', '.join(packaged_hyperparams())}, in {HYPERPARAMS_DIR})")
+
+
+def manifest_path(file) -> str:
+    """How a manifest records the hyperparameter file ``file``: a file inside
+    the repository relative to it (``agents/hyperparams/ppo_lqg.yml``, which
+    :func:`resolve_hyperparams_file` finds from any working directory), so a
+    manifest names no directory of the machine it was made on; any other
+    file as given."""
+    path = Path(file)
+    try:
+        return path.resolve().relative_to(_PACKAGE_PARENT).as_posix()
+    except ValueError:
+        return str(file)
 
 
 def _torch_name(dotted: str):

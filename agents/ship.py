@@ -21,8 +21,9 @@ from pathlib import Path
 
 from .policy import PRETRAINED_DIR, AgentLoadError, is_shipped_name, load_policy
 from .checksums import verify_checksums, write_checksums
+from .hyperparameters import manifest_path
 
-__all__ = ["ship"]
+__all__ = ["ship", "shipped_hyperparams_file", "write_pretrained_checksums"]
 
 
 def ship(run_dir, name: str, which: str = "final", pretrained=PRETRAINED_DIR) -> Path:
@@ -43,13 +44,29 @@ def ship(run_dir, name: str, which: str = "final", pretrained=PRETRAINED_DIR) ->
             shutil.copy2(source / f, target / f)
     manifest = json.loads((run_dir / "run.json").read_text())
     manifest["shipped_from"] = {"run_dir": str(run_dir), "which": which}
+    if manifest.get("hyperparams_file"):
+        manifest["hyperparams_file"] = shipped_hyperparams_file(manifest["hyperparams_file"])
     (target / "run.json").write_text(json.dumps(manifest, indent=2) + "\n")
-    names = sorted(f"{p.name}/{f.name}" for p in pretrained.iterdir() if p.is_dir()
-                   for f in p.iterdir() if f.is_file())
-    write_checksums(pretrained, names)
+    write_pretrained_checksums(pretrained)
     if pretrained == PRETRAINED_DIR:
         load_policy(name)
     return target
+
+
+def shipped_hyperparams_file(recorded: str) -> str:
+    """A shipped manifest's ``hyperparams_file``: a packaged file relative
+    to the repository (``agents/hyperparams/ppo_lqg.yml``), any other by its
+    name alone (the manifest holds its contents under ``hyperparams``)."""
+    relative = manifest_path(recorded)
+    return relative if not Path(relative).is_absolute() else Path(recorded).name
+
+
+def write_pretrained_checksums(pretrained=PRETRAINED_DIR) -> Path:
+    """Rewrite ``pretrained/SHA256SUMS`` over every shipped agent's files."""
+    pretrained = Path(pretrained)
+    names = sorted(f"{p.name}/{f.name}" for p in pretrained.iterdir() if p.is_dir()
+                   for f in p.iterdir() if f.is_file())
+    return write_checksums(pretrained, names)
 
 
 #: The files a shipped agent's directory holds (``run.json`` always).

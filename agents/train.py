@@ -49,7 +49,7 @@ from sat_attitude_env import ENV_ID, SatelliteConfig
 from .algorithms import get_algorithm
 from .callbacks import make_callback
 from .errors import ChecksumError, HyperparamsError, RunDirError, TrainingInterrupted
-from .hyperparameters import load_hyperparams
+from .hyperparameters import load_hyperparams, manifest_path
 from .rundir import PRODUCER, load_checkpoint, prepare_run_dir, save_agent_files, save_checkpoint, write_json
 from .spec import AgentSpec
 
@@ -178,7 +178,7 @@ class Run:
             "producer": PRODUCER,
             "status": status,
             **self.identity(),
-            "hyperparams_file": self.hp["path"],
+            "hyperparams_file": manifest_path(self.hp["path"]),
             "timesteps": self.timesteps,
             "num_timesteps": int(model.num_timesteps) if model is not None else 0,
             # Every agent's decision is held for decision_period control periods.

@@ -668,6 +668,31 @@ def test_ship_replaces_only_a_shipped_agent(tmp_path, capsys):
         ship(tmp_path / "run", "file", pretrained=pretrained)
     assert (pretrained / "file").read_text() == "mine" and (pretrained / "tiny" / "extra.txt").exists()
 
+
+def test_manifests_record_hyperparameter_files_relative_to_the_repository(tmp_path, monkeypatch):
+    from agents.hyperparameters import manifest_path, resolve_hyperparams_file
+    from agents.policy import PRETRAINED_DIR, pretrained_names
+    from agents.ship import ship
+
+    packaged = HYPERPARAMS_DIR / "ppo_lqg.yml"
+    assert manifest_path(packaged) == "agents/hyperparams/ppo_lqg.yml"
+    monkeypatch.chdir(tmp_path)  # what a manifest records resolves from anywhere
+    assert resolve_hyperparams_file(manifest_path(packaged)) == packaged
+    own = Path(tiny_hyperparams(tmp_path, "ppo"))
+    assert manifest_path(own) == str(own)  # a run's own file, outside the repository: as given
+    for name in pretrained_names():
+        manifest = json.loads((PRETRAINED_DIR / name / "run.json").read_text())
+        recorded = manifest.get("hyperparams_file")
+        assert recorded is None or not Path(recorded).is_absolute(), (name, recorded)
+        if recorded is not None:
+            assert resolve_hyperparams_file(recorded).parent == HYPERPARAMS_DIR
+    assert load_policy("ppo_lqg").name == "ppo_lqg"  # the re-hashed manifest verifies
+    # Shipping records a file outside the repository by its name (its contents are in the manifest).
+    train(tiny_args(tmp_path, "ppo", timesteps=256, eval_freq=0))
+    target = ship(tmp_path / "run", "tiny", pretrained=tmp_path / "pretrained")
+    shipped = json.loads((target / "run.json").read_text())
+    assert shipped["hyperparams_file"] == "ppo.yml" and shipped["hyperparams"]["n_envs"] == 2
+
 def test_shipped_agents_are_labelled_and_not_shadowed_by_directories(tmp_path, monkeypatch):
     train(tiny_args(tmp_path, "ppo", out="ppo", timesteps=64, eval_freq=0))
     shutil.copytree(tmp_path / "ppo", tmp_path / "myrun")
