@@ -171,7 +171,7 @@ def collect_expert_data(spec: AgentSpec, env_id: str, env_kwargs: dict, settings
             executed = target if actor is None else actor(obs)
             if settings.noise:
                 executed = np.clip(executed + settings.noise * rng.standard_normal(executed.shape), -1.0, 1.0)
-            _tell_applied(expert.controller, wanted, executed * scale)
+            _tell_applied(expert.controller, executed * scale)
             obs, _, dones, infos = venv.step(executed)
             restart = dones.copy()
             episodes += int(dones.sum())
@@ -182,21 +182,17 @@ def collect_expert_data(spec: AgentSpec, env_id: str, env_kwargs: dict, settings
         venv.close()
 
 
-def _tell_applied(lqg, wanted: np.ndarray, executed: np.ndarray) -> None:
+def _tell_applied(lqg, executed: np.ndarray) -> None:
     """Tell the LQG's filter the wheel torque the satellites will really get
-    (``executed``, environment units) instead of its own (``wanted``), so
-    that its next prediction, and so its next label, is of the state the
-    executed actions lead to (DAgger, DART).  The filter's known-torque
-    state is ``-applied wheel torque + gyroscopic and coil terms``
-    (:func:`baselines.lqg.lqg_step`); the wheel momentum limits, which bind
-    only at saturated wheels, and the coils' difference (their torque,
-    ~1e-5 N m, a fraction of whose error matters) are left as the
+    (``executed``, environment units) instead of its own
+    (:meth:`baselines.lqg.LQGBaseline.set_executed_wheel_action`), so that
+    its next prediction, and so its next label, is of the state the
+    executed actions lead to (DAgger, DART).  The coils' difference (their
+    torque, ~1e-5 N m, a fraction of whose error matters) is left as the
     expert's.  Without this the expert takes the agent's deviations for an
     unknown torque and its labels drift (measured: DAgger rounds then
     diverged)."""
-    tau = lqg.config.max_wheel_torque
-    delta = (np.clip(executed[:, :3], -1.0, 1.0) - np.clip(wanted[:, :3], -1.0, 1.0)) * tau
-    lqg._torque -= delta
+    lqg.set_executed_wheel_action(executed[:, :3])
 
 
 def _actor_parameters(policy) -> list:

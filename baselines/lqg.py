@@ -527,6 +527,8 @@ class LQGBaseline:
         self._z = np.zeros((n, N_STATES))
         self._torque = np.zeros((n, 3))
         self._step_counts = np.zeros(n, dtype=np.int64)
+        # The wheel part of the last action act() returned (normalised).
+        self._wheel_action = np.zeros((n, 3))
 
     def diagnostics(self) -> dict:
         """The filter's estimates after the last observation, ``(n,)``
@@ -556,4 +558,39 @@ class LQGBaseline:
             self.reset(num_envs=n)
         action = np.empty((n, 6), dtype=np.float32)
         lqg_step(obs, self._z, self._torque, self._step_counts, *self._arrays, self._params, action)
+        self._wheel_action = action[:, :3].astype(np.float64)
         return action if batched else action[0]
+
+    def set_executed_wheel_action(self, wheel_action) -> None:
+        """Tell the filter the wheel action the satellites executed over the
+        period :meth:`act` just decided, when it is not the one ``act``
+        returned (an agent or exploration noise drove them: DAgger, DART).
+
+        ``wheel_action`` ``(n, 3)`` (or ``(3,)`` for one satellite):
+        normalised wheel torques, clipped to ``[-1, 1]`` as the simulator
+        clips them, times ``max_wheel_torque`` of the nominal config (N m).
+        The filter's next prediction then uses the body torque of these
+        wheel torques instead of its own, so it does not take the
+        difference for an unknown disturbance.  Left as ``act`` computed
+        them: the wheel momentum limits (they bind only at saturated
+        wheels) and the coils (their torque needs the field at the period's
+        start; the caller's coil commands are not the filter's).  Telling
+        the action ``act`` returned changes nothing.  Call it between an
+        ``act`` and the next; ``ValueError`` before the first ``act``, for
+        another batch size or a non-finite entry.
+        """
+        given = wheel_action
+        wheel_action = np.asarray(wheel_action, dtype=np.float64)
+        if wheel_action.shape == (3,):
+            wheel_action = wheel_action[None]
+        if wheel_action.shape != (self._n, 3):
+            raise ValueError(f"wheel_action of shape {np.shape(given)}: must be ({self._n}, 3) (or (3,) for "
+                             "one satellite), the satellites of the last act()")
+        if not np.all(np.isfinite(wheel_action)):
+            raise ValueError(f"wheel_action={given!r}: must be finite")
+        if not self._step_counts.all():
+            raise ValueError("set_executed_wheel_action before act(): no period has been decided")
+        executed = np.clip(wheel_action, -1.0, 1.0)
+        # The known body torque is -(applied wheel torque) + gyroscopic and coil terms (lqg_step).
+        self._torque -= (executed - self._wheel_action) * self.config.max_wheel_torque
+        self._wheel_action = executed

@@ -207,3 +207,79 @@ def test_noiseless_yaw_is_the_floor_of_its_disturbance_model(paper_design):
     assert orth[0].max_abs_rad["yaw"] == pytest.approx(yaw_blind_floor(cfg)["yaw"], rel=0.02)
     for rows in (rp, orth):
         assert max(rows[0].max_abs_rad["roll"], rows[0].max_abs_rad["pitch"]) < 2e-5
+
+
+def _synthetic_observations(n=4, steps=300, seed=11):
+    rng = np.random.default_rng(seed)
+    obs = np.zeros((steps, n, 7))
+    obs[:, :, 0:2] = 1e-3 * rng.standard_normal((steps, n, 2))
+    obs[:, :, 2:5] = (0.0, 0.0, 12.0) + 0.05 * rng.standard_normal((steps, n, 3))
+    u = 9.0288e-4 * np.arange(steps)
+    obs[:, :, 5], obs[:, :, 6] = np.cos(u)[:, None], np.sin(u)[:, None]
+    return obs
+
+
+def test_results_are_bit_identical_with_or_without_being_told_its_own_action():
+    """LQGBaseline's actions and estimates (digest recorded with the code
+    before set_executed_wheel_action existed), and telling it the action it
+    returned changes none of their bits."""
+    import hashlib
+
+    obs = _synthetic_observations()
+    digests = []
+    for tell in (False, True):
+        policy = LQGBaseline()
+        policy.reset(num_envs=obs.shape[1])
+        h = hashlib.sha256()
+        for o in obs:
+            action = policy.act(o)
+            if tell:
+                policy.set_executed_wheel_action(action[:, :3])
+                policy.set_executed_wheel_action(action[:, :3])  # twice: still nothing
+            h.update(action.tobytes())
+            for v in policy.diagnostics().values():
+                h.update(v.tobytes())
+        digests.append(h.hexdigest())
+    assert digests == ["bacce6ad0a1de0352f16ab6215ba37ff04f98b466352c724ff8e421f69dcdcaa"] * 2
+
+
+def test_told_the_executed_wheel_action_the_filter_does_not_take_it_for_a_disturbance():
+    """Satellites driven off the LQG's own action (an agent's deviation of
+    3e-4 N m, as in DAgger) with no disturbance and no sensor noise: told
+    the executed wheel action, the filter's yaw and disturbance estimates
+    stay near the truth; not told, it explains the deviation as a torque."""
+    from sat_attitude_env import EarthPointingVectorEnv
+
+    def worst_errors(tell):
+        env = EarthPointingVectorEnv(1, earth_sensor_sigma=0.0, disturbance=False, info_keys=("attitude",))
+        obs, _ = env.reset(seed=0)
+        policy = LQGBaseline()
+        policy.reset()
+        yaw_error = disturbance = 0.0
+        for t in range(1500):
+            executed = policy.act(obs)
+            executed[:, :3] += 0.003 * np.sin(t / 60.0 + np.arange(3))
+            if tell:
+                policy.set_executed_wheel_action(executed[:, :3])
+            obs, _, _, _, info = env.step(executed)
+            if t >= 500:
+                d = policy.diagnostics()
+                yaw_error = max(yaw_error, abs(d["yaw_estimate"][0] - info["attitude"][0, 0]))
+                disturbance = max(disturbance, float(np.abs(d["disturbance_estimate"]).max()))
+        return yaw_error, disturbance
+
+    told, untold = worst_errors(True), worst_errors(False)
+    assert told[0] < 0.1 * untold[0] and told[1] < 0.1 * untold[1], (told, untold)
+    assert told[0] < 2e-3  # the yaw-blind filter's own error, nothing of the deviation's
+
+
+def test_set_executed_wheel_action_refuses_bad_input():
+    policy = LQGBaseline()
+    policy.reset(num_envs=2)
+    with pytest.raises(ValueError, match="before act"):
+        policy.set_executed_wheel_action(np.zeros((2, 3)))
+    policy.act(_synthetic_observations(n=2, steps=1)[0])
+    with pytest.raises(ValueError, match=r"shape \(2, 6\).*\(2, 3\)"):
+        policy.set_executed_wheel_action(np.zeros((2, 6)))
+    with pytest.raises(ValueError, match="finite"):
+        policy.set_executed_wheel_action(np.array([[0.0, np.nan, 0.0], [0.0, 0.0, 0.0]]))
