@@ -87,11 +87,11 @@ def limit_commands(action, h1, h2, h3, bias, phys, torque, dipole):
 
 
 @njit(cache=True)
-def _environment(t, sat, i, phys):
+def _environment(t, sat, i, phys, igrf):
     """Orbit-frame field (T) and body disturbance torque (N m) at ``t`` (s)."""
     u = phys[P_ORBIT_RATE] * t
     cos_u, sin_u = math.cos(u), math.sin(u)
-    bo1, bo2, bo3 = field_orbit(t, cos_u, sin_u, phys)
+    bo1, bo2, bo3 = field_orbit(t, cos_u, sin_u, phys, igrf)
     if phys[P_DISTURBANCE] != 0.0:
         d1, d2, d3 = disturbance_torque(sat, i, cos_u, sin_u)
     else:
@@ -139,10 +139,11 @@ def derivatives(q0, q1, q2, q3, w1, w2, w3, h1, h2, h3, tau1, tau2, tau3, m1, m2
 
 
 @njit(cache=True)
-def rk4_step(x, i, torque, dipole, t, sat, phys):
+def rk4_step(x, i, torque, dipole, t, sat, phys, igrf):
     """Advance satellite ``i``'s state ``x[i]`` (in place) over one control
     period from time ``t`` (s) with ``substeps`` classical RK4 steps;
-    ``sat[i]`` holds its parameters.  (Whole arrays and an index rather than
+    ``sat[i]`` holds its parameters, ``igrf`` the IGRF model or ``None``
+    (:func:`sat_attitude_env.params.igrf_array` of ``phys``).  (Whole arrays and an index rather than
     row views: a view costs reference counting in compiled code.)
 
     Commands are held (zero-order hold) and must already be limited
@@ -158,11 +159,11 @@ def rk4_step(x, i, torque, dipole, t, sat, phys):
     q0, q1, q2, q3 = x[i, 0], x[i, 1], x[i, 2], x[i, 3]
     w1, w2, w3 = x[i, 4], x[i, 5], x[i, 6]
     h1, h2, h3 = x[i, 7], x[i, 8], x[i, 9]
-    env_start = _environment(t, sat, i, phys)
+    env_start = _environment(t, sat, i, phys, igrf)
     for k in range(n_sub):
         t0 = t + k * dt
-        env_mid = _environment(t0 + half, sat, i, phys)
-        env_end = _environment(t0 + dt, sat, i, phys)
+        env_mid = _environment(t0 + half, sat, i, phys, igrf)
+        env_end = _environment(t0 + dt, sat, i, phys, igrf)
         hm1, hm2, hm3 = h1 + half * tau1, h2 + half * tau2, h3 + half * tau3
         he1, he2, he3 = h1 + dt * tau1, h2 + dt * tau2, h3 + dt * tau3
         a0, a1, a2, a3, b1, b2, b3 = derivatives(q0, q1, q2, q3, w1, w2, w3, h1, h2, h3,
@@ -195,11 +196,11 @@ def rk4_step(x, i, torque, dipole, t, sat, phys):
 
 
 @njit(cache=True)
-def _derivatives_batch(state, torque, dipole, t, sat, phys, out):
+def _derivatives_batch(state, torque, dipole, t, sat, phys, igrf, out):
     for i in range(state.shape[0]):
         x, tau, m = state[i], torque[i], dipole[i]
         d = derivatives(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9],
-                        tau[0], tau[1], tau[2], m[0], m[1], m[2], _environment(t[i], sat, i, phys),
+                        tau[0], tau[1], tau[2], m[0], m[1], m[2], _environment(t[i], sat, i, phys, igrf),
                         sat, i, phys)
         for k in range(7):
             out[i, k] = d[k]
@@ -208,13 +209,13 @@ def _derivatives_batch(state, torque, dipole, t, sat, phys, out):
 
 
 @njit(cache=True)
-def _step_batch(state, action, t, sat, phys, torque, dipole):
+def _step_batch(state, action, t, sat, phys, igrf, torque, dipole):
     a = np.empty(6)
     for i in range(state.shape[0]):
         for k in range(6):
             a[k] = min(1.0, max(-1.0, action[i, k]))
         limit_commands(a, state[i, 7], state[i, 8], state[i, 9], sat[i, S_BIAS], phys, torque[i], dipole[i])
-        rk4_step(state, i, torque[i], dipole[i], t[i], sat, phys)
+        rk4_step(state, i, torque[i], dipole[i], t[i], sat, phys, igrf)
 
 
 def _batch(state, t):
@@ -233,7 +234,7 @@ def derivatives_array(state, wheel_torque, dipole, t, p: PhysicsParams) -> np.nd
     tau = np.ascontiguousarray(np.broadcast_to(np.asarray(wheel_torque, dtype=np.float64), (n, 3)))
     m = np.ascontiguousarray(np.broadcast_to(np.asarray(dipole, dtype=np.float64), (n, 3)))
     out = np.empty((n, 10))
-    _derivatives_batch(x, tau, m, t, np.tile(p.sat, (n, 1)), p.phys, out)
+    _derivatives_batch(x, tau, m, t, np.tile(p.sat, (n, 1)), p.phys, p.igrf, out)
     return out
 
 
@@ -245,5 +246,5 @@ def step_array(state, action, t, p: PhysicsParams):
     x, n, t = _batch(state, t)
     a = np.ascontiguousarray(np.broadcast_to(np.asarray(action, dtype=np.float64), (n, 6)))
     torque, dipole = np.empty((n, 3)), np.empty((n, 3))
-    _step_batch(x, a, t, np.tile(p.sat, (n, 1)), p.phys, torque, dipole)
+    _step_batch(x, a, t, np.tile(p.sat, (n, 1)), p.phys, p.igrf, torque, dipole)
     return x, torque, dipole

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 from numba import njit
@@ -28,7 +29,7 @@ from .config import SatelliteConfig
 from .dynamics import limit_commands, rk4_step
 from .observation import N_TRUTH, TRUTH, ObservationLayout, measure
 from .params import (N_SAT, P_CONTROL_PERIOD, S_BIAS, T_ATTITUDE_LIMIT, T_EPISODE_STEPS,
-                     T_SETTLE_TIME, T_SUCCESS_TOLERANCE, shared_physics)
+                     T_SETTLE_TIME, T_SUCCESS_TOLERANCE, igrf_array, shared_physics)
 from .sensors import NoiseBlocks
 from .task import Episode, out_of_bounds, reward_terms
 
@@ -52,6 +53,8 @@ class EpisodeParams:
         config: the validated :class:`~sat_attitude_env.config.SatelliteConfig`.
         layout: the :class:`~sat_attitude_env.observation.ObservationLayout`.
         phys, task: the shared physics and task arrays (:mod:`sat_attitude_env.params`).
+        igrf: the IGRF model the kernels take, or ``None``
+            (:func:`~sat_attitude_env.params.igrf_array`).
         low, high: the observation bounds (float32).
         standin: the observation reported for a state that is no longer
             finite (the middle of the bounds, so it stays in the space).
@@ -60,6 +63,7 @@ class EpisodeParams:
     config: SatelliteConfig
     layout: ObservationLayout
     phys: np.ndarray
+    igrf: Optional[np.ndarray]
     task: np.ndarray
     low: np.ndarray
     high: np.ndarray
@@ -69,7 +73,8 @@ class EpisodeParams:
     def build(cls, config: SatelliteConfig, layout: ObservationLayout) -> "EpisodeParams":
         low, high = layout.bounds(config)
         standin = (0.5 * (low.astype(np.float64) + high)).astype(np.float32)
-        return cls(config, layout, shared_physics(config), layout.task(config), low, high, standin)
+        phys = shared_physics(config)
+        return cls(config, layout, phys, igrf_array(phys), layout.task(config), low, high, standin)
 
     @property
     def obs_dim(self) -> int:
@@ -128,7 +133,7 @@ class EpisodeState:
 
 
 @njit(cache=True)
-def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, phys, task, standin,
+def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, phys, igrf, task, standin,
                   action, mode, obs, truth, reward, flags):
     n = x.shape[0]
     # Refuse a non-finite command before anything moves.
@@ -152,7 +157,7 @@ def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, 
             for k in range(6):
                 a[k] = min(1.0, max(-1.0, action[i, k]))
             limit_commands(a, x[i, 7], x[i, 8], x[i, 9], sat[i, S_BIAS], phys, torque, dipole)
-            rk4_step(x, i, torque, dipole, t0[i] + steps[i] * dt, sat, phys)
+            rk4_step(x, i, torque, dipole, t0[i] + steps[i] * dt, sat, phys, igrf)
             steps[i] += 1
             for k in range(6):
                 last_action[i, k] = a[k]
@@ -166,7 +171,7 @@ def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, 
                 finite = False
         t = t0[i] + steps[i] * dt
         p = noise_position[i]
-        measure(i, x, t, sat, phys, task, noise, p, last_action, obs, truth)
+        measure(i, x, t, sat, phys, igrf, task, noise, p, last_action, obs, truth)
         noise_position[i] = p + 1
         if p + 1 >= block:
             exhausted += 1
@@ -223,7 +228,8 @@ def episode_step(params: EpisodeParams, state: EpisodeState, action: np.ndarray,
     noise = state.noise
     bad, exhausted, ended, not_finite = _episode_step(
         state.x, state.t0, state.steps, state.worst, state.last_action, state.sat, noise.buffer,
-        noise.position, params.phys, params.task, params.standin, action, mode, obs, truth, reward, flags)
+        noise.position, params.phys, params.igrf, params.task, params.standin, action, mode, obs, truth,
+        reward, flags)
     if bad >= 0:
         k = int(np.flatnonzero(~np.isfinite(action[bad]))[0])
         where = f"at index {k}" if n == 1 else f"at index ({bad}, {k})"

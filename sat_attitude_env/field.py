@@ -11,9 +11,9 @@ import math
 from numba import njit
 
 from .igrf import igrf_field_orbit
-from .params import (FIELD_DIPOLE, FIELD_IGRF, FIELD_TILTED_DIPOLE, N_PHYS, P_COS_INC, P_COS_RAAN,
-                     P_COS_TILT, P_EARTH_RATE, P_FIELD_MODEL, P_FIELD_STRENGTH, P_IGRF_DEGREE,
-                     P_ORBIT_RADIUS, P_ORBIT_RATE, P_ROTATION_ANGLE, P_SIN_INC, P_SIN_RAAN, P_SIN_TILT)
+from .params import (FIELD_DIPOLE, FIELD_IGRF, FIELD_TILTED_DIPOLE, P_COS_INC, P_COS_RAAN, P_COS_TILT,
+                     P_EARTH_RATE, P_FIELD_MODEL, P_FIELD_STRENGTH, P_ORBIT_RADIUS, P_ORBIT_RATE,
+                     P_ROTATION_ANGLE, P_SIN_INC, P_SIN_RAAN, P_SIN_TILT)
 
 __all__ = ["dipole_field", "field_orbit", "tilted_dipole_field"]
 
@@ -43,12 +43,24 @@ def tilted_dipole_field(strength, sin_inc, cos_inc, sin_tilt, cos_tilt, earth_an
 
 
 @njit(cache=True)
-def field_orbit(t, cos_u, sin_u, phys):
+def field_orbit(t, cos_u, sin_u, phys, igrf):
     """Geomagnetic field in the orbit frame, T, as ``(B_o1, B_o2, B_o3)``, of
     the model ``phys`` names at time ``t`` (s), ``u`` the argument of
     latitude: the dipole, the tilted dipole, the IGRF
     (:func:`sat_attitude_env.igrf.igrf_field_orbit`), or zeros without a
-    field model."""
+    field model.
+
+    ``igrf`` is the IGRF model array with ``magnetic_field="igrf"`` and
+    ``None`` otherwise (:func:`sat_attitude_env.params.igrf_array` of
+    ``phys``).  Numba compiles the two cases apart, so the dipole models'
+    kernels carry none of the IGRF expansion: with it inlined they ran
+    ~1.6x slower, a branch never taken included.  An IGRF ``phys`` without
+    its array gives NaN, which the episode step reports as a non-finite
+    state, rather than a wrong field."""
+    if igrf is not None:
+        return igrf_field_orbit(t, phys[P_ORBIT_RADIUS], phys[P_ORBIT_RATE], phys[P_COS_INC],
+                                phys[P_SIN_INC], phys[P_COS_RAAN], phys[P_SIN_RAAN],
+                                phys[P_ROTATION_ANGLE], phys[P_EARTH_RATE], igrf)
     model = phys[P_FIELD_MODEL]
     k = phys[P_FIELD_STRENGTH]
     if model == FIELD_DIPOLE:
@@ -57,9 +69,5 @@ def field_orbit(t, cos_u, sin_u, phys):
         return tilted_dipole_field(k, phys[P_SIN_INC], phys[P_COS_INC], phys[P_SIN_TILT],
                                    phys[P_COS_TILT], phys[P_EARTH_RATE] * t, cos_u, sin_u)
     if model == FIELD_IGRF:
-        d = int(phys[P_IGRF_DEGREE]) + 1
-        return igrf_field_orbit(t, phys[P_ORBIT_RADIUS], phys[P_ORBIT_RATE], phys[P_COS_INC],
-                                phys[P_SIN_INC], phys[P_COS_RAAN], phys[P_SIN_RAAN],
-                                phys[P_ROTATION_ANGLE], phys[P_EARTH_RATE],
-                                phys[N_PHYS:].reshape((4, d, d)))
+        return math.nan, math.nan, math.nan
     return 0.0, 0.0, 0.0

@@ -133,14 +133,14 @@ def _clip(x, lo, hi):
 
 
 @njit(cache=True)
-def measure(i, x, t, sat, phys, task, noise, p, last_action, obs, truth):
+def measure(i, x, t, sat, phys, igrf, task, noise, p, last_action, obs, truth):
     """Measure satellite ``i`` of a batch at time ``t`` (s): its observation
     into ``obs[i]`` and its truth into ``truth[i]`` (the :data:`TRUTH`
     columns ``attitude``, ``body_rate``, ``wheel_momentum``,
     ``magnetic_field``, ``disturbance_torque``, ``time``).
 
     ``x`` holds the states (:mod:`sat_attitude_env.dynamics`), ``sat`` the
-    satellites' parameter rows; ``noise[p, i]`` is the satellite's row of
+    satellites' parameter rows, ``igrf`` the IGRF model or ``None``; ``noise[p, i]`` is the satellite's row of
     standard-normal draws in the order of
     :meth:`ObservationLayout.noise_groups`; ``last_action[i]`` its previous
     clipped action.  Every observed component saturates at its sensor's
@@ -153,7 +153,7 @@ def measure(i, x, t, sat, phys, task, noise, p, last_action, obs, truth):
     omega = phys[P_ORBIT_RATE]
     u = omega * t
     cos_u, sin_u = math.cos(u), math.sin(u)
-    bo1, bo2, bo3 = field_orbit(t, cos_u, sin_u, phys)
+    bo1, bo2, bo3 = field_orbit(t, cos_u, sin_u, phys, igrf)
     fb1 = c11 * bo1 + c12 * bo2 + c13 * bo3
     fb2 = c21 * bo1 + c22 * bo2 + c23 * bo3
     fb3 = c31 * bo1 + c32 * bo2 + c33 * bo3

@@ -22,8 +22,8 @@ import numpy as np
 from .config import EARTH_ROTATION_RATE, SatelliteConfig
 from .igrf import earth_rotation_angle, igrf_model
 
-__all__ = ["FIELD_MODEL_CODES", "PhysicsParams", "describe_satellite", "params_from_config", "satellite_row",
-           "shared_physics", "task_array"]
+__all__ = ["FIELD_MODEL_CODES", "PhysicsParams", "describe_satellite", "igrf_array", "params_from_config",
+           "satellite_row", "shared_physics", "task_array"]
 
 #: ``SatelliteConfig.magnetic_field`` values in the order of their code ``phys[P_FIELD_MODEL]`` (0: no field).
 FIELD_MODEL_CODES = (None, "dipole", "tilted_dipole", "igrf")
@@ -68,10 +68,26 @@ N_PHYS = 20
 @dataclass(frozen=True)
 class PhysicsParams:
     """The numbers the equations of motion need for one satellite: its
-    ``sat`` row (``(N_SAT,)``) and the shared ``phys`` array (``(N_PHYS,)``)."""
+    ``sat`` row (``(N_SAT,)``) and the shared ``phys`` array (``(N_PHYS,)``,
+    the IGRF model appended), plus ``igrf``, that model as the kernels take
+    it (:func:`igrf_array`)."""
 
     sat: np.ndarray
     phys: np.ndarray
+
+    @property
+    def igrf(self):
+        return igrf_array(self.phys)
+
+
+def igrf_array(phys: np.ndarray):
+    """The IGRF model appended to ``phys`` as the ``(4, d, d)`` array the
+    kernels' ``igrf`` argument takes (a view), or ``None`` for every other
+    field model (:func:`sat_attitude_env.field.field_orbit`)."""
+    if phys[P_FIELD_MODEL] != FIELD_IGRF:
+        return None
+    d = int(phys[P_IGRF_DEGREE]) + 1
+    return phys[N_PHYS:].reshape((4, d, d))
 
 
 def satellite_row(config: SatelliteConfig, inertia=None, bias_momentum=None, disturbance_scale=None,

@@ -19,17 +19,17 @@ OMEGA = SatelliteConfig().orbit_rate
 def _field(t, params):
     """Orbit-frame field (3, len(t)) of ``params`` at times ``t``."""
     t = np.atleast_1d(t)
-    return np.array([field_orbit(float(x), math.cos(OMEGA * x), math.sin(OMEGA * x), params.phys)
+    return np.array([field_orbit(float(x), math.cos(OMEGA * x), math.sin(OMEGA * x), params.phys, params.igrf)
                      for x in t]).T
 
 
 def test_dipole_field_at_the_ascending_node_and_its_strength():
     k = 7.96e15 / SatelliteConfig().orbit_radius**3
     assert k == pytest.approx(1.63e-5, rel=0.01)
-    b = field_orbit(0.0, 1.0, 0.0, P.phys)
+    b = field_orbit(0.0, 1.0, 0.0, P.phys, P.igrf)
     np.testing.assert_allclose(b, (0.0, k * math.sin(math.radians(60)), k * math.cos(math.radians(60))))
     # A quarter orbit later, over the highest latitude, the field is radial-heavy.
-    b = field_orbit(0.0, 0.0, 1.0, P.phys)
+    b = field_orbit(0.0, 0.0, 1.0, P.phys, P.igrf)
     np.testing.assert_allclose(b, (-2 * k * math.sin(math.radians(60)), 0.0, k * math.cos(math.radians(60))),
                                atol=1e-20)
 
@@ -75,3 +75,11 @@ def test_gravity_gradient_and_magnetic_torque():
     np.testing.assert_allclose(magnetic_torque(1.0, 0.0, 0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
     np.testing.assert_allclose(magnetic_torque(*np.random.default_rng(0).normal(size=6)),
                                np.cross(*np.random.default_rng(0).normal(size=6).reshape(2, 3)))
+
+
+def test_an_igrf_physics_array_without_its_model_gives_nan_not_a_wrong_field():
+    pytest.importorskip("ppigrf")  # the igrf extra
+    p = params_from_config(SatelliteConfig(magnetic_field="igrf"))
+    assert p.igrf is not None and P.igrf is None
+    assert all(math.isfinite(v) for v in field_orbit(10.0, 1.0, 0.0, p.phys, p.igrf))
+    assert all(math.isnan(v) for v in field_orbit(10.0, 1.0, 0.0, p.phys, None))
