@@ -8,14 +8,19 @@ entry-point plugins):
   tachometers and orbit phase; yaw is not measured.
 * ``sat_attitude_env/EarthPointingFullState-v0``: the same plus a measured
   yaw with the same noise (the paper's stage 1).
+* ``sat_attitude_env/Maneuver-v0``: large-angle slews of a desired frame
+  relative to the orbit frame, tracked without a yaw sensor
+  (:mod:`sat_attitude_env.maneuver`).
 
-Both have a native vectorised entry point for ``gymnasium.make_vec``.
+Each has a native vectorised entry point for ``gymnasium.make_vec``.
 """
 
 from gymnasium.envs.registration import register, registry
 
 from .config import DomainRandomization, SatelliteConfig
 from .env import EarthPointingEnv
+from .maneuver import MANEUVER_ENV_ID, ManeuverConfig, ManeuverPlan, Slew
+from .maneuver_env import ManeuverEnv, ManeuverVectorEnv
 from .vector_env import EarthPointingVectorEnv
 
 __all__ = [
@@ -25,6 +30,12 @@ __all__ = [
     "SatelliteConfig",
     "ENV_ID",
     "FULL_STATE_ENV_ID",
+    "MANEUVER_ENV_ID",
+    "ManeuverConfig",
+    "ManeuverEnv",
+    "ManeuverPlan",
+    "ManeuverVectorEnv",
+    "Slew",
 ]
 
 __version__ = "0.1.0"
@@ -40,3 +51,10 @@ for _id, _kwargs in ((ENV_ID, {}), (FULL_STATE_ENV_ID, {"full_state": True})):
             vector_entry_point="sat_attitude_env.vector_env:EarthPointingVectorEnv",
             kwargs=_kwargs,
         )
+
+if MANEUVER_ENV_ID not in registry:
+    register(
+        id=MANEUVER_ENV_ID,
+        entry_point="sat_attitude_env.maneuver_env:ManeuverEnv",
+        vector_entry_point="sat_attitude_env.maneuver_env:ManeuverVectorEnv",
+    )

@@ -60,6 +60,8 @@ from .torques import gravity_gradient_torque
 __all__ = [
     "MANEUVER_ENV_ID",
     "MAX_SLEWS",
+    "MAX_DESIRED_RATE",
+    "MAX_DESIRED_ACCELERATION",
     "PLAN_COLUMNS",
     "Slew",
     "ManeuverPlan",
@@ -87,6 +89,13 @@ C_TO = 6  # beta at its end (3), rad
 C_SMOOTH = 9  # 1.0 minimum-jerk, 0.0 constant rate
 C_USED = 10  # 1.0 for a slew, 0.0 for an unused row
 PLAN_COLUMNS = 11
+
+#: Bounds of the desired rates (rad/s) and accelerations (rad/s^2) a plan may
+#: ask for (the observation's bounds): ten times what the default wheels can
+#: give the body at all (4 N m s / 200 kg m^2 = 0.02 rad/s; 0.1 N m / 200
+#: kg m^2 = 5e-4 rad/s^2), so no trackable plan comes near them.
+MAX_DESIRED_RATE = 0.2
+MAX_DESIRED_ACCELERATION = 5e-3
 
 #: Phases reported by :func:`plan_motion` (and ``info["phase"]``).
 HOLD, SLEW = 0, 1
@@ -146,6 +155,8 @@ class Slew:
         target = tuple(_real("Slew", f"target[{k}]", v) for k, v in enumerate(items))
         if abs(target[1]) >= 0.5 * math.pi:
             raise _bad("Slew", "target", self.target, "roll b2 must be within (-pi/2, pi/2)")
+        if abs(target[0]) > math.pi or abs(target[2]) > math.pi:
+            raise _bad("Slew", "target", self.target, "yaw b1 and pitch b3 must be within [-pi, pi]")
         object.__setattr__(self, "target", target)
         duration = _real("Slew", "duration", self.duration)
         if duration <= 0.0:
@@ -237,7 +248,17 @@ class ManeuverPlan:
         if not isinstance(config, SatelliteConfig):
             raise TypeError(f"config must be a SatelliteConfig, got {type(config).__name__}")
         plan = self.to_array()
-        for k in range(len(self.slews)):
+        previous = np.zeros(3)
+        for k, slew in enumerate(self.slews):
+            delta = float(np.max(np.abs(np.array(slew.target) - previous)))
+            rate, accel = ((1.875 * delta / slew.duration, (10.0 / math.sqrt(3.0)) * delta / slew.duration**2)
+                           if self.smooth else (delta / slew.duration, 0.0))
+            if rate > MAX_DESIRED_RATE or accel > MAX_DESIRED_ACCELERATION:
+                raise ValueError(
+                    f"ManeuverPlan.slews[{k}] (target {slew.target} rad, duration {slew.duration} s): peak "
+                    f"desired rate {rate:.3g} rad/s and acceleration {accel:.3g} rad/s^2; at most "
+                    f"{MAX_DESIRED_RATE} and {MAX_DESIRED_ACCELERATION}")
+            previous = np.array(slew.target)
             t = np.linspace(plan[k, C_T0], plan[k, C_T1], _SAMPLES)
             motion = np.array([desired_motion(plan, float(tk)) for tk in t])
             fov = max(np.max(np.abs(_desired_nadir_angles(m[:3]))) for m in motion)
@@ -285,7 +306,8 @@ class ManeuverConfig:
             this during every hold, rad (default 4e-3: twice Earth pointing's
             ``success_tolerance``).
         dwell_settle: time excluded from the success test at the start of
-            each hold that follows a slew, s.
+            each hold, s (the hold before the first slew counts from the
+            episode start, where ``settle_time`` applies as well).
     """
 
     slews: tuple = (2, 4)

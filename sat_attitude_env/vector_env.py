@@ -40,6 +40,9 @@ class EarthPointingVectorEnv(VectorEnv):
     :class:`~sat_attitude_env.env.EarthPointingEnv` takes (except rendering).
     """
 
+    #: The batched episode step (a task built on this class brings its own).
+    _step = staticmethod(episode_step)
+
     def __init__(
         self,
         num_envs: int = 1,
@@ -120,7 +123,7 @@ class EarthPointingVectorEnv(VectorEnv):
             self._start_episode(i)
         self._started = True
         self._pending = False
-        obs, _, _, truth, _ = episode_step(self._params, self._state, self._state.last_action,
+        obs, _, _, truth, _ = self._step(self._params, self._state, self._state.last_action,
                                            np.full(n, OBSERVE, dtype=np.int8))
         return obs, self._info(truth, None)
 
@@ -132,13 +135,13 @@ class EarthPointingVectorEnv(VectorEnv):
         resetting = self._autoreset if self._pending else None
         if resetting is not None:
             if not np.isfinite(a[~resetting]).all():
-                episode_step(self._params, self._state, a, np.where(resetting, SKIP, STEP).astype(np.int8))
+                self._step(self._params, self._state, a, np.where(resetting, SKIP, STEP).astype(np.int8))
             for i in np.flatnonzero(resetting):
                 self._start_episode(i)
             mode = np.where(resetting, OBSERVE, STEP).astype(np.int8)
         else:
             mode = self._step_all
-        obs, reward, flags, truth, (ended_count, not_finite) = episode_step(self._params, self._state, a, mode)
+        obs, reward, flags, truth, (ended_count, not_finite) = self._step(self._params, self._state, a, mode)
         terminated, truncated = flags[0], flags[1]
         info = self._info(truth, self._all if resetting is None else ~resetting)
         if not_finite:
@@ -215,7 +218,7 @@ class EarthPointingVectorEnv(VectorEnv):
                                           for key, value in final_info["reward_terms"].items()}
         for i in idx:
             self._start_episode(i)
-        new_obs, _, _, new_truth, _ = episode_step(self._params, self._state, self._state.last_action,
+        new_obs, _, _, new_truth, _ = self._step(self._params, self._state, self._state.last_action,
                                                    np.where(ended, OBSERVE, SKIP).astype(np.int8))
         obs = obs.copy()
         obs[idx] = new_obs[idx]

@@ -193,3 +193,330 @@ def test_roll_and_yaw_move_the_bias_into_the_transverse_wheels():
     assert dh[1] == pytest.approx(big_l * math.sin(5 * DEG) - b * omega * math.sin(5 * DEG), rel=1e-12)
     dh, _, gg = wheel_need(cfg, (0, 0, 15 * DEG), (0, 0, 0), (0, 0, 0))
     np.testing.assert_allclose(dh, 0.0, atol=1e-15)
+
+
+# The environment
+
+import pickle  # noqa: E402
+import warnings  # noqa: E402
+
+import gymnasium as gym  # noqa: E402
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+
+import sat_attitude_env  # noqa: E402
+from sat_attitude_env import ManeuverEnv, ManeuverVectorEnv  # noqa: E402
+from sat_attitude_env.task import reward_terms  # noqa: E402
+
+NAMES = ("roll_measured", "pitch_measured", "earth_sensor_valid", "wheel_momentum_1", "wheel_momentum_2",
+         "wheel_momentum_3", "cos_orbit_phase", "sin_orbit_phase", "desired_yaw", "desired_roll",
+         "desired_pitch", "desired_yaw_rate", "desired_roll_rate", "desired_pitch_rate",
+         "desired_yaw_acceleration", "desired_roll_acceleration", "desired_pitch_acceleration")
+QUIET = dict(earth_sensor_sigma=0.0, disturbance=False, magnetic_field=None)
+REST = {"attitude": (0.0, 0.0, 0.0), "body_rate": (0.0, 0.0, 0.0), "wheel_momentum": (0.0, 0.0, 12.0)}
+
+
+def _track(env, info, steps, record=None):
+    """Fly ``steps`` steps with a stiff PD on the true tracking error and
+    rate (a test stand-in for a controller, bandwidth 0.05 rad/s; coils
+    off).  Returns the last step's result."""
+    cfg = env.unwrapped.config
+    k, d = 850 * 0.05**2, 2 * 0.9 * 850 * 0.05
+    out = None
+    for _ in range(steps):
+        h_dot = k * info["tracking_error"] + d * info["tracking_rate"]
+        out = env.step(np.r_[h_dot / cfg.max_wheel_torque, 0.0, 0.0, 0.0])
+        info = out[4]
+        if record is not None:
+            record.append((info["time"], info["tracking_error"].copy(), info["wheel_momentum"].copy()))
+        if out[2] or out[3]:
+            break
+    return out
+
+
+def test_make_names_and_spaces():
+    env = gym.make(sat_attitude_env.MANEUVER_ENV_ID)
+    assert isinstance(env.unwrapped, ManeuverEnv)
+    assert env.unwrapped.observation_names == NAMES
+    assert env.observation_space.shape == (17,) and env.observation_space.dtype == np.float32
+    assert np.all(np.isfinite(env.observation_space.low)) and np.all(np.isfinite(env.observation_space.high))
+    assert env.action_space == gym.spaces.Box(-1, 1, (6,), np.float32)
+    venv = gym.make_vec(sat_attitude_env.MANEUVER_ENV_ID, num_envs=3, vectorization_mode="vector_entry_point",
+                        maneuver=ManeuverConfig(slews=(2, 2)))
+    assert isinstance(venv.unwrapped, ManeuverVectorEnv) and venv.unwrapped.maneuver.slews == (2, 2)
+    obs, info = venv.reset(seed=1)
+    assert obs.shape == (3, 17) and venv.observation_space.contains(obs)
+    assert info["phase"].shape == (3,) and info["tracking_error"].shape == (3, 3)
+    extra = ManeuverEnv(full_state=True, observe_last_action=True)
+    assert extra.observation_names[:17] == NAMES and extra.observation_names[17] == "yaw_measured"
+    assert extra.observation_space.contains(extra.reset(seed=0)[0])
+
+
+def test_gymnasium_check_env_without_warnings():
+    env = gym.make(sat_attitude_env.MANEUVER_ENV_ID).unwrapped
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env, skip_render_check=True)
+
+
+def test_sb3_check_env_without_warnings():
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_checker.check_env(gym.make(sat_attitude_env.MANEUVER_ENV_ID), warn=True)
+
+
+def test_observation_is_the_sensors_and_the_plan_never_the_attitude():
+    plan = _plan()
+    env = ManeuverEnv(**QUIET)
+    obs, info = env.reset(seed=0, options=dict(REST, plan=plan))
+    assert env.plan is plan
+    rows = plan.to_array()
+    for _ in range(700):
+        obs, _, _, _, info = env.step(np.zeros(6))
+        t = info["time"]
+        m = desired_motion(rows, t)
+        np.testing.assert_allclose(obs[8:17], np.array(m, dtype=np.float32), rtol=0, atol=0)
+        np.testing.assert_array_equal(info["desired_attitude"], m[:3])
+        # Tracking error: the angles of C_bd = C_bo C_do^T (frames convention).
+        c_bo = dcm_from_angles(info["attitude"])
+        np.testing.assert_allclose(info["tracking_error"], angles_from_dcm(c_bo @ dcm_from_angles(m[:3]).T),
+                                   atol=1e-12)
+        # The earth sensor reads the nadir in body axes (not the tracking error).
+        assert obs[2] == 1.0
+        np.testing.assert_allclose(obs[:2], nadir_angles(c_bo[0, 0], c_bo[1, 0], c_bo[2, 0]), atol=1e-7)
+        np.testing.assert_array_equal(obs[3:6], info["wheel_momentum"].astype(np.float32))
+    assert info["phase"] == 1.0
+    # A yaw about the nadir changes nothing observed.
+    a, b = ManeuverEnv(), ManeuverEnv()
+    oa, _ = a.reset(seed=3, options={"attitude": (0.0, 0.0, 0.0)})
+    ob, ib = b.reset(seed=3, options={"attitude": (0.2, 0.0, 0.0)})
+    np.testing.assert_array_equal(oa, ob)
+    assert ib["tracking_error"][0] == pytest.approx(0.2)
+
+
+def test_earth_sensor_out_of_range_reports_nothing_and_says_so():
+    env = ManeuverEnv(earth_sensor_range=0.1, attitude_limit=0.3)
+    for attitude, valid in (((0.0, 0.09, 0.0), 1.0), ((0.0, 0.11, 0.0), 0.0), ((0.0, 0.0, -0.12), 0.0),
+                            ((0.0, -0.05, 0.05), 1.0)):
+        obs, _ = env.reset(seed=0, options={"attitude": attitude})
+        assert obs[2] == valid
+        if valid == 0.0:
+            assert obs[0] == 0.0 and obs[1] == 0.0
+        assert env.observation_space.contains(obs)
+
+
+def test_reward_termination_and_success_score_the_tracking_error():
+    env = ManeuverEnv(**QUIET, episode_orbits=0.5, settle_time=500.0)
+    plan = ManeuverPlan(200.0, (Slew((2 * DEG, 8 * DEG, 5 * DEG), 600.0, 1500.0),))
+    _, info = env.reset(seed=0, options=dict(REST, plan=plan))
+    obs, r, te, tr, info = _track(env, info, 10_000)
+    assert tr and not te and info["is_success"] is True
+    assert env._state.judged[0] == env.config.episode_steps - 800 + 1  # elapsed 800 s (the slew's end) on
+    assert env._state.episode.worst[0] < 2e-3
+    # The reward is reward_terms of the tracking error.
+    _, info = env.reset(seed=0, options=dict(REST, plan=plan))
+    for _ in range(300):
+        a = np.full(6, 0.01)
+        _, r, _, _, info = env.step(a)
+    assert r == pytest.approx(sum(reward_terms(*info["tracking_error"], a, env._params.episode.task)), abs=1e-15)
+    assert abs(info["tracking_error"][1]) > 1e-3  # the plan moved, the body did not follow
+    # A tighter tolerance than what was flown fails; a body left behind terminates.
+    tight = ManeuverEnv(**QUIET, episode_orbits=0.5, settle_time=500.0,
+                        maneuver=ManeuverConfig(tracking_tolerance=1e-5))
+    _, info = tight.reset(seed=0, options=dict(REST, plan=plan))
+    assert _track(tight, info, 10_000)[4]["is_success"] is False
+    lazy = ManeuverEnv(**QUIET, attitude_limit=0.1)
+    lazy.reset(seed=0, options=dict(REST, plan=ManeuverPlan(10.0, (Slew((0, 10 * DEG, 0), 300.0, 100.0),))))
+    for k in range(400):
+        _, _, te, tr, info = lazy.step(np.zeros(6))
+        if te or tr:
+            break
+    assert te and not tr and info["is_success"] is False and abs(info["tracking_error"][1]) > 0.1
+    assert np.max(np.abs(info["attitude"])) < 0.1 + 1e-3  # the body stayed near nadir
+
+
+def test_dwell_settle_excludes_the_start_of_each_hold():
+    plan = ManeuverPlan(100.0, (Slew((0, 6 * DEG, 0), 300.0, 900.0),), smooth=False)
+    runs = []
+    for settle in (0.0, 600.0):
+        env = ManeuverEnv(**QUIET, episode_orbits=0.2, settle_time=50.0,
+                          maneuver=ManeuverConfig(dwell_settle=settle, start=0.0, slew_duration=(10, 10),
+                                                  dwell=(10, 10)))
+        _, info = env.reset(seed=0, options=dict(REST, plan=plan))
+        _track(env, info, 10_000)
+        runs.append((env._state.judged[0], env._state.episode.worst[0]))
+    (n0, w0), (n1, w1) = runs
+    steps = SatelliteConfig(episode_orbits=0.2).episode_steps
+    # Judged: after settle_time (51-99 s) and from the slew's end (400 s) on;
+    # with dwell_settle, 600 s into each hold (the first counts from the start).
+    assert n0 == 49 + steps - 399 and n1 == steps - 999
+    assert w1 < w0  # the constant-rate stop's transient is left out
+
+
+@pytest.mark.parametrize("options, match", [
+    ({"plan": (Slew((0, 0, 0), 10.0),)}, "'plan' must be a ManeuverPlan"),
+    ({"plan": ManeuverPlan(0.0, (Slew((0, 0, 40 * DEG), 900.0),))}, "earth_sensor_range"),
+    ({"plan": ManeuverPlan(0.0, (Slew((0, 10 * DEG, 0), 5.0),))}, "peak desired rate"),
+    ({"spin": 1.0}, r"unknown reset option\(s\) \['spin'\].*'plan'"),
+    ({"attitude": (np.nan, 0.0, 0.0)}, "attitude"),
+    ("plan", "dict or None"),
+])
+def test_bad_reset_options_raise_and_keep_state(options, match):
+    env = ManeuverEnv()
+    env.reset(seed=0)
+    env.step(np.zeros(6))
+    before = env.time, tuple(env.state), env.plan
+    with pytest.raises(ValueError, match=match):
+        env.reset(options=options)
+    assert (env.time, tuple(env.state), env.plan) == before
+    venv = ManeuverVectorEnv(num_envs=2)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match=match):
+        venv.reset(options=options)
+
+
+@pytest.mark.parametrize("action", [np.array([np.nan, 0, 0, 0, 0, 0]), np.zeros(5), np.zeros((1, 6)), "go",
+                                    np.full(6, 0.1 + 0.2j)])
+def test_bad_action_raises_and_leaves_state_unchanged(action):
+    env, ref = ManeuverEnv(), ManeuverEnv()
+    env.reset(seed=5)
+    ref.reset(seed=5)
+    with pytest.raises(ValueError, match="action"):
+        env.step(action)
+    a, b = env.step(np.full(6, 0.01)), ref.step(np.full(6, 0.01))
+    np.testing.assert_array_equal(a[0], b[0])
+    assert a[1] == b[1]
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(maneuver=ManeuverConfig), "maneuver="),
+    (dict(maneuver={"max_roll": -1.0}), "ManeuverConfig.max_roll=-1.0"),
+    (dict(maneuver={"slews": (3, 1)}), r"ManeuverConfig.slews=\(3, 1\)"),
+    (dict(episode_orbits=0.2), "episode_orbits=0.2"),
+    (dict(info_keys=("tracking",)), "info_keys"),
+    (dict(earth_sensor_range=2.0), "earth_sensor_range=2.0"),
+])
+def test_bad_construction_names_the_parameter(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        gym.make(sat_attitude_env.MANEUVER_ENV_ID, **kwargs)
+    with pytest.raises(ValueError, match=match):
+        ManeuverVectorEnv(num_envs=2, **kwargs)
+
+
+def test_render_mode_is_refused():
+    for make in (ManeuverEnv, ManeuverVectorEnv):
+        with pytest.raises(ValueError, match="render_mode='rgb_array'"):
+            make(render_mode="rgb_array")
+
+
+def test_same_seed_same_plan_and_trajectory_bit_for_bit():
+    actions = np.random.default_rng(0).uniform(-0.02, 0.02, (400, 6))
+
+    def run(seed):
+        env = ManeuverEnv(tachometer_sigma=1e-3, maneuver=ManeuverConfig(start=100.0, slew_duration=(200, 300)))
+        out = [env.reset(seed=seed)[0]]
+        out += [np.r_[o, r, i["tracking_error"]] for o, r, _, _, i in (env.step(a) for a in actions)]
+        return env.plan, np.array(out[1:])
+
+    (pa, a), (pb, b), (pc, c) = run(42), run(42), run(43)
+    assert pa == pb and pa != pc
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+def test_pickle_round_trip_continues_identically():
+    env = ManeuverEnv(maneuver=ManeuverConfig(start=10.0))
+    env.reset(seed=11)
+    for _ in range(10):
+        env.step(np.full(6, 0.01))
+    clone = pickle.loads(pickle.dumps(env))
+    for _ in range(300):
+        a, b = env.step(np.full(6, -0.01)), clone.step(np.full(6, -0.01))
+        np.testing.assert_array_equal(a[0], b[0])
+
+
+SHORT = dict(episode_orbits=0.06, settle_time=50.0, attitude_limit=0.01, initial_attitude_range=5e-3,
+             maneuver=ManeuverConfig(start=20.0, slews=(1, 3), slew_duration=(30.0, 60.0), dwell=(10.0, 40.0),
+                                     max_roll=0.5 * DEG, max_pitch=0.5 * DEG, max_yaw=0.5 * DEG))
+
+
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
+@pytest.mark.parametrize("kwargs", [dict(), dict(tachometer_sigma=1e-3, observe_magnetometer=True, full_state=True),
+                                    dict(randomization=sat_attitude_env.DomainRandomization.generalization_scenario())])
+def test_vector_env_matches_single_envs(mode, kwargs):
+    n, seed = 3, 100
+    common = dict(SHORT, **kwargs)
+    venv = ManeuverVectorEnv(num_envs=n, autoreset_mode=mode, **common)
+    singles = [ManeuverEnv(**common) for _ in range(n)]
+    rng = np.random.default_rng(0)
+    vobs, vinfo = venv.reset(seed=seed)
+    np.testing.assert_array_equal(vobs, np.stack([env.reset(seed=seed + i)[0] for i, env in enumerate(singles)]))
+    assert venv.plans == [env.plan for env in singles]
+    pending = [False] * n
+    ends = 0
+    for _ in range(900):
+        actions = rng.uniform(-0.03, 0.03, (n, 6))
+        vobs, vrew, vterm, vtrunc, vinfo = venv.step(actions)
+        for i, env in enumerate(singles):
+            if mode == "NextStep" and pending[i]:
+                obs, _ = env.reset()
+                rew, term, trunc, info = 0.0, False, False, None
+                pending[i] = False
+            else:
+                obs, rew, term, trunc, info = env.step(actions[i])
+                if term or trunc:
+                    ends += 1
+                    done = vinfo["final_info"] if mode == "SameStep" else vinfo
+                    assert done["is_success"][i] == info["is_success"]
+                    if mode == "NextStep":
+                        pending[i] = True
+                    else:
+                        np.testing.assert_array_equal(vinfo["final_obs"][i], obs)
+                        np.testing.assert_array_equal(vinfo["final_info"]["tracking_error"][i],
+                                                      info["tracking_error"])
+                        obs, _ = env.reset()
+                        info = None
+            np.testing.assert_array_equal(vobs[i], obs, err_msg=f"env {i}")
+            assert vrew[i] == rew and vterm[i] == term and vtrunc[i] == trunc
+            if info is not None:
+                for key in ("tracking_error", "tracking_rate", "desired_attitude", "attitude"):
+                    np.testing.assert_array_equal(vinfo[key][i], info[key])
+                assert vinfo["phase"][i] == info["phase"]
+        assert venv.plans == [env.plan for env in singles]
+    assert ends >= 4
+
+
+def test_vector_env_plan_option_applies_to_every_episode():
+    plan = _plan()
+    venv = ManeuverVectorEnv(num_envs=2, **dict(SHORT, maneuver=ManeuverConfig(start=0.0, slew_duration=(10, 10),
+                                                                               dwell=(10, 10))))
+    venv.reset(seed=0, options={"plan": plan})
+    assert venv.plans == [plan, plan]
+    for _ in range(300):
+        *_, info = venv.step(np.zeros((2, 6)))
+    assert venv.plans == [plan, plan]
+    venv.reset(seed=0)
+    assert plan not in venv.plans
+
+
+def test_kernels_run_as_plain_python():
+    code = (
+        "import json, numpy as np, sat_attitude_env\n"
+        "from sat_attitude_env.maneuver import ManeuverConfig\n"
+        "env = sat_attitude_env.ManeuverEnv(maneuver=ManeuverConfig(start=0.0, slew_duration=(10, 12), "
+        "dwell=(5, 6)), observe_magnetometer=True)\n"
+        "env.reset(seed=3)\n"
+        "rows = [np.r_[o, i['tracking_error']] for o, _, _, _, i in (env.step(np.full(6, 0.02)) for _ in range(30))]\n"
+        "print(json.dumps(np.array(rows).tolist()))\n"
+    )
+    import json
+    import os
+    import subprocess
+    import sys
+
+    def run(jit_off):
+        env_vars = dict(os.environ, NUMBA_DISABLE_JIT="1" if jit_off else "0")
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env_vars)
+        return np.array(json.loads(out.stdout))
+
+    np.testing.assert_allclose(run(True), run(False), rtol=1e-12, atol=1e-15)

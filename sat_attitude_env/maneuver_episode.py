@@ -1,0 +1,302 @@
+"""One episode step of the maneuver task, compiled: the Earth-pointing
+physics and sensors, scored against the desired frame of each satellite's
+plan.
+
+The step calls the shared pieces unchanged: :func:`~sat_attitude_env.dynamics.limit_commands`,
+:func:`~sat_attitude_env.dynamics.rk4_step`,
+:func:`~sat_attitude_env.observation.measure` (the tachometers, the orbit
+phase, the optional observations and the truth), the noise streams of
+:class:`~sat_attitude_env.sensors.NoiseBlocks`,
+:func:`~sat_attitude_env.sensors.earth_sensor`,
+:func:`~sat_attitude_env.task.reward_terms` and
+:func:`~sat_attitude_env.task.out_of_bounds`.  What it adds: the desired
+motion of the plan (:func:`~sat_attitude_env.maneuver.plan_motion`), the
+tracking error ``psi`` (angles of ``C_bd = C_bo C_do^T``) that the reward,
+termination and success are scored on, and an earth sensor that reports no
+measurement outside its field of view.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .config import SatelliteConfig
+from .dynamics import limit_commands, rk4_step
+from .episode import OBSERVE, SKIP, STEP, EpisodeParams, EpisodeState
+from .frames import dcm_components, nadir_angles
+from .maneuver import (HOLD, MAX_DESIRED_ACCELERATION, MAX_DESIRED_RATE, MAX_SLEWS, PLAN_COLUMNS,
+                       ManeuverConfig, desired_dcm_components, desired_rate, plan_motion)
+from .observation import N_TRUTH, TRUTH, ObservationLayout, measure
+from .params import (P_CONTROL_PERIOD, P_ORBIT_RATE, S_BIAS, S_SENSOR_SIGMA, T_ATTITUDE_LIMIT,
+                     T_EPISODE_STEPS, T_SENSOR_RANGE, T_SETTLE_TIME)
+from .sensors import earth_sensor
+from .task import out_of_bounds, reward_terms
+
+__all__ = ["MANEUVER_TRUTH", "N_MANEUVER_TRUTH", "BASE_NAMES", "ManeuverParams", "ManeuverState",
+           "maneuver_step", "OBSERVE", "SKIP", "STEP"]
+
+#: The maneuver's truth columns: Earth pointing's
+#: (:data:`~sat_attitude_env.observation.TRUTH`; ``attitude`` is the body
+#: relative to the orbit frame) and, after them, ``tracking_error`` (body
+#: relative to the desired frame: yaw, roll, pitch, rad), ``tracking_rate``
+#: (body rate relative to the desired frame, body axes, rad/s),
+#: ``desired_attitude`` (beta, rad), ``phase`` (0 hold, 1 slew).
+MANEUVER_TRUTH = dict(TRUTH, tracking_error=(N_TRUTH, 3), tracking_rate=(N_TRUTH + 3, 3),
+                      desired_attitude=(N_TRUTH + 6, 3), phase=(N_TRUTH + 9, 1))
+N_MANEUVER_TRUTH = N_TRUTH + 10
+_PSI, _PSI_RATE, _BETA, _PHASE = (MANEUVER_TRUTH[k][0] for k in
+                                  ("tracking_error", "tracking_rate", "desired_attitude", "phase"))
+_TORQUE = TRUTH["wheel_torque"][0]
+_DIPOLE = TRUTH["dipole"][0]
+_TERMS = TRUTH["reward_terms"][0]
+_FINITE = TRUTH["state_finite"][0]
+
+#: The observation's first names, in order (the optional Earth-pointing
+#: observations follow them).
+BASE_NAMES = ("roll_measured", "pitch_measured", "earth_sensor_valid", "wheel_momentum_1",
+              "wheel_momentum_2", "wheel_momentum_3", "cos_orbit_phase", "sin_orbit_phase",
+              "desired_yaw", "desired_roll", "desired_pitch", "desired_yaw_rate", "desired_roll_rate",
+              "desired_pitch_rate", "desired_yaw_acceleration", "desired_roll_acceleration",
+              "desired_pitch_acceleration")
+_N_BASE = len(BASE_NAMES)
+# Where the Earth-pointing observation's columns land: its wheel momenta and
+# orbit phase (columns 2-6) and its optional tail (7-).
+_EP_WHEELS, _EP_TAIL = 2, 7
+
+# The maneuver's own task entries.
+M_TOLERANCE, M_DWELL_SETTLE = 0, 1
+
+
+@dataclass(frozen=True)
+class ManeuverParams:
+    """What stays fixed for a maneuver environment.
+
+    Attributes:
+        episode: the Earth-pointing :class:`~sat_attitude_env.episode.EpisodeParams`
+            of the same satellite and optional observations (its physics,
+            task arrays and observation layout are used unchanged).
+        maneuver: the :class:`~sat_attitude_env.maneuver.ManeuverConfig`.
+        mtask: the maneuver's task entries (``M_*``).
+        names, low, high: the observation's names and bounds (float32).
+        standin: the observation of a state that is no longer finite.
+    """
+
+    episode: EpisodeParams
+    maneuver: ManeuverConfig
+    mtask: np.ndarray
+    names: tuple
+    low: np.ndarray
+    high: np.ndarray
+    standin: np.ndarray
+
+    @classmethod
+    def build(cls, config: SatelliteConfig, layout: ObservationLayout, maneuver: ManeuverConfig):
+        if not isinstance(maneuver, ManeuverConfig):
+            raise ValueError(f"maneuver={maneuver!r}: must be a ManeuverConfig")
+        maneuver.check(config)
+        episode = EpisodeParams.build(config, layout)
+        lo, hi = episode.low, episode.high
+        angle = (math.pi, 0.5 * math.pi, math.pi)
+        low = np.concatenate([lo[:2], [0.0], lo[_EP_WHEELS:_EP_TAIL], [-a for a in angle],
+                              [-MAX_DESIRED_RATE] * 3, [-MAX_DESIRED_ACCELERATION] * 3, lo[_EP_TAIL:]])
+        high = np.concatenate([hi[:2], [1.0], hi[_EP_WHEELS:_EP_TAIL], angle, [MAX_DESIRED_RATE] * 3,
+                               [MAX_DESIRED_ACCELERATION] * 3, hi[_EP_TAIL:]])
+        low, high = low.astype(np.float32), high.astype(np.float32)
+        standin = (0.5 * (low.astype(np.float64) + high)).astype(np.float32)
+        mtask = np.array([maneuver.tracking_tolerance, maneuver.dwell_settle])
+        names = BASE_NAMES + layout.names()[_EP_TAIL:]
+        return cls(episode, maneuver, mtask, names, low, high, standin)
+
+    @property
+    def obs_dim(self) -> int:
+        return self.low.shape[0]
+
+
+@dataclass(frozen=True)
+class ManeuverState:
+    """The state of ``n`` satellites' maneuver episodes.
+
+    Attributes:
+        episode: their :class:`~sat_attitude_env.episode.EpisodeState`
+            (``worst`` holds the largest tracking-error angle of the judged
+            hold steps, rad).
+        plans: ``(n, MAX_SLEWS, PLAN_COLUMNS)``, each satellite's plan
+            (:meth:`~sat_attitude_env.maneuver.ManeuverPlan.to_array`).
+        judged: ``(n,)`` hold steps the success test has judged.
+        scratch: ``(n, ep_obs_dim)`` float32, the Earth-pointing observation
+            the step measures into.
+    """
+
+    episode: EpisodeState
+    plans: np.ndarray
+    judged: np.ndarray
+    scratch: np.ndarray
+
+    @classmethod
+    def empty(cls, params: ManeuverParams, n: int) -> "ManeuverState":
+        return cls(EpisodeState.empty(params.episode, n), np.zeros((n, MAX_SLEWS, PLAN_COLUMNS)),
+                   np.zeros(n, dtype=np.int64), np.zeros((n, params.episode.obs_dim), dtype=np.float32))
+
+    @property
+    def num_envs(self) -> int:
+        return self.plans.shape[0]
+
+    @property
+    def x(self) -> np.ndarray:
+        """The ``(n, 10)`` physical states (:mod:`sat_attitude_env.dynamics`)."""
+        return self.episode.x
+
+    @property
+    def last_action(self) -> np.ndarray:
+        """The ``(n, 6)`` previous clipped actions."""
+        return self.episode.last_action
+
+
+@njit(cache=True)
+def _maneuver_step(x, t0, steps, worst, judged, last_action, sat, noise, noise_position, phys, igrf, task, mtask,
+                   standin, plans, action, mode, scratch, obs, truth, reward, flags):
+    n = x.shape[0]
+    for i in range(n):
+        if mode[i] == STEP:
+            for k in range(6):
+                if not math.isfinite(action[i, k]):
+                    return i, 0, 0, 0
+    dt = phys[P_CONTROL_PERIOD]
+    omega = phys[P_ORBIT_RATE]
+    limit = task[T_ATTITUDE_LIMIT]
+    sensor_range = task[T_SENSOR_RANGE]
+    block = noise.shape[0]
+    n_obs = obs.shape[1]
+    exhausted = ended = not_finite = 0
+    a = np.empty(6)
+    torque = np.empty(3)
+    dipole = np.empty(3)
+    for i in range(n):
+        md = mode[i]
+        if md == SKIP:
+            continue
+        if md == STEP:
+            for k in range(6):
+                a[k] = min(1.0, max(-1.0, action[i, k]))
+            limit_commands(a, x[i, 7], x[i, 8], x[i, 9], sat[i, S_BIAS], phys, torque, dipole)
+            rk4_step(x, i, torque, dipole, t0[i] + steps[i] * dt, sat, phys, igrf)
+            steps[i] += 1
+            for k in range(6):
+                last_action[i, k] = a[k]
+        else:
+            for k in range(3):
+                torque[k] = 0.0
+                dipole[k] = 0.0
+        finite = True
+        for k in range(10):
+            if not math.isfinite(x[i, k]):
+                finite = False
+        elapsed = steps[i] * dt
+        p = noise_position[i]
+        measure(i, x, t0[i] + elapsed, sat, phys, igrf, task, noise, p, last_action, scratch, truth)
+        noise_position[i] = p + 1
+        if p + 1 >= block:
+            exhausted += 1
+
+        # The desired frame and the tracking error C_bd = C_bo C_do^T.
+        m = plan_motion(plans[i], elapsed)
+        c = dcm_components(x[i, 0], x[i, 1], x[i, 2], x[i, 3])
+        d = desired_dcm_components(m[0], m[1], m[2])
+        e00 = c[0] * d[0] + c[1] * d[1] + c[2] * d[2]
+        e01 = c[0] * d[3] + c[1] * d[4] + c[2] * d[5]
+        e02 = c[0] * d[6] + c[1] * d[7] + c[2] * d[8]
+        e10 = c[3] * d[0] + c[4] * d[1] + c[5] * d[2]
+        e11 = c[3] * d[3] + c[4] * d[4] + c[5] * d[5]
+        e12 = c[3] * d[6] + c[4] * d[7] + c[5] * d[8]
+        e20 = c[6] * d[0] + c[7] * d[1] + c[8] * d[2]
+        e21 = c[6] * d[3] + c[7] * d[4] + c[8] * d[5]
+        e22 = c[6] * d[6] + c[7] * d[7] + c[8] * d[8]
+        yaw = math.atan2(e12, e22)
+        roll = math.atan2(-e02, math.sqrt(e00 * e00 + e01 * e01))
+        pitch = math.atan2(e01, e00)
+        (w1, w2, w3), _ = desired_rate((m[0], m[1], m[2]), (m[3], m[4], m[5]), (m[6], m[7], m[8]), omega)
+        truth[i, _PSI], truth[i, _PSI + 1], truth[i, _PSI + 2] = yaw, roll, pitch
+        truth[i, _PSI_RATE] = x[i, 4] - (e00 * w1 + e01 * w2 + e02 * w3)
+        truth[i, _PSI_RATE + 1] = x[i, 5] - (e10 * w1 + e11 * w2 + e12 * w3)
+        truth[i, _PSI_RATE + 2] = x[i, 6] - (e20 * w1 + e21 * w2 + e22 * w3)
+        truth[i, _BETA], truth[i, _BETA + 1], truth[i, _BETA + 2] = m[0], m[1], m[2]
+        truth[i, _PHASE] = m[9]
+
+        # The earth sensor sees the Earth when the nadir is ahead of it
+        # (r1 > 0) and within its range on both axes; otherwise it gives no
+        # reading, as a horizon sensor that has lost the horizon.
+        nadir_roll, nadir_pitch = nadir_angles(c[0], c[3], c[6])
+        valid = c[0] > 0.0 and abs(nadir_roll) <= sensor_range and abs(nadir_pitch) <= sensor_range
+        if valid:
+            obs[i, 0], obs[i, 1] = earth_sensor(nadir_roll, nadir_pitch, noise[p, i, 0], noise[p, i, 1],
+                                                sat[i, S_SENSOR_SIGMA], sensor_range)
+            obs[i, 2] = 1.0
+        else:
+            obs[i, 0] = obs[i, 1] = obs[i, 2] = 0.0
+        for k in range(_EP_TAIL - _EP_WHEELS):
+            obs[i, 3 + k] = scratch[i, _EP_WHEELS + k]
+        for k in range(9):
+            obs[i, 8 + k] = m[k]
+        for k in range(n_obs - _N_BASE):
+            obs[i, _N_BASE + k] = scratch[i, _EP_TAIL + k]
+        if not finite:
+            obs[i, :] = standin
+        for k in range(3):
+            truth[i, _TORQUE + k] = torque[k]
+            truth[i, _DIPOLE + k] = dipole[k]
+        truth[i, _FINITE] = 1.0 if finite else 0.0
+        if not finite:
+            not_finite += 1
+        terminated = truncated = success = False
+        r1 = r2 = r3 = 0.0
+        if md == STEP:
+            terminated = (not finite) or out_of_bounds(yaw, roll, pitch, limit)
+            truncated = (not terminated) and steps[i] >= task[T_EPISODE_STEPS]
+            if finite:
+                r1, r2, r3 = reward_terms(yaw, roll, pitch, a, task)
+            # Judged: hold steps after settle_time and dwell_settle into the hold.
+            if (finite and m[9] == HOLD and elapsed > task[T_SETTLE_TIME] and m[10] >= mtask[M_DWELL_SETTLE]):
+                judged[i] += 1
+                worst[i] = max(worst[i], max(abs(yaw), max(abs(roll), abs(pitch))))
+            success = truncated and judged[i] > 0 and worst[i] <= mtask[M_TOLERANCE]
+        truth[i, _TERMS], truth[i, _TERMS + 1], truth[i, _TERMS + 2] = r1, r2, r3
+        reward[i] = r1 + r2 + r3
+        flags[0, i], flags[1, i], flags[2, i] = terminated, truncated, success
+        if terminated or truncated:
+            ended += 1
+    return -1, exhausted, ended, not_finite
+
+
+def maneuver_step(params: ManeuverParams, state: ManeuverState, action: np.ndarray, mode: np.ndarray):
+    """Advance every satellite as ``mode`` says (``STEP``, ``OBSERVE`` or
+    ``SKIP`` per satellite), as :func:`sat_attitude_env.episode.episode_step`
+    does for Earth pointing.
+
+    Returns ``(obs, reward, flags, truth, counts)``: ``(n, obs_dim)``
+    float32, ``(n,)``, ``(3, n)`` bool (terminated, truncated, is_success),
+    ``(n, N_MANEUVER_TRUTH)`` (:data:`MANEUVER_TRUTH`) and ``(ended,
+    not_finite)``.  A non-finite action of a stepped satellite raises
+    ``ValueError`` and changes nothing.
+    """
+    ep, st = params.episode, state.episode
+    n = state.num_envs
+    obs = np.empty((n, params.obs_dim), dtype=np.float32)
+    truth = np.empty((n, N_MANEUVER_TRUTH))
+    reward = np.zeros(n)
+    flags = np.zeros((3, n), dtype=np.bool_)
+    noise = st.noise
+    bad, exhausted, ended, not_finite = _maneuver_step(
+        st.x, st.t0, st.steps, st.worst, state.judged, st.last_action, st.sat, noise.buffer, noise.position,
+        ep.phys, ep.igrf, ep.task, params.mtask, params.standin, state.plans, action, mode, state.scratch, obs, truth,
+        reward, flags)
+    if bad >= 0:
+        k = int(np.flatnonzero(~np.isfinite(action[bad]))[0])
+        where = f"at index {k}" if n == 1 else f"at index ({bad}, {k})"
+        raise ValueError(f"action must be finite, got {action[bad, k]!r} {where}")
+    if exhausted:
+        noise.refill()
+    return obs, reward, flags, truth, (ended, not_finite)
