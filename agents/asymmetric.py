@@ -46,16 +46,23 @@ class ActorSlice(BaseFeaturesExtractor):
 
 
 class _AsymmetricMlpExtractor(nn.Module):
-    """``MlpExtractor``'s two towers on inputs of different sizes."""
+    """``MlpExtractor``'s two towers on inputs of different sizes.  With
+    ``actor_skip`` the actor's latent is ``[features | policy_net(features)]``,
+    so the action net (linear) adds a linear map of the observation to the
+    MLP's output."""
 
-    def __init__(self, actor_dim: int, critic_dim: int, net_arch, activation_fn, device):
+    def __init__(self, actor_dim: int, critic_dim: int, net_arch, activation_fn, device, actor_skip=False):
         super().__init__()
         pi = MlpExtractor(actor_dim, net_arch=net_arch, activation_fn=activation_fn, device=device)
         vf = MlpExtractor(critic_dim, net_arch=net_arch, activation_fn=activation_fn, device=device)
         self.policy_net, self.value_net = pi.policy_net, vf.value_net
-        self.latent_dim_pi, self.latent_dim_vf = pi.latent_dim_pi, vf.latent_dim_vf
+        self.actor_skip = bool(actor_skip)
+        self.latent_dim_pi = pi.latent_dim_pi + (actor_dim if self.actor_skip else 0)
+        self.latent_dim_vf = vf.latent_dim_vf
 
     def forward_actor(self, features: th.Tensor) -> th.Tensor:
+        if self.actor_skip:
+            return th.cat([features, self.policy_net(features)], dim=1)
         return self.policy_net(features)
 
     def forward_critic(self, features: th.Tensor) -> th.Tensor:
@@ -69,10 +76,18 @@ class _AsymmetricMlpExtractor(nn.Module):
 class AsymmetricActorCriticPolicy(ActorCriticPolicy):
     """PPO policy whose actor reads the first ``actor_dim`` observation
     columns and whose critic reads the whole observation (see the module
-    docstring).  Other arguments as ``ActorCriticPolicy``'s."""
+    docstring).  ``actor_skip`` (``policy_kwargs``): the actor's mean is a
+    linear map of its observation plus the MLP's output, a path on which
+    behaviour cloning can fit a linear expert (the LQG's filter and
+    feedback are linear in the observation and action history) exactly.
+    Other arguments as ``ActorCriticPolicy``'s."""
 
-    def __init__(self, observation_space, action_space, lr_schedule, actor_dim: int, **kwargs):
+    def __init__(self, observation_space, action_space, lr_schedule, actor_dim: int, actor_skip: bool = False,
+                 **kwargs):
+        if not isinstance(actor_skip, bool):
+            raise ValueError(f"actor_skip={actor_skip!r}: must be True or False")
         self.actor_dim = int(actor_dim)
+        self.actor_skip = actor_skip
         for key in ("features_extractor_class", "features_extractor_kwargs", "share_features_extractor"):
             kwargs.pop(key, None)
         super().__init__(observation_space, action_space, lr_schedule, features_extractor_class=ActorSlice,
@@ -84,11 +99,13 @@ class AsymmetricActorCriticPolicy(ActorCriticPolicy):
         # made as ActorSlice: the critic's becomes the full observation.
         self.vf_features_extractor = FlattenExtractor(self.observation_space)
         self.mlp_extractor = _AsymmetricMlpExtractor(self.actor_dim, self.vf_features_extractor.features_dim,
-                                                     self.net_arch, self.activation_fn, self.device)
+                                                     self.net_arch, self.activation_fn, self.device,
+                                                     actor_skip=self.actor_skip)
 
     def _get_constructor_parameters(self) -> dict:
         data = super()._get_constructor_parameters()
         data["actor_dim"] = self.actor_dim
+        data["actor_skip"] = self.actor_skip
         for key in ("features_extractor_class", "features_extractor_kwargs"):
             data.pop(key, None)
         return data

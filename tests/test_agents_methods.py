@@ -4,6 +4,7 @@ DART noise), training on the disturbance randomisation, and the
 learning-curve command on the runs they leave."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -170,3 +171,30 @@ def test_learning_curves_on_tiny_runs(tmp_path):
         (tmp_path / "empty").mkdir()
         (tmp_path / "empty" / "run.json").write_text("{}")
         learning_curves([tmp_path / "empty"])
+
+
+def test_asymmetric_actor_with_a_linear_skip_path(tmp_path):
+    """``actor_skip``: the actor's mean is a linear map of its observation plus
+    the MLP's output (linear outright once the MLP's part of the action net is
+    zero), saved and loaded with the model, and the direct actor is predict()'s."""
+    path = hyperparams(tmp_path)
+    text = Path(path).read_text().replace("log_std_init=-3.0)", "log_std_init=-3.0, actor_skip=True)")
+    Path(path).write_text(text)
+    run = tmp_path / "skip"
+    model = train(TrainArgs(algo="ppo", hyperparams=path, timesteps=128, out=str(run), eval_freq=0,
+                            progress_bar=False))
+    actor_dim = 4 * 13
+    policy = model.policy
+    assert policy.action_net.in_features == actor_dim + 16
+    with torch.no_grad():
+        policy.action_net.weight[:, actor_dim:] = 0.0
+        x1, x2 = torch.randn(3, actor_dim + 12), torch.randn(3, actor_dim + 12)
+        mean = lambda x: policy.get_distribution(x).distribution.mean  # noqa: E731
+        torch.testing.assert_close(mean(x1 + x2) - mean(torch.zeros_like(x1)), mean(x1) + mean(x2)
+                                   - 2 * mean(torch.zeros_like(x1)), rtol=0, atol=1e-5)
+    loaded = load_policy(run)
+    assert loaded.model.policy.actor_skip and loaded.model.policy.action_net.in_features == actor_dim + 16
+    xa = np.random.default_rng(1).standard_normal((3, actor_dim)).astype(np.float32)
+    padded = np.concatenate([xa, np.zeros((3, 12), dtype=np.float32)], axis=1)
+    want, _ = loaded.model.predict(padded, deterministic=True)
+    np.testing.assert_array_equal(extract_actor(loaded.model).act(xa), want)
