@@ -6,9 +6,10 @@ the plan's desired frame ``d`` (``C_bd = C_bo C_do^T``, the angles of
 deviation dynamics along the plan (``docs/baselines.md``, "Maneuvers"):
 
 * **Measurement.** The earth sensor gives the nadir in body axes; the plan
-  gives it in desired axes, ``r_d = C_do (1, 0, 0)``.  With the yaw-deviation
-  estimate (the sensor cannot see a rotation about the nadir) that fixes the
-  tracking roll and pitch (:func:`sat_attitude_env.maneuver.tracking_from_nadir`).
+  gives it in desired axes, ``r_d = C_do (1, 0, 0)``.  With a yaw deviation
+  (the sensor cannot see a rotation about the nadir) that fixes the
+  tracking roll and pitch (:func:`sat_attitude_env.maneuver.tracking_from_nadir`);
+  by default the yaw deviation is taken as zero (``measurement_yaw``).
 * **Deviation dynamics.** Linearised about the desired motion (body on
   ``d``, inertial rate ``w_d``, wheel momenta ``h``)::
 
@@ -81,7 +82,7 @@ from .paper import (CONTROL, KNOWN, P_BIAS_MOMENTUM, P_DT, P_FEEDFORWARD, P_FIEL
                     PaperBaseline, _clip, decoupling_torque, linear_coefficients_at, removal_dipole,
                     validate_observation)
 
-__all__ = ["ManeuverBaseline", "DECOUPLINGS", "MANEUVER_OBSERVATION_NAMES", "deviation_yaw_coefficients",
+__all__ = ["ManeuverBaseline", "DECOUPLINGS", "MEASUREMENT_YAW", "MANEUVER_OBSERVATION_NAMES", "deviation_yaw_coefficients",
            "one_way_decoupling", "maneuver_controller_step", "MANEUVER_STATE_SIZE", "MANEUVER_PARAMS_SIZE"]
 
 #: The ``Maneuver-v0`` observation, in order (the controller reads it by name).
@@ -95,6 +96,9 @@ _DESIRED = MANEUVER_OBSERVATION_NAMES[8:]
 #: The yaw observer's gains are placed with ``max(K11, floor * b1)``, ``b1``
 #: the Earth-pointing yaw stiffness at the measured momentum (see the kernel).
 OBSERVER_STIFFNESS_FLOOR = 0.5
+
+#: Where the tracking roll/pitch measurement takes its yaw deviation from.
+MEASUREMENT_YAW = ("zero", "estimate")
 
 #: Decoupling torques :class:`ManeuverBaseline` offers.
 DECOUPLINGS = ("nonlinear", "linear")
@@ -124,7 +128,10 @@ P_NONLINEAR = PARAMS_SIZE + 10
 P_STIFFNESS_FLOOR = PARAMS_SIZE + 11
 #: 1.0: deliver the impulse of a rate step late (``rate_step_feedforward``).
 P_IMPULSES = PARAMS_SIZE + 12
-MANEUVER_PARAMS_SIZE = PARAMS_SIZE + 13
+#: 1.0: the tracking roll/pitch are solved with the yaw-deviation estimate
+#: (``measurement_yaw="estimate"``), 0.0: with zero yaw deviation.
+P_MEASUREMENT_YAW = PARAMS_SIZE + 13
+MANEUVER_PARAMS_SIZE = PARAMS_SIZE + 14
 
 
 @njit(cache=True)
@@ -253,6 +260,7 @@ def maneuver_controller_step(obs, state, p, sat, action):
     ff = p[P_FEEDFORWARD]
     nonlinear = p[P_NONLINEAR] != 0.0
     impulses = p[P_IMPULSES] != 0.0
+    yaw_in_measurement = p[P_MEASUREMENT_YAW] != 0.0
     derivative = p[P_DERIVATIVE] != 0.0
     removal = p[P_REMOVAL] != 0.0
     omega = p[P_ORBIT_RATE]
@@ -307,7 +315,8 @@ def maneuver_controller_step(obs, state, p, sat, action):
         # of the last period (decoupled eq. 20), predicting only while the
         # sensor has no reading.
         if valid:
-            roll_m, pitch_m = tracking_from_nadir(obs[i, i_roll], obs[i, i_pitch], b1, b2, b3, yaw_prev)
+            roll_m, pitch_m = tracking_from_nadir(obs[i, i_roll], obs[i, i_pitch], b1, b2, b3,
+                                                  yaw_prev if yaw_in_measurement else 0.0)
         else:
             roll_m = pitch_m = 0.0
         g0, g1, g2 = (gain0, gain1, gain2) if valid else (0.0, 0.0, 0.0)
@@ -443,6 +452,15 @@ class ManeuverBaseline(PaperBaseline):
             ``-I dw_d`` with the wheels over the next periods (at their
             rating).  No effect on smooth plans (the change is then
             supplied to within the extrapolation's error).
+        measurement_yaw: the yaw deviation the tracking roll and pitch are
+            solved with from the nadir: ``"zero"`` (default) or
+            ``"estimate"`` (the observer's).  With the estimate, its error
+            becomes a rotation of the whole estimated deviation about the
+            nadir, which the roll/pitch loops then fly, and the roll error
+            feeds the yaw observer back through the pseudo-measurement;
+            measured on drawn plans this loop raised the dwell errors to
+            ~3e-2 rad where ``"zero"`` keeps them under ~2e-3
+            (docs/baselines.md, "Maneuvers").
         coil_feedforward, momentum_removal, rate_filter, name: as for
             :class:`~baselines.paper.PaperBaseline`; the removal drives the
             wheels towards the momentum the desired attitude needs.
@@ -458,7 +476,7 @@ class ManeuverBaseline(PaperBaseline):
 
     def __init__(self, config=None, gains: Optional[Gains] = None, *,
                  observation_names: Optional[Sequence[str]] = None, decoupling: str = "nonlinear",
-                 rate_step_feedforward: bool = True, coil_feedforward: bool = True, momentum_removal: bool = True,
+                 rate_step_feedforward: bool = True, measurement_yaw: str = "zero", coil_feedforward: bool = True, momentum_removal: bool = True,
                  rate_filter: str = "kalman_disturbance", name: Optional[str] = None):
         if decoupling not in DECOUPLINGS:
             raise ValueError(f"decoupling={decoupling!r}: must be one of {DECOUPLINGS}")
@@ -466,6 +484,9 @@ class ManeuverBaseline(PaperBaseline):
         if not isinstance(rate_step_feedforward, bool):
             raise ValueError(f"rate_step_feedforward={rate_step_feedforward!r}: must be True or False")
         self.rate_step_feedforward = rate_step_feedforward
+        if measurement_yaw not in MEASUREMENT_YAW:
+            raise ValueError(f"measurement_yaw={measurement_yaw!r}: must be one of {MEASUREMENT_YAW}")
+        self.measurement_yaw = measurement_yaw
         names = MANEUVER_OBSERVATION_NAMES if observation_names is None else tuple(observation_names)
         missing = [k for k in ("earth_sensor_valid",) + _DESIRED if k not in names]
         if missing:
@@ -487,6 +508,7 @@ class ManeuverBaseline(PaperBaseline):
         p[P_NONLINEAR] = 1.0 if self.decoupling == "nonlinear" else 0.0
         p[P_STIFFNESS_FLOOR] = OBSERVER_STIFFNESS_FLOOR
         p[P_IMPULSES] = 1.0 if self.rate_step_feedforward else 0.0
+        p[P_MEASUREMENT_YAW] = 1.0 if self.measurement_yaw == "estimate" else 0.0
         return p
 
     def reset(self, seed: Optional[int] = None, num_envs: int = 1) -> None:

@@ -21,6 +21,7 @@ from sat_attitude_env.scenarios import get_scenario
 from sat_attitude_env.validation import check_choice
 
 from .lqg import LQGBaseline
+from .maneuver import ManeuverBaseline
 from .paper import FullStateBaseline, PaperBaseline, SteadyStateYawBaseline
 
 __all__ = ["ControllerSpec", "CONTROLLERS", "register", "make_controller", "controllers_for", "flies_on",
@@ -131,3 +132,13 @@ register(ControllerSpec("steady-state-raised", "SteadyStateYawBaseline(raised)",
 register(ControllerSpec("lqg", "LQGBaseline", LQGBaseline,
                         description="reference at the yaw-blind limit: Kalman filter with roll/pitch "
                                     "disturbance states, LQR, disturbance feed-forward"))
+register(ControllerSpec("paper-maneuver", "ManeuverBaseline(nonlinear)",
+                        functools.partial(ManeuverBaseline, decoupling="nonlinear"),
+                        env_id=ManeuverBaseline.env_id,
+                        description="the paper's method in the desired frame, nonlinear one-way "
+                                    "decoupling (eqs. 17-18)"))
+register(ControllerSpec("paper-maneuver-linear", "ManeuverBaseline(linear)",
+                        functools.partial(ManeuverBaseline, decoupling="linear"),
+                        env_id=ManeuverBaseline.env_id,
+                        description="the paper's method in the desired frame, linear one-way "
+                                    "decoupling plus the desired motion's feed-forward"))
