@@ -25,6 +25,7 @@ import gymnasium as gym
 
 from . import ENV_ID, FULL_STATE_ENV_ID
 from .config import ONE_DAY, DomainRandomization, SatelliteConfig
+from .maneuver import MANEUVER_ENV_ID, ManeuverConfig
 from .task import validate_options
 from .validation import check_choice, check_finite_positive
 
@@ -169,6 +170,16 @@ register_scenario(Scenario(
             "Earth turning under the orbit); controllers keep their onboard non-tilted dipole, as in "
             "flight; needs the igrf extra; one day",
     dict(episode_orbits=ONE_DAY_ORBITS, magnetic_field="igrf", igrf_epoch=2025.0)))
+
+register_scenario(Scenario(
+    "maneuver", f"Maneuver-v0: a plan drawn per seed by ManeuverConfig() ({ManeuverConfig().describe()}), "
+                "from 2000 s on, then Earth pointing; the paper's satellite, disturbances and noise; one day",
+    dict(episode_orbits=ONE_DAY_ORBITS), env_id=MANEUVER_ENV_ID, env_kwargs=dict(maneuver=ManeuverConfig())))
+register_scenario(Scenario(
+    "maneuver_nonsmooth", "as maneuver with constant-rate slews (the desired rate steps at each slew's start "
+                          "and end: ManeuverConfig(smooth=False)); one day",
+    dict(episode_orbits=ONE_DAY_ORBITS), env_id=MANEUVER_ENV_ID,
+    env_kwargs=dict(maneuver=ManeuverConfig(smooth=False))))
 
 
 def scenario(name, orbits: Optional[float] = None, full_state: bool = False, **overrides) -> tuple:

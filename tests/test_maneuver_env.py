@@ -520,3 +520,76 @@ def test_kernels_run_as_plain_python():
         return np.array(json.loads(out.stdout))
 
     np.testing.assert_allclose(run(True), run(False), rtol=1e-12, atol=1e-15)
+
+
+# Physics facts the sizing rule and docs/physics.md rest on, checked with the simulator
+
+@pytest.mark.parametrize("target", [(0.0, 10 * DEG, 0.0), (5 * DEG, 0.0, 0.0), (0.0, 0.0, 15 * DEG),
+                                    (0.0, 20 * DEG, 0.0)])
+def test_tracking_moves_the_wheel_momentum_as_the_sizing_rule_says(target):
+    # A stiff truth-feedback PD flies a 600 s slew, then a 1200 s dwell.
+    # Early in the dwell the wheels hold wheel_need's dh (h1 ~ -H sin b2 for
+    # a roll, h2 ~ +H sin b1 for a yaw, nothing for pitch) up to the
+    # gravity-gradient momentum taken during the slew; over the dwell that
+    # momentum grows at |T_G| (it turns between the b1 and b2 wheels at the
+    # orbit rate, so its norm, not a component, is what adds up).
+    env = ManeuverEnv(**QUIET, episode_orbits=0.3, settle_time=100.0, attitude_limit=0.5, earth_sensor_range=0.6,
+                      max_wheel_momentum=8.0)
+    plan = ManeuverPlan(100.0, (Slew(target, 600.0, 1200.0),))
+    _, info = env.reset(seed=0, options=dict(REST, plan=plan))
+    record = []
+    _track(env, info, 1900, record)
+    t = np.array([r[0] for r in record])
+    h = np.array([r[2] for r in record]) - np.array(env.config.nominal_wheel_momentum)
+    error = np.array([r[1] for r in record])
+    dh, _, gg = wheel_need(env.config, target, (0, 0, 0), (0, 0, 0))
+    # 100 s into the dwell, past the PD's own transient (I times its rate error).
+    end = np.searchsorted(t, 800.0)
+    slew_gg = sum(np.linalg.norm(wheel_need(env.config, desired_motion(plan.to_array(), s)[:3], (0, 0, 0),
+                                            (0, 0, 0))[2]) for s in np.arange(100.0, 800.0))
+    assert np.max(np.abs(error[end:])) < 2e-3
+    np.testing.assert_allclose(h[end], dh, atol=slew_gg + 0.01)
+    if target[1] > 0:
+        assert h[end, 0] < -0.9 * 12 * math.sin(target[1])
+    if target[0] > 0:
+        assert h[end, 1] > 0.9 * 12 * math.sin(target[0])
+    if np.linalg.norm(gg) > 1e-5:
+        later = np.searchsorted(t, 1700.0)
+        ratio = np.linalg.norm(h[later] - h[end]) / (np.linalg.norm(gg) * (t[later] - t[end]))
+        assert 0.9 < ratio <= 1.0
+
+
+def test_yaw_about_the_desired_axis_shows_in_the_earth_sensor_off_nadir():
+    # Static earth-sensor response (the simulator's own sensor, noise off)
+    # to a 1e-3 rad yaw deviation about d1 on a desired frame beta: with
+    # theta the angle between d1 and the nadir, a pure roll or pitch offset
+    # reads it as tan(theta) on the other channel; the rotation about the
+    # nadir itself (psi parallel to r_d = C_do o1) still reads nothing.
+    env = ManeuverEnv(earth_sensor_sigma=0.0, attitude_limit=1.0)
+    eps = 1e-3
+
+    def reading(c_bo):
+        return env.reset(seed=0, options={"attitude": tuple(angles_from_dcm(c_bo))})[0][:2].astype(float)
+
+    for beta, expected in (((0, 0, 0), (0, 0)), ((0, 10 * DEG, 0), (0, -math.tan(10 * DEG))),
+                           ((0, 20 * DEG, 0), (0, -math.tan(20 * DEG))), ((0, 0, 15 * DEG), (math.tan(15 * DEG), 0))):
+        c_do = dcm_from_angles(beta)
+        response = (reading(dcm_from_angles((eps, 0, 0)) @ c_do) - reading(c_do)) / eps
+        np.testing.assert_allclose(response, expected, atol=2e-3)  # float32 observations
+        r_d = c_do[:, 0]
+        about_nadir = dcm_from_angles(eps * r_d) @ c_do  # small rotation psi = eps r_d
+        np.testing.assert_allclose(reading(about_nadir), reading(c_do), atol=3e-7 + 5e-6 * eps / 1e-3)
+
+
+def test_maneuver_scenarios_draw_a_plan_per_seed():
+    from sat_attitude_env.scenarios import get_scenario, make_env
+
+    for name, smooth in (("maneuver", True), ("maneuver_nonsmooth", False)):
+        sc = get_scenario(name)
+        assert sc.env_id == sat_attitude_env.MANEUVER_ENV_ID and sc.env_kwargs["maneuver"].smooth is smooth
+        assert sc.config().episode_steps == 86400
+        venv = make_env(name, 2, orbits=1.0)
+        assert isinstance(venv.unwrapped, ManeuverVectorEnv)
+        venv.reset(seed=sc.env_seeds([0, 1]))
+        a, b = venv.unwrapped.plans
+        assert a != b and a.smooth is smooth and a.start == 2000.0
