@@ -71,6 +71,7 @@ __all__ = [
     "desired_dcm_components",
     "draw_plan",
     "plan_motion",
+    "plan_motion_of",
     "tracking_from_nadir",
     "wheel_need",
 ]
@@ -404,6 +405,32 @@ def _profile(tau, smooth):
 
 
 @njit(cache=True)
+def plan_motion_of(plans, i, t):
+    """:func:`plan_motion` of satellite ``i``'s plan ``plans[i]`` (``plans``
+    ``(n, MAX_SLEWS, PLAN_COLUMNS)``; the whole array and an index, as the
+    episode step takes them: a row view costs reference counting in
+    compiled code)."""
+    h1 = h2 = h3 = 0.0
+    since = t
+    for k in range(plans.shape[1]):
+        if plans[i, k, C_USED] == 0.0 or t < plans[i, k, C_T0]:
+            break
+        t1 = plans[i, k, C_T1]
+        if t < t1:
+            start = plans[i, k, C_T0]
+            duration = t1 - start
+            s, ds, dds = _profile((t - start) / duration, plans[i, k, C_SMOOTH] != 0.0)
+            f1, f2, f3 = plans[i, k, C_FROM], plans[i, k, C_FROM + 1], plans[i, k, C_FROM + 2]
+            d1, d2, d3 = plans[i, k, C_TO] - f1, plans[i, k, C_TO + 1] - f2, plans[i, k, C_TO + 2] - f3
+            r, a = ds / duration, dds / (duration * duration)
+            return (f1 + d1 * s, f2 + d2 * s, f3 + d3 * s, d1 * r, d2 * r, d3 * r, d1 * a, d2 * a, d3 * a,
+                    float(SLEW), 0.0)
+        h1, h2, h3 = plans[i, k, C_TO], plans[i, k, C_TO + 1], plans[i, k, C_TO + 2]
+        since = t - t1
+    return h1, h2, h3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, float(HOLD), since
+
+
+@njit(cache=True)
 def plan_motion(plan, t):
     """The desired motion at ``t`` (s from the episode start) and the phase:
     ``(b1, b2, b3, b1_dot, b2_dot, b3_dot, b1_ddot, b2_ddot, b3_ddot, phase,
@@ -411,24 +438,7 @@ def plan_motion(plan, t):
     :data:`HOLD` (0.0); ``since`` the time since the current hold began, s
     (since the episode start for the hold before the first slew; 0 during a
     slew).  ``plan`` is :meth:`ManeuverPlan.to_array`."""
-    h1 = h2 = h3 = 0.0
-    since = t
-    for k in range(plan.shape[0]):
-        if plan[k, C_USED] == 0.0 or t < plan[k, C_T0]:
-            break
-        t1 = plan[k, C_T1]
-        if t < t1:
-            duration = t1 - plan[k, C_T0]
-            s, ds, dds = _profile((t - plan[k, C_T0]) / duration, plan[k, C_SMOOTH] != 0.0)
-            d1 = plan[k, C_TO] - plan[k, C_FROM]
-            d2 = plan[k, C_TO + 1] - plan[k, C_FROM + 1]
-            d3 = plan[k, C_TO + 2] - plan[k, C_FROM + 2]
-            r, a = ds / duration, dds / (duration * duration)
-            return (plan[k, C_FROM] + d1 * s, plan[k, C_FROM + 1] + d2 * s, plan[k, C_FROM + 2] + d3 * s,
-                    d1 * r, d2 * r, d3 * r, d1 * a, d2 * a, d3 * a, float(SLEW), 0.0)
-        h1, h2, h3 = plan[k, C_TO], plan[k, C_TO + 1], plan[k, C_TO + 2]
-        since = t - t1
-    return h1, h2, h3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, float(HOLD), since
+    return plan_motion_of(plan.reshape((1,) + plan.shape), 0, t)
 
 
 @njit(cache=True)

@@ -29,7 +29,7 @@ from .dynamics import limit_commands, rk4_step
 from .episode import OBSERVE, SKIP, STEP, EpisodeParams, EpisodeState
 from .frames import dcm_components, nadir_angles
 from .maneuver import (HOLD, MAX_DESIRED_ACCELERATION, MAX_DESIRED_RATE, MAX_SLEWS, PLAN_COLUMNS,
-                       ManeuverConfig, desired_dcm_components, desired_rate, plan_motion)
+                       ManeuverConfig, desired_dcm_components, desired_rate, plan_motion_of)
 from .observation import N_TRUTH, TRUTH, ObservationLayout, measure
 from .params import (P_CONTROL_PERIOD, P_ORBIT_RATE, S_BIAS, S_SENSOR_SIGMA, T_ATTITUDE_LIMIT,
                      T_EPISODE_STEPS, T_SENSOR_RANGE, T_SETTLE_TIME)
@@ -203,7 +203,7 @@ def _maneuver_step(x, t0, steps, worst, judged, last_action, sat, noise, noise_p
             exhausted += 1
 
         # The desired frame and the tracking error C_bd = C_bo C_do^T.
-        m = plan_motion(plans[i], elapsed)
+        m = plan_motion_of(plans, i, elapsed)
         c = dcm_components(x[i, 0], x[i, 1], x[i, 2], x[i, 3])
         d = desired_dcm_components(m[0], m[1], m[2])
         e00 = c[0] * d[0] + c[1] * d[1] + c[2] * d[2]

@@ -593,3 +593,26 @@ def test_maneuver_scenarios_draw_a_plan_per_seed():
         venv.reset(seed=sc.env_seeds([0, 1]))
         a, b = venv.unwrapped.plans
         assert a != b and a.smooth is smooth and a.start == 2000.0
+
+
+def test_nonfinite_state_terminates_with_an_observation_in_the_space():
+    env = ManeuverEnv()
+    env.reset(seed=0, options={"body_rate": (1e200, 1e200, 0.0)})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        obs, r, te, tr, info = env.step(np.zeros(6))
+    assert te and info["state_finite"] is False and np.isfinite(r)
+    assert env.observation_space.contains(obs)
+
+
+def test_vector_env_refuses_a_nan_action_before_anything_moves():
+    venv = ManeuverVectorEnv(num_envs=2)
+    venv.reset(seed=0)
+    before = venv.state
+    bad = np.zeros((2, 6))
+    bad[1, 4] = np.nan
+    with pytest.raises(ValueError, match=r"finite.*\(1, 4\)"):
+        venv.step(bad)
+    with pytest.raises(ValueError, match="shape"):
+        venv.step(np.zeros((3, 6)))
+    np.testing.assert_array_equal(before, venv.state)
