@@ -41,7 +41,7 @@ deviation dynamics along the plan (``docs/baselines.md``, "Maneuvers"):
   (its gains re-placed every step).
 * **PID/PD** on the deviation (the Earth-pointing gains), **magnetic momentum
   removal** towards the wheel momentum the desired attitude needs,
-  ``h_t = (H + C Omega) n - I w_d`` with ``n`` the orbit normal in body axes
+  ``h_t = (H + C Omega) n - I w_d`` with ``n = C_do o3`` the orbit normal in desired axes
   (the satellite's total momentum stays on the inertially fixed orbit
   normal: :func:`sat_attitude_env.maneuver.wheel_need`).
 
@@ -376,7 +376,7 @@ def maneuver_controller_step(obs, state, p, sat, action):
             hd1, hd2, hd3 = f1 + (l1 - z1), f2 + (l2 - z2), f3 + (l3 - z3)
 
         # Magnetic removal towards the momentum the desired attitude needs:
-        # h_t = (H + C Omega) n - I w_d, n the orbit normal in body axes.
+        # h_t = (H + C Omega) n - I w_d, n = C_do o3 the orbit normal.
         m1 = m2 = m3 = 0.0
         tc1 = tc2 = tc3 = 0.0
         if removal:
@@ -385,11 +385,13 @@ def maneuver_controller_step(obs, state, p, sat, action):
             bd1 = cm[0] * bo1 + cm[1] * bo2 + cm[2] * bo3
             bd2 = cm[3] * bo1 + cm[4] * bo2 + cm[5] * bo3
             bd3 = cm[6] * bo1 + cm[7] * bo2 + cm[8] * bo3
-            x1, x2, x3 = _cross(yaw, roll, pitch, cm[2], cm[5], cm[8])
+            # The target is what the desired attitude needs, in desired axes:
+            # a deviation is the attitude loops' to remove (rotating the target
+            # with it would make the coils chase the loops' errors).
             big_l = p[P_BIAS_MOMENTUM] + inertia[2] * omega
-            t1 = big_l * (cm[2] - x1) - inertia[0] * w_d[0]
-            t2 = big_l * (cm[5] - x2) - inertia[1] * w_d[1]
-            t3 = big_l * (cm[8] - x3) - inertia[2] * w_d[2]
+            t1 = big_l * cm[2] - inertia[0] * w_d[0]
+            t2 = big_l * cm[5] - inertia[1] * w_d[1]
+            t3 = big_l * cm[8] - inertia[2] * w_d[2]
             m1, m2, m3, tc1, tc2, tc3 = removal_dipole(h1 - t1, h2 - t2, h3 - t3, 0.0, yaw, roll, pitch,
                                                        bd1, bd2, bd3, p[P_REMOVAL_TIME_CONSTANT],
                                                        p[P_MAX_DIPOLE])
