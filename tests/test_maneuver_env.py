@@ -2,6 +2,7 @@
 the environment on top of them, and the physics facts its sizing and
 documentation rest on."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -135,17 +136,20 @@ def test_validate_refuses_what_no_controller_could_track():
         ManeuverPlan(0.0, (Slew((0, 10 * DEG, 0), 600.0), Slew((0, -10 * DEG, 0), 60.0))).validate(cfg)
 
 
-def test_draw_plan_is_seeded_and_sized():
+@pytest.mark.parametrize("man", [ManeuverConfig(), ManeuverConfig(max_yaw=18 * DEG, max_roll=18 * DEG)])
+def test_draw_plan_is_seeded_and_sized(man):
+    # The defaults' bounds fit the budgets (no draw is scaled); 18 deg of
+    # roll and yaw do not, and the scaling keeps the plan within them.
     cfg = SatelliteConfig(episode_orbits=2.0)
-    man = ManeuverConfig()
     a = draw_plan(np.random.default_rng(3), cfg, man)
     assert a == draw_plan(np.random.default_rng(3), cfg, man)
     limit_h = man.momentum_fraction * cfg.max_wheel_momentum
     limit_tau = man.torque_fraction * cfg.max_wheel_torque
-    counts = set()
+    counts, largest = set(), 0.0
     for seed in range(40):
         plan = draw_plan(np.random.default_rng(seed), cfg, man)
         counts.add(len(plan.slews))
+        largest = max([largest] + [abs(s.target[1]) for s in plan.slews])
         assert plan.start == cfg.settle_time and plan.end <= cfg.episode_steps * cfg.control_period
         assert plan.slews[-1].target == (0.0, 0.0, 0.0)
         rows = plan.to_array()
@@ -162,8 +166,9 @@ def test_draw_plan_is_seeded_and_sized():
             c = dcm_from_angles(m[:3])
             assert max(map(abs, nadir_angles(c[0, 0], c[1, 0], c[2, 0]))) <= man.fov_fraction * 0.5 * 1.01
     assert counts == {2, 3, 4}
+    assert 0.5 * man.max_roll < largest <= man.max_roll
     # Constant-rate plans draw the same slews (same draws), unscaled by torque.
-    flat = draw_plan(np.random.default_rng(3), cfg, ManeuverConfig(smooth=False))
+    flat = draw_plan(np.random.default_rng(3), cfg, dataclasses.replace(man, smooth=False))
     assert [s.duration for s in flat.slews] == [s.duration for s in a.slews] and flat.smooth is False
 
 
