@@ -9,7 +9,7 @@
 # 10 simulated seconds.  See agents/README.md.
 sat_attitude_env/EarthPointing-v0:
   n_envs: 16
-  n_timesteps: !!float 3.5e6
+  n_timesteps: !!float 2e6
   policy: AsymmetricMlpPolicy
   normalize: "{'norm_obs': True, 'norm_reward': True, 'clip_obs': 10.0}"
   env_wrapper:
@@ -22,8 +22,9 @@ sat_attitude_env/EarthPointing-v0:
                privileged: [attitude, body_rate, wheel_momentum, disturbance_torque]}
   env_kwargs:
     # Three orbits: every orbit phase of the field several times per episode.
+    # The benchmark's initial conditions: with wheel momenta of +-1 N m s
+    # (ppo_residual.yml's) the transient they start dominated the returns.
     episode_orbits: 3.0
-    initial_wheel_range: 1.0
     # Every episode a new disturbance (the generalization scenario's draw,
     # amplitudes up to 3x the paper's, random phases and signs) and the
     # robustness scenario's inertia and sensor-noise ranges.
@@ -31,8 +32,11 @@ sat_attitude_env/EarthPointing-v0:
   n_steps: 256
   batch_size: 512
   n_epochs: 10
-  gamma: 0.995
-  gae_lambda: 0.95
+  # A horizon of ~10^4 s (1/(1-gamma) decisions of 10 s), about two orbits:
+  # with 0.995 (2000 s) the agent traded roll, which the base controller's
+  # observer reads yaw from, for a yaw error that grows over an orbit.
+  gamma: 0.999
+  gae_lambda: 0.98
   learning_rate: !!float 1e-4
   clip_range: 0.2
   ent_coef: 0.0
