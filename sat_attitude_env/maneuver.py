@@ -39,7 +39,14 @@ gravity gradient counted cumulatively from the plan's start (no credit for
 momentum removal), needs at most ``momentum_fraction`` of
 ``max_wheel_momentum`` on every wheel, at most ``torque_fraction`` of
 ``max_wheel_torque`` (smooth plans), and keeps the desired nadir angles
-within ``fov_fraction`` of the earth sensor's range.
+within ``fov_fraction`` of the earth sensor's range.  The gravity-gradient
+momentum turns between the ``b1`` and ``b2`` wheels at the orbit rate (it is
+fixed in inertial space), so its norm is what the rule counts.
+:meth:`ManeuverPlan.validate` (a plan given at reset) refuses only what no
+controller could fly: desired nadir angles beyond the sensor's range, a
+static need beyond ``max_wheel_momentum``, or peak desired rates and
+accelerations beyond :data:`MAX_DESIRED_RATE` and
+:data:`MAX_DESIRED_ACCELERATION`.
 """
 
 from __future__ import annotations
@@ -239,12 +246,14 @@ class ManeuverPlan:
     def validate(self, config: SatelliteConfig) -> "ManeuverPlan":
         """Check that ``config``'s satellite can fly this plan; returns it.
 
-        Refused (``ValueError`` naming the slew and the number): a desired
-        attitude whose nadir direction leaves the earth sensor's field of view
-        (``earth_sensor_range``) anywhere along the plan, and a plan whose
-        wheel need (:func:`wheel_need`, without gravity gradient, which
-        momentum removal may offset) exceeds ``max_wheel_momentum`` on a
-        wheel: no controller could track either.
+        Refused (``ValueError`` naming the slew and the number): a peak
+        desired rate or acceleration beyond :data:`MAX_DESIRED_RATE` or
+        :data:`MAX_DESIRED_ACCELERATION` (the observation's bounds), a
+        desired attitude whose nadir direction leaves the earth sensor's
+        field of view (``earth_sensor_range``) anywhere along the plan, and a
+        plan whose wheel need (:func:`wheel_need`, without gravity gradient,
+        which momentum removal may offset) exceeds ``max_wheel_momentum`` on
+        a wheel: no controller could track any of them.
         """
         if not isinstance(config, SatelliteConfig):
             raise TypeError(f"config must be a SatelliteConfig, got {type(config).__name__}")
@@ -585,6 +594,10 @@ def _slew_budget(start, end, duration, dwell, smooth, gg_so_far, sat, omega, lim
             r, a = ds / duration, dds / (duration * duration)
         else:  # the dwell
             s, r, a = 1.0, 0.0, 0.0
+        # The observation's bounds hold whatever the budgets allow.
+        if max(abs(d1), max(abs(d2), abs(d3))) * max(abs(r), abs(a) * MAX_DESIRED_RATE / MAX_DESIRED_ACCELERATION) \
+                > MAX_DESIRED_RATE:
+            return False, gg_total
         b1, b2, b3 = start[0] + d1 * s, start[1] + d2 * s, start[2] + d3 * s
         c = desired_dcm_components(b1, b2, b3)
         nadir_roll, nadir_pitch = nadir_angles(c[0], c[3], c[6])

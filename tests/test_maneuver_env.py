@@ -621,3 +621,20 @@ def test_vector_env_refuses_a_nan_action_before_anything_moves():
     with pytest.raises(ValueError, match="shape"):
         venv.step(np.zeros((3, 6)))
     np.testing.assert_array_equal(before, venv.state)
+
+
+def test_drawn_plans_stay_within_the_observation_bounds():
+    from sat_attitude_env.maneuver import MAX_DESIRED_ACCELERATION, MAX_DESIRED_RATE
+
+    # Wheels big enough that the momentum and torque budgets do not bind.
+    cfg = SatelliteConfig(episode_orbits=0.5, settle_time=0.0, max_wheel_momentum=1e3, max_wheel_torque=1e2)
+    for smooth in (True, False):
+        man = ManeuverConfig(slew_duration=(0.5, 1.0), dwell=(1.0, 2.0), smooth=smooth, max_pitch=15 * DEG,
+                             momentum_fraction=1.0, torque_fraction=1.0)
+        for seed in range(5):
+            plan = draw_plan(np.random.default_rng(seed), cfg, man)
+            rows = plan.to_array()
+            motion = np.array([desired_motion(rows, t) for t in np.arange(0.0, plan.end, 0.05)])
+            assert np.abs(motion[:, 3:6]).max() <= MAX_DESIRED_RATE
+            assert np.abs(motion[:, 6:9]).max() <= MAX_DESIRED_ACCELERATION
+            plan.validate(cfg)
