@@ -6,8 +6,8 @@ decoupling, and the design alternatives ``rate_step_feedforward=False`` and
 scenarios (plans drawn per seed by ``ManeuverConfig()``) and on a dense
 variant of each whose plans fill the day (``ManeuverConfig(slews=(32, 32))``),
 and prints one markdown table per scenario: the max tracking error per axis
-during dwells and during slews (after the first orbit; worst over the seeds),
-the wheel effort and the terminations.  The reference line is
+over the plan's dwells and over its slews (worst over the seeds), the wheel
+effort, the peak wheel excursion, terminations and successes.  The reference line is
 :class:`baselines.paper.PaperBaseline` on the Earth-pointing ``paper``
 scenario with the same seeds.
 
@@ -17,6 +17,7 @@ scenario with the same seeds.
 from __future__ import annotations
 
 import argparse
+import math
 import time
 
 import numpy as np
@@ -25,7 +26,7 @@ from baselines.maneuver import ManeuverBaseline
 from baselines.paper import PaperBaseline
 from sat_attitude_env.evaluation import evaluate_many
 from sat_attitude_env.maneuver import ManeuverConfig
-from sat_attitude_env.scenarios import Scenario, get_scenario
+from sat_attitude_env.scenarios import Scenario, get_scenario, make_env
 
 _AXES = ("yaw", "roll", "pitch")
 VARIANTS = (
@@ -45,26 +46,67 @@ def dense(name: str) -> Scenario:
                     env_kwargs=dict(maneuver=ManeuverConfig(slews=(32, 32), smooth=smooth)))
 
 
+def fly(policy, scenario, seeds, orbits=None) -> list:
+    """One episode per seed of ``policy`` on ``scenario``; per episode the max
+    |tracking error| per axis (rad) over the plan's dwells and over its slews
+    (:meth:`~sat_attitude_env.maneuver.ManeuverPlan.windows`: the holds
+    before the first slew and after the plan are Earth pointing and left
+    out), the wheel effort (N m s), the peak wheel excursion from the
+    nominal momentum (N m s), termination and success."""
+    sc = get_scenario(scenario)
+    env = make_env(sc, len(seeds), orbits)
+    cfg = env.config
+    obs, _ = env.reset(seed=sc.env_seeds(seeds))
+    plans = list(env.plans)
+    policy.reset(num_envs=len(seeds))
+    n, dt = len(seeds), cfg.control_period
+    kind = np.zeros((n, cfg.episode_steps), dtype=np.int8)  # 0 outside the plan, 1 dwell, 2 slew
+    for i, plan in enumerate(plans):
+        for label, t0, t1 in plan.windows():
+            k0, k1 = int(math.ceil(t0 / dt)), min(cfg.episode_steps, int(math.ceil(t1 / dt)))
+            kind[i, k0:k1] = 1 if label == "dwell" else 2
+    worst = np.zeros((n, 2, 3))
+    effort, excursion = np.zeros(n), np.zeros(n)
+    terminated, success = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+    nominal = np.array(cfg.nominal_wheel_momentum)
+    alive = np.ones(n, dtype=bool)
+    for k in range(cfg.episode_steps):
+        obs, _, term, trunc, info = env.step(policy.act(obs))
+        # info describes the state after step k, at t = (k + 1) dt.
+        j = min(k + 1, cfg.episode_steps - 1)
+        err = np.abs(info["tracking_error"])
+        for i in np.flatnonzero(alive & (kind[:, j] > 0)):
+            worst[i, kind[i, j] - 1] = np.maximum(worst[i, kind[i, j] - 1], err[i])
+        effort += alive * np.abs(info["wheel_torque"]).sum(axis=1) * dt
+        excursion = np.maximum(excursion, alive * np.abs(info["wheel_momentum"] - nominal).max(axis=1))
+        terminated |= alive & term
+        if "is_success" in info:
+            success |= alive & (term | trunc) & np.asarray(info["is_success"], dtype=bool)
+        alive &= ~(term | trunc)
+    env.close()
+    return [dict(dwell=worst[i, 0], slew=worst[i, 1], wheel_effort=effort[i], excursion=excursion[i],
+                 terminated=bool(terminated[i]), success=bool(success[i])) for i in range(n)]
+
+
 def table(scenario, seeds, orbits=None) -> str:
     sc = get_scenario(scenario)
-    policies = [ManeuverBaseline(sc.nominal, name=label, **kw) for label, kw in VARIANTS]
     start = time.perf_counter()
-    results = evaluate_many(policies, sc, seeds=seeds, orbits=orbits)
+    rows = []
+    for label, kw in VARIANTS:
+        res = fly(ManeuverBaseline(sc.nominal, name=label, **kw), sc, seeds, orbits)
+        dwell = np.max([r["dwell"] for r in res], axis=0)
+        slew = np.max([r["slew"] for r in res], axis=0)
+        rows.append(f"| {label} | " + " | ".join(f"{v:.3g}" for v in (*dwell, *slew))
+                    + f" | {np.mean([r['wheel_effort'] for r in res]):.3g} | "
+                    f"{max(r['excursion'] for r in res):.3g} | {sum(r['terminated'] for r in res)}/{len(res)} | "
+                    f"{sum(r['success'] for r in res)}/{len(res)} |")
     wall = time.perf_counter() - start
     lines = [f"### {sc.name} ({len(seeds)} seeds, {wall:.0f} s wall)", "",
              "| controller | dwell yaw | dwell roll | dwell pitch | slew yaw | slew roll | slew pitch | "
-             "wheel effort (N m s) | terminated |", "|---|---|---|---|---|---|---|---|---|"]
-    for label, res in zip((v[0] for v in VARIANTS), results):
-        cells = []
-        for phase in ("dwell", "slew"):
-            for axis in _AXES:
-                values = [e.max_abs_by_phase_rad[phase][axis] for e in res
-                          if e.max_abs_by_phase_rad and e.max_abs_by_phase_rad[phase] is not None]
-                cells.append(f"{max(values):.3g}" if values else "-")
-        effort = np.mean([e.wheel_effort for e in res])
-        lines.append(f"| {label} | " + " | ".join(cells) + f" | {effort:.3g} | "
-                     f"{sum(e.terminated for e in res)}/{len(res)} |")
-    lines += ["", "Max |tracking error| per axis, rad, after the first orbit, worst over the seeds."]
+             "wheel effort (N m s) | peak wheel excursion (N m s) | terminated | success |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"] + rows
+    lines += ["", "Max |tracking error| per axis over the plan's dwells and slews, rad, worst over the seeds; "
+              "wheel effort: mean over the seeds of the integral of |h_dot| summed over the wheels."]
     return "\n".join(lines)
 
 
