@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Optional, Sequence
 
 import gymnasium as gym
@@ -54,6 +55,10 @@ def _maneuver(maneuver) -> ManeuverConfig:
     if maneuver is None:
         return ManeuverConfig()
     if isinstance(maneuver, dict):
+        known = {f.name for f in dataclasses.fields(ManeuverConfig)}
+        unknown = sorted(set(maneuver) - known, key=str)
+        if unknown:
+            raise ValueError(f"maneuver: unknown ManeuverConfig field(s) {unknown}; valid: {sorted(known)}")
         return ManeuverConfig(**maneuver)
     if not isinstance(maneuver, ManeuverConfig):
         raise ValueError(f"maneuver={maneuver!r}: must be a ManeuverConfig, a dict of its fields, or None")

@@ -397,6 +397,7 @@ def test_bad_action_raises_and_leaves_state_unchanged(action):
     (dict(maneuver=ManeuverConfig), "maneuver="),
     (dict(maneuver={"max_roll": -1.0}), "ManeuverConfig.max_roll=-1.0"),
     (dict(maneuver={"slews": (3, 1)}), r"ManeuverConfig.slews=\(3, 1\)"),
+    (dict(maneuver={"roll": 0.1}), r"unknown ManeuverConfig field\(s\) \['roll'\]"),
     (dict(episode_orbits=0.2), "episode_orbits=0.2"),
     (dict(info_keys=("tracking",)), "info_keys"),
     (dict(earth_sensor_range=2.0), "earth_sensor_range=2.0"),
