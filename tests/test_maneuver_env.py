@@ -3,16 +3,28 @@ the environment on top of them, and the physics facts its sizing and
 documentation rest on."""
 
 import dataclasses
+import json
 import math
+import os
+import pickle
+import subprocess
+import sys
+import warnings
 
+import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.utils.env_checker import check_env
 
+import sat_attitude_env
+from sat_attitude_env import ManeuverEnv, ManeuverVectorEnv
 from sat_attitude_env.config import SatelliteConfig
 from sat_attitude_env.frames import angles_from_dcm, dcm_from_angles, nadir_angles
-from sat_attitude_env.maneuver import (MAX_SLEWS, ManeuverConfig, ManeuverPlan, Slew, desired_dcm_components,
-                                       desired_motion, desired_rate, draw_plan, plan_motion,
-                                       tracking_from_nadir, wheel_need)
+from sat_attitude_env.maneuver import (MAX_DESIRED_ACCELERATION, MAX_DESIRED_RATE, MAX_SLEWS, ManeuverConfig,
+                                       ManeuverPlan, Slew, desired_dcm_components, desired_motion, desired_rate,
+                                       draw_plan, plan_motion, tracking_from_nadir, wheel_need)
+from sat_attitude_env.scenarios import get_scenario, make_env
+from sat_attitude_env.task import reward_terms
 
 DEG = math.pi / 180.0
 
@@ -74,7 +86,8 @@ def test_desired_rate_is_the_frame_angular_velocity():
     for t in np.linspace(110.0, 1240.0, 23):
         m = np.array(desired_motion(plan, t))
         c = dcm_from_angles(m[:3])
-        c_dot = (dcm_from_angles(desired_motion(plan, t + h)[:3]) - dcm_from_angles(desired_motion(plan, t - h)[:3])) / (2 * h)
+        c_dot = (dcm_from_angles(desired_motion(plan, t + h)[:3])
+                 - dcm_from_angles(desired_motion(plan, t - h)[:3])) / (2 * h)
         skew = -c_dot @ c.T
         w_do = np.array([skew[2, 1], skew[0, 2], skew[1, 0]])
         w, w_dot = desired_rate(m[:3], m[3:6], m[6:9], omega)
@@ -201,16 +214,6 @@ def test_roll_and_yaw_move_the_bias_into_the_transverse_wheels():
 
 
 # The environment
-
-import pickle  # noqa: E402
-import warnings  # noqa: E402
-
-import gymnasium as gym  # noqa: E402
-from gymnasium.utils.env_checker import check_env  # noqa: E402
-
-import sat_attitude_env  # noqa: E402
-from sat_attitude_env import ManeuverEnv, ManeuverVectorEnv  # noqa: E402
-from sat_attitude_env.task import reward_terms  # noqa: E402
 
 NAMES = ("roll_measured", "pitch_measured", "earth_sensor_valid", "wheel_momentum_1", "wheel_momentum_2",
          "wheel_momentum_3", "cos_orbit_phase", "sin_orbit_phase", "desired_yaw", "desired_roll",
@@ -515,11 +518,6 @@ def test_kernels_run_as_plain_python():
         "rows = [np.r_[o, i['tracking_error']] for o, _, _, _, i in (env.step(np.full(6, 0.02)) for _ in range(30))]\n"
         "print(json.dumps(np.array(rows).tolist()))\n"
     )
-    import json
-    import os
-    import subprocess
-    import sys
-
     def run(jit_off):
         env_vars = dict(os.environ, NUMBA_DISABLE_JIT="1" if jit_off else "0")
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env_vars)
@@ -588,8 +586,6 @@ def test_yaw_about_the_desired_axis_shows_in_the_earth_sensor_off_nadir():
 
 
 def test_maneuver_scenarios_draw_a_plan_per_seed():
-    from sat_attitude_env.scenarios import get_scenario, make_env
-
     for name, smooth in (("maneuver", True), ("maneuver_nonsmooth", False)):
         sc = get_scenario(name)
         assert sc.env_id == sat_attitude_env.MANEUVER_ENV_ID and sc.env_kwargs["maneuver"].smooth is smooth
@@ -625,8 +621,6 @@ def test_vector_env_refuses_a_nan_action_before_anything_moves():
 
 
 def test_drawn_plans_stay_within_the_observation_bounds():
-    from sat_attitude_env.maneuver import MAX_DESIRED_ACCELERATION, MAX_DESIRED_RATE
-
     # Wheels big enough that the momentum and torque budgets do not bind.
     cfg = SatelliteConfig(episode_orbits=0.5, settle_time=0.0, max_wheel_momentum=1e3, max_wheel_torque=1e2)
     for smooth in (True, False):
