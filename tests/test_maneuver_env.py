@@ -633,3 +633,19 @@ def test_drawn_plans_stay_within_the_observation_bounds():
             assert np.abs(motion[:, 3:6]).max() <= MAX_DESIRED_RATE
             assert np.abs(motion[:, 6:9]).max() <= MAX_DESIRED_ACCELERATION
             plan.validate(cfg)
+
+
+def test_tracking_rate_is_the_rate_of_the_tracking_error():
+    # psi are 3-2-1 angles of C_bd, so the body's rate relative to d, in body
+    # axes, is desired_rate's kinematics applied to (psi, psi_dot) with no
+    # orbit rate (that function is checked against C_do above).
+    env = ManeuverEnv(**QUIET)
+    plan = ManeuverPlan(0.0, (Slew((1 * DEG, -1 * DEG, 2 * DEG), 200.0, 0.0),))
+    _, info = env.reset(seed=0, options=dict(REST, body_rate=(1e-5, -2e-5, 3e-5), plan=plan))
+    rows = [info]
+    for _ in range(150):
+        rows.append(env.step(np.full(6, 0.05))[4])
+    for k in (20, 75, 140):
+        psi_dot = (rows[k + 1]["tracking_error"] - rows[k - 1]["tracking_error"]) / 2.0
+        relative, _ = desired_rate(rows[k]["tracking_error"], psi_dot, np.zeros(3), 0.0)
+        np.testing.assert_allclose(rows[k]["tracking_rate"], relative, atol=1e-3 * np.abs(psi_dot).max())
