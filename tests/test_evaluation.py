@@ -175,3 +175,43 @@ def test_a_diverged_state_scores_the_limit_not_nan():
     assert r.terminated
     assert all(math.isfinite(v) for v in r.rms_rad.values()) and r.max_abs_rad["yaw"] == LIMIT
     assert r.rms_rad["yaw"] == pytest.approx(LIMIT)
+
+
+def test_scenarios_fly_only_the_controllers_made_for_their_environment():
+    from sat_attitude_env.maneuver import MANEUVER_ENV_ID
+    from sat_attitude_env.scenarios import scenario
+
+    on_maneuver = {p.name for p in controllers_for("maneuver")}
+    on_paper = {p.name for p in controllers_for("paper")}
+    labels = {spec.row_label: spec.env_id for spec in CONTROLLERS.values()}
+    assert on_maneuver and on_paper and not on_maneuver & on_paper
+    assert {labels[n] for n in on_maneuver} == {MANEUVER_ENV_ID}
+    assert MANEUVER_ENV_ID not in {labels[n] for n in on_paper}
+    with pytest.raises(ValueError, match="cannot fly scenario 'maneuver'"):
+        controllers_for("maneuver", ["paper"])
+    with pytest.raises(ValueError, match="no full-state"):
+        scenario("maneuver", full_state=True)
+    env_id, kwargs = scenario("maneuver")
+    assert env_id == MANEUVER_ENV_ID and "maneuver" in kwargs
+
+
+def test_a_tracking_task_is_scored_on_its_tracking_error_by_phase():
+    (policy,) = controllers_for("maneuver", ["paper-maneuver"])
+    (zero,) = evaluate_many([ZeroAction()], "maneuver", seeds=[3], orbits=1.3, transient_orbits=0.2)
+    (row,) = evaluate(policy, "maneuver", seeds=[3], orbits=1.3, transient_orbits=0.2, record_every=50)
+    for r in (row, zero[0]):
+        phases = r.max_abs_by_phase_rad
+        assert set(phases) == {"dwell", "slew"}
+        # The overall max is the larger of the two phases' maxima.
+        for axis in ("yaw", "roll", "pitch"):
+            assert r.max_abs_rad[axis] == max(phases["dwell"][axis], phases["slew"][axis])
+    # Open loop the body leaves the desired frame during the slews; the
+    # controller follows it.
+    assert max(zero[0].max_abs_by_phase_rad["slew"].values()) > 10 * max(row.max_abs_by_phase_rad["slew"].values())
+    assert not row.terminated
+    tr = row.trace
+    assert tr["tracking_error"].shape == tr["desired_attitude"].shape == tr["attitude"].shape
+    assert np.abs(tr["desired_attitude"]).max() > 1e-2  # the plan moved
+    summary = summarize([row])
+    assert summary["worst_axis_max_dwell_rad"] == max(row.max_abs_by_phase_rad["dwell"].values())
+    assert "worst axis, dwells" in markdown_table([summary])
