@@ -6,8 +6,11 @@ decoupling, and the design alternatives ``rate_step_feedforward=False`` and
 scenarios (plans drawn per seed by ``ManeuverConfig()``) and on a dense
 variant of each whose plans fill the day (``ManeuverConfig(slews=(32, 32))``),
 and prints one markdown table per scenario: the max tracking error per axis
-over the plan's dwells and over its slews (worst over the seeds), the wheel
-effort, the peak wheel excursion, terminations and successes.  The reference line is
+over the plan's dwells and over its slews after the first orbit (the window
+the evaluator leaves out of Earth pointing's figures too) and over the whole
+plan (worst over the seeds), the wheel effort, the peak wheel excursion,
+terminations and successes.  A noise- and disturbance-free variant of the
+dense plans shows what the decoupling alone changes.  The reference line is
 :class:`baselines.paper.PaperBaseline` on the Earth-pointing ``paper``
 scenario with the same seeds.
 
@@ -38,12 +41,15 @@ VARIANTS = (
 )
 
 
-def dense(name: str) -> Scenario:
-    """``name`` with plans of 32 slews (those that do not fit the day are dropped)."""
+def dense(name: str, quiet: bool = False) -> Scenario:
+    """``name`` with plans of 32 slews (those that do not fit the day are
+    dropped); ``quiet``: without disturbance torque and earth-sensor noise."""
     sc = get_scenario(name)
     smooth = sc.env_kwargs["maneuver"].smooth
-    return Scenario(f"{name}_dense", f"{sc.description}; 32 slews drawn", dict(sc.fields), env_id=sc.env_id,
-                    env_kwargs=dict(maneuver=ManeuverConfig(slews=(32, 32), smooth=smooth)))
+    fields = dict(sc.fields) | (dict(disturbance=False, earth_sensor_sigma=0.0) if quiet else {})
+    return Scenario(f"{name}_dense{'_quiet' if quiet else ''}",
+                    f"{sc.description}; 32 slews drawn{'; no disturbance, no sensor noise' if quiet else ''}",
+                    fields, env_id=sc.env_id, env_kwargs=dict(maneuver=ManeuverConfig(slews=(32, 32), smooth=smooth)))
 
 
 def fly(policy, scenario, seeds, orbits=None) -> list:
@@ -65,7 +71,11 @@ def fly(policy, scenario, seeds, orbits=None) -> list:
         for label, t0, t1 in plan.windows():
             k0, k1 = int(math.ceil(t0 / dt)), min(cfg.episode_steps, int(math.ceil(t1 / dt)))
             kind[i, k0:k1] = 1 if label == "dwell" else 2
-    worst = np.zeros((n, 2, 3))
+    # Maxima over the plan's windows after the transient (first orbit, as
+    # the evaluator scores Earth pointing) and over the whole plan.
+    transient = int(round(cfg.orbit_period / dt))
+    worst = np.full((n, 2, 3), np.nan)
+    whole = np.zeros((n, 2, 3))
     effort, excursion = np.zeros(n), np.zeros(n)
     terminated, success = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
     nominal = np.array(cfg.nominal_wheel_momentum)
@@ -76,7 +86,10 @@ def fly(policy, scenario, seeds, orbits=None) -> list:
         j = min(k + 1, cfg.episode_steps - 1)
         err = np.abs(info["tracking_error"])
         for i in np.flatnonzero(alive & (kind[:, j] > 0)):
-            worst[i, kind[i, j] - 1] = np.maximum(worst[i, kind[i, j] - 1], err[i])
+            w = kind[i, j] - 1
+            whole[i, w] = np.maximum(whole[i, w], err[i])
+            if j >= transient:
+                worst[i, w] = np.fmax(worst[i, w], err[i])
         effort += alive * np.abs(info["wheel_torque"]).sum(axis=1) * dt
         excursion = np.maximum(excursion, alive * np.abs(info["wheel_momentum"] - nominal).max(axis=1))
         terminated |= alive & term
@@ -84,7 +97,8 @@ def fly(policy, scenario, seeds, orbits=None) -> list:
             success |= alive & (term | trunc) & np.asarray(info["is_success"], dtype=bool)
         alive &= ~(term | trunc)
     env.close()
-    return [dict(dwell=worst[i, 0], slew=worst[i, 1], wheel_effort=effort[i], excursion=excursion[i],
+    return [dict(dwell=worst[i, 0], slew=worst[i, 1], whole_dwell=whole[i, 0], whole_slew=whole[i, 1],
+                 wheel_effort=effort[i], excursion=excursion[i],
                  terminated=bool(terminated[i]), success=bool(success[i])) for i in range(n)]
 
 
@@ -94,19 +108,24 @@ def table(scenario, seeds, orbits=None) -> str:
     rows = []
     for label, kw in VARIANTS:
         res = fly(ManeuverBaseline(sc.nominal, name=label, **kw), sc, seeds, orbits)
-        dwell = np.max([r["dwell"] for r in res], axis=0)
-        slew = np.max([r["slew"] for r in res], axis=0)
-        rows.append(f"| {label} | " + " | ".join(f"{v:.3g}" for v in (*dwell, *slew))
+        dwell = np.nanmax([r["dwell"] for r in res], axis=0)
+        slew = np.nanmax([r["slew"] for r in res], axis=0)
+        whole = (max(r["whole_dwell"].max() for r in res), max(r["whole_slew"].max() for r in res))
+        rows.append(f"| {label} | " + " | ".join("-" if np.isnan(v) else f"{v:.3g}" for v in (*dwell, *slew))
+                    + f" | {whole[0]:.3g} | {whole[1]:.3g}"
                     + f" | {np.mean([r['wheel_effort'] for r in res]):.3g} | "
                     f"{max(r['excursion'] for r in res):.3g} | {sum(r['terminated'] for r in res)}/{len(res)} | "
                     f"{sum(r['success'] for r in res)}/{len(res)} |")
     wall = time.perf_counter() - start
     lines = [f"### {sc.name} ({len(seeds)} seeds, {wall:.0f} s wall)", "",
              "| controller | dwell yaw | dwell roll | dwell pitch | slew yaw | slew roll | slew pitch | "
-             "wheel effort (N m s) | peak wheel excursion (N m s) | terminated | success |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"] + rows
-    lines += ["", "Max |tracking error| per axis over the plan's dwells and slews, rad, worst over the seeds; "
-              "wheel effort: mean over the seeds of the integral of |h_dot| summed over the wheels."]
+             "whole plan: dwell | whole plan: slew | wheel effort (N m s) | peak wheel excursion (N m s) | "
+             "terminated | success |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"] + rows
+    lines += ["", "Max |tracking error| per axis over the plan's dwells and slews after the first orbit, rad, "
+              "worst over the seeds ('-': no such window after it); 'whole plan': the worst axis over all of "
+              "the plan's dwells / slews, the first orbit included; wheel effort: mean over the seeds of the "
+              "integral of |h_dot| summed over the wheels."]
     return "\n".join(lines)
 
 
@@ -129,7 +148,9 @@ def main(argv=None) -> None:
     seeds = list(range(args.seeds))
     orbits = 3.0 if args.quick else None
     print(reference(seeds, orbits), "\n")
-    for scenario in ("maneuver", "maneuver_nonsmooth", dense("maneuver"), dense("maneuver_nonsmooth")):
+    scenarios = ["maneuver", "maneuver_nonsmooth", dense("maneuver"), dense("maneuver_nonsmooth")]
+    scenarios += [dense(name, quiet=True) for name in ("maneuver", "maneuver_nonsmooth")]
+    for scenario in scenarios:
         print(table(scenario, seeds, orbits), "\n", flush=True)
 
 
