@@ -107,8 +107,9 @@ class AgentPolicy:
         self._scale = spec.action_scale.astype(np.float32)
         self._base = None
         if spec.residual:
-            from .residual import make_base_controller
+            from .residual import check_base_controller, make_base_controller
 
+            check_base_controller(spec.residual, env_id)
             self._base = make_base_controller(spec.residual)
         # The deterministic actor without predict()'s per-call overhead.
         self._actor = None

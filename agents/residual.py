@@ -1,12 +1,18 @@
 """Residual agents: a learned correction on top of a classical controller.
 
-The base controller (``"paper"``: :class:`baselines.paper.PaperBaseline`,
-the paper's stage 2 on the nominal satellite, with the ``"kalman2"`` rate
-filter the shipped residual agent was trained on; the controllers' default
-filter has since gained an unknown-torque state, and a residual trained on
-that base would need a name of its own) runs every 1-s control period
-on the raw observation; the agent adds its held, scaled action every
-``decision_period`` periods.  The sum is clipped to ``[-1, 1]``.
+The base controller runs every 1-s control period on the raw observation;
+the agent adds its held, scaled action every ``decision_period`` periods.
+The sum is clipped to ``[-1, 1]``.  Base controllers, each made for one
+environment (:data:`BASE_ENV_IDS`):
+
+* ``"paper"``: :class:`baselines.paper.PaperBaseline`, the paper's stage 2
+  on the nominal satellite, with the ``"kalman2"`` rate filter the shipped
+  residual agent was trained on (the controllers' default filter has since
+  gained an unknown-torque state, and a residual trained on that base would
+  need a name of its own); Earth pointing.
+* ``"maneuver"``: :class:`baselines.maneuver.ManeuverBaseline` with the
+  nonlinear one-way decoupling (the registry's ``paper-maneuver``), the
+  paper's method in the desired frame; ``sat_attitude_env/Maneuver-v0``.
 
 Training steps many satellites in one batch and restarts each when its own
 episode ends, so the base controller must restart single rows of its
@@ -22,9 +28,13 @@ from typing import Callable
 
 import numpy as np
 
-__all__ = ["BASE_CONTROLLERS", "make_base_controller", "RowResetController"]
+__all__ = ["BASE_CONTROLLERS", "BASE_ENV_IDS", "check_base_controller", "make_base_controller",
+           "RowResetController"]
 
-BASE_CONTROLLERS = ("paper",)
+BASE_CONTROLLERS = ("paper", "maneuver")
+
+#: The environment each base controller reads the observations of.
+BASE_ENV_IDS = {"paper": "sat_attitude_env/EarthPointing-v0", "maneuver": "sat_attitude_env/Maneuver-v0"}
 
 
 def make_base_controller(name: str):
@@ -33,7 +43,22 @@ def make_base_controller(name: str):
         from baselines.paper import PaperBaseline
 
         return PaperBaseline(rate_filter="kalman2")
+    if name == "maneuver":
+        from baselines.maneuver import ManeuverBaseline
+
+        return ManeuverBaseline(decoupling="nonlinear")
     raise ValueError(f"residual base controller {name!r}: must be one of {BASE_CONTROLLERS}")
+
+
+def check_base_controller(name: str, env_id: str) -> None:
+    """``ValueError`` unless ``name`` is a base controller made for
+    ``env_id`` (it reads that environment's observation layout)."""
+    if name not in BASE_CONTROLLERS:
+        raise ValueError(f"residual base controller {name!r}: must be one of {BASE_CONTROLLERS}")
+    if BASE_ENV_IDS[name] != env_id:
+        fits = sorted(n for n, env in BASE_ENV_IDS.items() if env == env_id)
+        raise ValueError(f"residual base controller {name!r} is made for {BASE_ENV_IDS[name]}, not {env_id}"
+                         + (f"; for {env_id}: {fits}" if fits else ""))
 
 
 def _merge_rows(target, source, rows: np.ndarray, n: int, depth: int = 0):

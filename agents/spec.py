@@ -20,8 +20,12 @@ __all__ = ["ACTION_DIM", "PRIVILEGED_KEYS", "AgentSpec", "HistoryBuffer"]
 ACTION_DIM = 6
 
 #: Simulator truth an asymmetric critic may read (each 3 numbers, SI units):
-#: attitude (rad), body rate (rad/s), wheel momentum (N m s), disturbance torque (N m).
-PRIVILEGED_KEYS = ("attitude", "body_rate", "wheel_momentum", "disturbance_torque")
+#: attitude (rad, body against orbit frame), body rate (rad/s), wheel momentum
+#: (N m s), disturbance torque (N m), and on the maneuver task the tracking
+#: error (rad, body against desired frame) and tracking rate (rad/s, body rate
+#: relative to the desired frame); an environment without them refuses them.
+PRIVILEGED_KEYS = ("attitude", "body_rate", "wheel_momentum", "disturbance_torque", "tracking_error",
+                   "tracking_rate")
 
 
 @dataclass(frozen=True)
@@ -39,10 +43,13 @@ class AgentSpec:
         reward_scales: training-only reward shaping: when given, the
             attitude term of the reward becomes the mean over these scales
             ``s`` (rad) of ``1 / (1 + |psi|^2 / s^2)``, from the true
-            attitude in the simulator's info; the effort terms are kept.
+            attitude in the simulator's info (on the maneuver task the
+            tracking error, body against desired frame, the angles its
+            reward scores); the effort terms are kept.
             Empty: the environment's reward.  Evaluation always scores the
             environment's own reward and angles.
-        residual: name of a base controller (``"paper"``, see
+        residual: name of a base controller (``"paper"`` on Earth
+            pointing, ``"maneuver"`` on the maneuver task, see
             :mod:`agents.residual`) whose action the agent's is added to,
             or empty for a standalone agent.
         privileged: training-only truth for an asymmetric critic
@@ -118,7 +125,8 @@ class AgentSpec:
 
     def shaped_reward(self, attitude: np.ndarray, reward_terms_effort: np.ndarray) -> np.ndarray:
         """The ``reward_scales`` reward from true ``attitude`` ``(n, 3)`` rad
-        and the environment's effort terms ``(n,)`` (see the attribute)."""
+        (the tracking error on the maneuver task) and the environment's
+        effort terms ``(n,)`` (see the attribute)."""
         e2 = np.sum(np.square(attitude), axis=-1)[..., None]
         scales = np.asarray(self.reward_scales)
         return np.mean(1.0 / (1.0 + e2 / scales**2), axis=-1) + reward_terms_effort

@@ -149,6 +149,13 @@ class Run:
         if args.eval_freq and not 0 <= self.eval_transient_orbits < args.eval_orbits:
             raise ValueError(f"eval_transient_orbits={self.eval_transient_orbits:g} must be >= 0 and shorter "
                              f"than eval_orbits={args.eval_orbits:g} (nothing would be scored)")
+        if args.eval_freq:
+            from baselines.registry import flies_on
+
+            wrong = [s for s in args.eval_scenarios if not flies_on(args.env, s)]
+            if wrong:
+                raise ValueError(f"eval_scenarios={list(args.eval_scenarios)}: {wrong} do not simulate {args.env} "
+                                 "(e.g. --eval-scenarios maneuver for sat_attitude_env/Maneuver-v0)")
         self.progress = {"last_eval": 0, "last_checkpoint": 0, "best_score": None, "wall_clock_s": 0.0}
         self.stop_requested = False
         self._t0 = time.perf_counter()

@@ -6,8 +6,9 @@ autoreset, the last observation of a finished episode in
 telling truncation from termination (so bootstrapping stays right), seeds
 set through :meth:`VecEnv.seed` and used at the next :meth:`reset`, and a
 list of per-environment info dicts.  :class:`SatVecEnv` provides exactly
-that on top of :class:`~sat_attitude_env.EarthPointingVectorEnv` in
-``"SameStep"`` mode, without giving up its batched physics.
+that on top of the environment's native vector env
+(:class:`~sat_attitude_env.EarthPointingVectorEnv`, or the maneuver task's)
+in ``"SameStep"`` mode, without giving up its batched physics.
 
 :func:`make_training_env` stacks the agent-side layers on it (action
 scaling, history, episode statistics, normalisation) in the order
@@ -22,31 +23,47 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
-from sat_attitude_env import ENV_ID, EarthPointingVectorEnv
+from sat_attitude_env import ENV_ID
 
 from .spec import AgentSpec
 from .wrappers import VecAgentWrapper
 
-__all__ = ["SatVecEnv", "env_kwargs_for", "make_training_env", "agent_sat_vec_env", "vec_env_state", "set_vec_env_state"]
+__all__ = ["SatVecEnv", "env_kwargs_for", "vector_env_class", "make_training_env", "agent_sat_vec_env",
+           "vec_env_state", "set_vec_env_state"]
 
 #: SB3's bound for a seed drawn when none is given (2**31 - 1).
 _SEED_SPACE = 2**31 - 1
 
 
-def env_kwargs_for(env_id: str, env_kwargs: Optional[dict] = None) -> dict:
-    """Keyword arguments of the registered ``env_id`` merged with
-    ``env_kwargs`` (the latter win); raises ``ValueError`` for an id that is
-    not one of this package's environments."""
+def _sat_spec(env_id: str):
+    """The registration of ``env_id``; ``ValueError`` unless it is one of
+    this package's environments with a native vector entry point."""
     import sat_attitude_env  # noqa: F401  (registers the ids)
 
     try:
         spec = gym.spec(env_id)
     except gym.error.Error as e:
         raise ValueError(f"unknown environment id {env_id!r}: {e}") from None
-    if spec.vector_entry_point != "sat_attitude_env.vector_env:EarthPointingVectorEnv":
+    entry = spec.vector_entry_point
+    if not isinstance(entry, str) or not entry.startswith("sat_attitude_env."):
         raise ValueError(f"{env_id!r} is not a sat_attitude_env environment "
-                         f"(vector entry point {spec.vector_entry_point!r})")
-    return dict(spec.kwargs) | dict(env_kwargs or {})
+                         f"(vector entry point {entry!r})")
+    return spec
+
+
+def env_kwargs_for(env_id: str, env_kwargs: Optional[dict] = None) -> dict:
+    """Keyword arguments of the registered ``env_id`` merged with
+    ``env_kwargs`` (the latter win); raises ``ValueError`` for an id that is
+    not one of this package's environments."""
+    return dict(_sat_spec(env_id).kwargs) | dict(env_kwargs or {})
+
+
+def vector_env_class(env_id: str) -> type:
+    """The native vector env class registered for ``env_id``
+    (:class:`~sat_attitude_env.EarthPointingVectorEnv` for Earth pointing)."""
+    from gymnasium.envs.registration import load_env_creator
+
+    return load_env_creator(_sat_spec(env_id).vector_entry_point)
 
 
 class SatVecEnv(VecEnv):
@@ -54,8 +71,10 @@ class SatVecEnv(VecEnv):
 
     Arguments:
         num_envs: number of satellites simulated together.
-        env_id: a registered ``sat_attitude_env`` id; its registered keyword
-            arguments (e.g. ``full_state``) are applied first.
+        env_id: a registered ``sat_attitude_env`` id (Earth pointing, with or
+            without measured yaw, or ``sat_attitude_env/Maneuver-v0``); its
+            registered keyword arguments (e.g. ``full_state``) are applied
+            first, and its native vector env is simulated.
         info_keys: keys of the simulator's ``info`` (e.g. ``"attitude"``)
             copied into every per-environment info dict; empty by default
             because copying costs time every step.  For a finished episode
@@ -63,14 +82,17 @@ class SatVecEnv(VecEnv):
             the sum of the reward's wheel and coil effort terms.  The
             simulator is built with only these keys (its ``info_keys``), so
             it does not assemble the rest of its info.
-        **env_kwargs: everything :class:`~sat_attitude_env.EarthPointingVectorEnv`
-            takes (``SatelliteConfig`` fields, ``observe_last_action`` ...).
+        **env_kwargs: everything the vector env takes (``SatelliteConfig``
+            fields, ``observe_last_action``, the maneuver task's ``maneuver``
+            ...).
 
     The action-repeat layer (one for every agent): each step holds the
     action for ``hold`` control periods of the simulator.  The reward is
     the **mean over the held periods** of the per-period reward (the
-    environment's, or ``reward_fn(attitude (n, 3), effort (n,))`` of the
-    truth, e.g. :meth:`agents.spec.AgentSpec.shaped_reward`), the same rule
+    environment's, or ``reward_fn(error (n, 3), effort (n,))`` of the
+    truth, e.g. :meth:`agents.spec.AgentSpec.shaped_reward`; ``error`` is
+    :attr:`error_key` of the info: the attitude for Earth pointing, the
+    tracking error, body against desired frame, on the maneuver task), the same rule
     as :class:`agents.wrappers.AgentWrapper` on one environment.  An episode
     ends at the first period that ends it: its reward is the mean over its
     periods, its flags and info those of that period; the satellite then
@@ -104,17 +126,22 @@ class SatVecEnv(VecEnv):
         if isinstance(hold, bool) or not isinstance(hold, (int, np.integer)) or hold < 1:
             raise ValueError(f"hold={hold!r}: must be an integer >= 1")
         self.reward_fn = reward_fn
+        from sat_attitude_env import ManeuverVectorEnv
+
+        vector_cls = vector_env_class(env_id)
+        #: The truth the environment's reward scores, and ``reward_fn`` is given.
+        self.error_key = "tracking_error" if issubclass(vector_cls, ManeuverVectorEnv) else "attitude"
         # The simulator builds only the info read here (the cheap path for training).
-        needed = self.info_keys + (("attitude", "reward_terms") if reward_fn is not None else ())
+        needed = self.info_keys + ((self.error_key, "reward_terms") if reward_fn is not None else ())
         sim_keys = tuple(dict.fromkeys("reward_terms" if k == "effort_reward" else k for k in needed))
-        self.sim = EarthPointingVectorEnv(num_envs, autoreset_mode="SameStep", info_keys=sim_keys, **kwargs)
+        self.sim = vector_cls(num_envs, autoreset_mode="SameStep", info_keys=sim_keys, **kwargs)
         self.render_mode = None
         self._actions: Optional[np.ndarray] = None
         self.residual, self.hold = residual, int(hold)
         if residual:
-            from .residual import RowResetController, make_base_controller
+            from .residual import RowResetController, check_base_controller, make_base_controller
 
-            make_base_controller(residual)  # validates the name
+            check_base_controller(residual, env_id)  # validates the name and its environment
             self._base = RowResetController(lambda: make_base_controller(residual), num_envs)
             self._restart = np.ones(num_envs, dtype=bool)
         self._obs = None
@@ -175,16 +202,17 @@ class SatVecEnv(VecEnv):
 
     def _period_reward(self, info: dict, reward: np.ndarray, done: np.ndarray) -> np.ndarray:
         """One control period's reward: the environment's, or ``reward_fn``
-        of the true attitude and the effort terms (a finished episode's
-        last values for rows in ``done``)."""
+        of the truth :attr:`error_key` and the effort terms (a finished
+        episode's last values for rows in ``done``)."""
         if self.reward_fn is None:
             return reward
-        attitude, effort = info["attitude"], self._info_value(info, "effort_reward")
+        key = self.error_key
+        error, effort = info[key], self._info_value(info, "effort_reward")
         if done.any():
             final = info["final_info"]
-            attitude = np.where(done[:, None], self._info_value(final, "attitude"), attitude)
+            error = np.where(done[:, None], self._info_value(final, key), error)
             effort = np.where(done, self._info_value(final, "effort_reward"), effort)
-        return self.reward_fn(attitude, effort)
+        return self.reward_fn(error, effort)
 
     def _step_held(self):
         """``hold`` control periods with the action held (added to the base

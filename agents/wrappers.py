@@ -177,8 +177,11 @@ class AgentWrapper(gym.Wrapper):
                 obs, reward, terminated, truncated, info = self.env.step(env_action)
             if self.agent_spec.reward_scales:
                 terms = info["reward_terms"]
+                # The angles the environment's reward scores: the tracking error
+                # on the maneuver task, the attitude on Earth pointing.
+                error = info["tracking_error"] if "tracking_error" in info else info["attitude"]
                 reward = float(self.agent_spec.shaped_reward(
-                    np.asarray(info["attitude"]), terms["wheel_effort"] + terms["coil_effort"]))
+                    np.asarray(error), terms["wheel_effort"] + terms["coil_effort"]))
             total += float(reward)
             if terminated or truncated:
                 break
