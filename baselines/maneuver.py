@@ -452,8 +452,10 @@ class ManeuverBaseline(PaperBaseline):
             constant-rate plan), tell the rate filters and the observer
             that the deviation rate jumped, and deliver the missed impulse
             ``-I dw_d`` with the wheels over the next periods (at their
-            rating).  No effect on smooth plans (the change is then
-            supplied to within the extrapolation's error).
+            rating).  On smooth plans the same bookkeeping supplies, one
+            period late, the change of the desired acceleration over a
+            period that the feed-forward's extrapolation (which holds the
+            observed acceleration) misses.
         measurement_yaw: the yaw deviation the tracking roll and pitch are
             solved with from the nadir: ``"zero"`` (default) or
             ``"estimate"`` (the observer's).  With the estimate, its error
