@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from baselines.registry import CONTROLLERS
+from baselines.registry import CONTROLLERS, flies_on
 from sat_attitude_bench import commands
 from sat_attitude_bench.benchmark import benchmark
 from sat_attitude_bench.cli import build_parser, main
@@ -16,7 +16,8 @@ from sat_attitude_bench.report import markdown_table
 SUMMARY_KEYS = {"controller", "scenario", "seeds", "orbits", "max_abs_rad", "max_abs_rad_std", "rms_rad",
                 "yaw_estimate_rms_deg", "yaw_estimate_skill", "wheel_effort", "coil_effort", "return",
                 "terminated", "worst_axis_max_rad", "stage", "sees_yaw"}
-STAGE_LABELS = [s.row_label for s in CONTROLLERS.values()]
+# The registered controllers that fly Earth pointing (the maneuver task's do not).
+STAGE_LABELS = [s.row_label for s in CONTROLLERS.values() if flies_on(s.env_id, "paper")]
 
 
 def _shipped():
@@ -65,7 +66,7 @@ def test_benchmark_with_a_shipped_agent_and_the_robust_scenario():
     names = _shipped()
     rows = benchmark(["paper", "robust"], seeds=[0], orbits=0.005, agent_names=names[:1], workers=1,
                      record_every=0, transient_orbits=0.0)
-    k = len(CONTROLLERS) + 1
+    k = len(STAGE_LABELS) + 1
     assert [r["scenario"] for r in rows] == ["paper"] * k + ["robust"] * k
     assert rows[k - 1]["controller"] == names[0] and rows[k - 1]["stage"] is None
     table = markdown_table(rows)
@@ -161,7 +162,8 @@ def test_reproduce_paper_table_and_figures(tmp_path, capsys):
     rows = json.loads(out.read_text())
     assert [r["stage"] for r in rows if r["stage"] is not None] == [1, 2, 3, 4]
     assert [r["controller"] for r in rows] == [s.row_label for s in sorted(
-        CONTROLLERS.values(), key=lambda s: (s.stage is None, s.stage or 0))]
+        (s for s in CONTROLLERS.values() if flies_on(s.env_id, "paper")),
+        key=lambda s: (s.stage is None, s.stage or 0))]
     assert rows[1]["paper_reported"].startswith("max abs yaw")
     assert "| paper reports |" in capsys.readouterr().out
     assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == [f"stage{k}.png" for k in (1, 2, 3, 4)]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from baselines import FullStateBaseline, PaperBaseline, SteadyStateYawBaseline, design_gains  # noqa: F401
-from baselines.registry import CONTROLLERS, controllers_for, make_controller
+from baselines.registry import CONTROLLERS, controllers_for, flies_on, make_controller
 from sat_attitude_bench.report import markdown_table
 from sat_attitude_env.config import SatelliteConfig
 from sat_attitude_env.evaluation import YAW_SETTLE_THRESHOLD_RAD, evaluate, evaluate_many, summarize
@@ -145,7 +145,8 @@ def test_igrf_scenario_flies_every_controller_on_its_onboard_dipole():
 
     sc = get_scenario("igrf")
     assert sc.config().magnetic_field == "igrf" and sc.nominal.magnetic_field == "dipole"
-    policies = [make_controller(name, sc.nominal) for name in CONTROLLERS]
+    policies = [make_controller(name, sc.nominal) for name, spec in CONTROLLERS.items()
+                if flies_on(spec.env_id, sc)]
     for rows in evaluate_many(policies, "igrf", seeds=[0], orbits=1.5):
         (r,) = rows
         assert not r.terminated and max(r.max_abs_rad.values()) < 3e-3, (r.controller, r.max_abs_rad)
