@@ -82,7 +82,8 @@ from .paper import (CONTROL, KNOWN, P_BIAS_MOMENTUM, P_DT, P_FEEDFORWARD, P_FIEL
                     PaperBaseline, _clip, decoupling_torque, linear_coefficients_at, removal_dipole,
                     validate_observation)
 
-__all__ = ["ManeuverBaseline", "DECOUPLINGS", "MEASUREMENT_YAW", "MANEUVER_OBSERVATION_NAMES", "deviation_yaw_coefficients",
+__all__ = ["ManeuverBaseline", "DECOUPLINGS", "MEASUREMENT_YAW", "MANEUVER_OBSERVATION_NAMES", "deviation_column",
+           "deviation_yaw_coefficients",
            "one_way_decoupling", "maneuver_controller_step", "MANEUVER_STATE_SIZE", "MANEUVER_PARAMS_SIZE"]
 
 #: The ``Maneuver-v0`` observation, in order (the controller reads it by name).
@@ -140,6 +141,36 @@ def _cross(a1, a2, a3, b1, b2, b3):
 
 
 @njit(cache=True)
+def deviation_column(j, w_d, w_d_dot, r_d, h, inertia, sat):
+    """Column ``j`` (0 yaw, 1 roll, 2 pitch) of ``G`` and of ``K`` of the
+    deviation dynamics along the plan (module docstring): ``(G1j, G2j, G3j,
+    K1j, K2j, K3j)``, N m s and N m/rad.  Arguments as for
+    :func:`deviation_yaw_coefficients`.  Compiled."""
+    a, b, c = inertia
+    w1, w2, w3 = w_d
+    l1, l2, l3 = a * w1 + h[0], b * w2 + h[1], c * w3 + h[2]
+    v1, v2, v3 = (1.0 if j == 0 else 0.0), (1.0 if j == 1 else 0.0), (1.0 if j == 2 else 0.0)
+    x1, x2, x3 = _cross(w1, w2, w3, v1, v2, v3)
+    # G v = I (w x v) + v x L + w x I v.
+    p1, p2, p3 = _cross(v1, v2, v3, l1, l2, l3)
+    q1, q2, q3 = _cross(w1, w2, w3, a * v1, b * v2, c * v3)
+    # K v = I (w_dot x v) + (w x v) x L + w x I (w x v) - dT_G.
+    e1, e2, e3 = _cross(w_d_dot[0], w_d_dot[1], w_d_dot[2], v1, v2, v3)
+    y1, y2, y3 = _cross(x1, x2, x3, l1, l2, l3)
+    z1, z2, z3 = _cross(w1, w2, w3, a * x1, b * x2, c * x3)
+    # dT_G: the derivative of T_G = k_i r_j r_k (torques.gravity_gradient_torque)
+    # along dr = r_d x v.
+    r1, r2, r3 = r_d
+    d1, d2, d3 = _cross(r1, r2, r3, v1, v2, v3)
+    k = S_GRAVITY_GRADIENT
+    t1 = sat[0, k] * (d2 * r3 + r2 * d3)
+    t2 = sat[0, k + 1] * (d1 * r3 + r1 * d3)
+    t3 = sat[0, k + 2] * (d1 * r2 + r1 * d2)
+    return (a * x1 + p1 + q1, b * x2 + p2 + q2, c * x3 + p3 + q3,
+            a * e1 + y1 + z1 - t1, b * e2 + y2 + z2 - t2, c * e3 + y3 + z3 - t3)
+
+
+@njit(cache=True)
 def deviation_yaw_coefficients(w_d, w_d_dot, r_d, h, inertia, sat):
     """The yaw-deviation column of the deviation dynamics along the plan
     (module docstring): ``(G21, G31, K11, K21, K31)``, the coefficients of
@@ -154,31 +185,8 @@ def deviation_yaw_coefficients(w_d, w_d_dot, r_d, h, inertia, sat):
     coefficients).  At nadir they are ``(a2, a3, b1, 0, b3)`` of
     docs/physics.md §4.  Compiled.
     """
-    a, b, c = inertia
-    w1, w2, w3 = w_d
-    l1, l2, l3 = a * w1 + h[0], b * w2 + h[1], c * w3 + h[2]
-    # v = e1: w x e1 = (0, w3, -w2).
-    x1, x2, x3 = 0.0, w3, -w2
-    # G e1 = I (w x e1) + e1 x L + w x I e1.
-    p1, p2, p3 = _cross(w1, w2, w3, a, 0.0, 0.0)
-    g2 = b * x2 - l3 + p2
-    g3 = c * x3 + l2 + p3
-    # K e1 = I (w_dot x e1) + (w x e1) x L + w x I (w x e1) - dT_G.
-    y1, y2, y3 = _cross(x1, x2, x3, l1, l2, l3)
-    z1, z2, z3 = _cross(w1, w2, w3, a * x1, b * x2, c * x3)
-    wd1, wd2, wd3 = w_d_dot
-    # dT_G: the derivative of T_G = k_i r_j r_k (torques.gravity_gradient_torque)
-    # along dr = r_d x e1 = (0, r3, -r2).
-    r1, r2, r3 = r_d
-    k = S_GRAVITY_GRADIENT
-    dr2, dr3 = r3, -r2
-    t1 = sat[0, k] * (dr2 * r3 + r2 * dr3)
-    t2 = sat[0, k + 1] * (r1 * dr3)
-    t3 = sat[0, k + 2] * (r1 * dr2)
-    k11 = y1 + z1 - t1
-    k21 = b * wd3 + y2 + z2 - t2
-    k31 = -c * wd2 + y3 + z3 - t3
-    return g2, g3, k11, k21, k31
+    col = deviation_column(0, w_d, w_d_dot, r_d, h, inertia, sat)
+    return col[1], col[2], col[3], col[4], col[5]
 
 
 @njit(cache=True)

@@ -22,6 +22,7 @@ from sat_attitude_env.validation import check_choice
 
 from .lqg import LQGBaseline
 from .maneuver import ManeuverBaseline
+from .maneuver_lqg import PlanLQG
 from .paper import FullStateBaseline, PaperBaseline, SteadyStateYawBaseline
 
 __all__ = ["ControllerSpec", "CONTROLLERS", "register", "make_controller", "controllers_for", "flies_on",
@@ -142,3 +143,6 @@ register(ControllerSpec("paper-maneuver-linear", "ManeuverBaseline(linear)",
                         env_id=ManeuverBaseline.env_id,
                         description="the paper's method in the desired frame, linear one-way "
                                     "decoupling plus the desired motion's feed-forward"))
+register(ControllerSpec("lqg-maneuver", "PlanLQG", PlanLQG, env_id=PlanLQG.env_id,
+                        description="the LQG reference in deviation coordinates, its filter re-linearised "
+                                    "along the plan"))

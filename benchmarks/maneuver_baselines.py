@@ -2,8 +2,9 @@
 
 Runs :class:`baselines.maneuver.ManeuverBaseline` (nonlinear and linear
 decoupling, and the design alternatives ``rate_step_feedforward=False`` and
-``measurement_yaw="estimate"``) on the ``maneuver`` and ``maneuver_nonsmooth``
-scenarios (plans drawn per seed by ``ManeuverConfig()``) and on a dense
+``measurement_yaw="estimate"``) and the LQG reference in deviation
+coordinates (:mod:`baselines.maneuver_lqg`) on the ``maneuver`` and
+``maneuver_nonsmooth`` scenarios (plans drawn per seed by ``ManeuverConfig()``) and on a dense
 variant of each whose plans fill the day (``ManeuverConfig(slews=(32, 32))``),
 and prints one markdown table per scenario: the max tracking error per axis
 over the plan's dwells and over its slews after the first orbit (the window
@@ -22,22 +23,31 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from functools import partial
 
 import numpy as np
 
 from baselines.maneuver import ManeuverBaseline
+from baselines.maneuver_lqg import ManeuverLQG, PlanLQG
 from baselines.paper import PaperBaseline
 from sat_attitude_env.evaluation import evaluate_many
 from sat_attitude_env.maneuver import ManeuverConfig
 from sat_attitude_env.scenarios import Scenario, get_scenario, make_env
 
 _AXES = ("yaw", "roll", "pitch")
+#: (row label, factory of the nominal config).
 VARIANTS = (
-    ("nonlinear", dict(decoupling="nonlinear")),
-    ("linear", dict(decoupling="linear")),
-    ("nonlinear, no rate-step feed-forward", dict(decoupling="nonlinear", rate_step_feedforward=False)),
-    ("linear, no rate-step feed-forward", dict(decoupling="linear", rate_step_feedforward=False)),
-    ("nonlinear, yaw estimate in the measurement", dict(decoupling="nonlinear", measurement_yaw="estimate")),
+    ("nonlinear", partial(ManeuverBaseline, decoupling="nonlinear")),
+    ("linear", partial(ManeuverBaseline, decoupling="linear")),
+    ("nonlinear, no rate-step feed-forward",
+     partial(ManeuverBaseline, decoupling="nonlinear", rate_step_feedforward=False)),
+    ("linear, no rate-step feed-forward", partial(ManeuverBaseline, decoupling="linear", rate_step_feedforward=False)),
+    ("nonlinear, yaw estimate in the measurement",
+     partial(ManeuverBaseline, decoupling="nonlinear", measurement_yaw="estimate")),
+    ("LQG, nadir filter (ManeuverLQG)", ManeuverLQG),
+    ("LQG re-linearised along the plan, no rate-step feed-forward",
+     partial(PlanLQG, rate_step_feedforward=False)),
+    ("LQG re-linearised along the plan (PlanLQG)", PlanLQG),
 )
 
 
@@ -106,8 +116,8 @@ def table(scenario, seeds, orbits=None) -> str:
     sc = get_scenario(scenario)
     start = time.perf_counter()
     rows = []
-    for label, kw in VARIANTS:
-        res = fly(ManeuverBaseline(sc.nominal, name=label, **kw), sc, seeds, orbits)
+    for label, factory in VARIANTS:
+        res = fly(factory(sc.nominal, name=label), sc, seeds, orbits)
         dwell = np.nanmax([r["dwell"] for r in res], axis=0)
         slew = np.nanmax([r["slew"] for r in res], axis=0)
         whole = (max(r["whole_dwell"].max() for r in res), max(r["whole_slew"].max() for r in res))

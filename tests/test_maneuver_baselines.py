@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 import sat_attitude_env  # noqa: F401  (registers the environments)
-from baselines.maneuver import (MANEUVER_OBSERVATION_NAMES, ManeuverBaseline, deviation_yaw_coefficients,
-                                one_way_decoupling)
+from baselines.maneuver import (MANEUVER_OBSERVATION_NAMES, ManeuverBaseline, deviation_column,
+                                deviation_yaw_coefficients, one_way_decoupling)
+from baselines.maneuver_lqg import ManeuverLQG, PlanLQG
 from baselines.gains import paper_gains
 from baselines.paper import PaperBaseline, decoupling_torque
 from baselines.registry import CONTROLLERS, make_controller
@@ -92,6 +93,13 @@ def test_yaw_column_is_the_simulator_linearised_along_the_plan(point):
     kernel = np.array(deviation_yaw_coefficients(*d.args()))
     assert abs(g[0]) < 1e-9
     np.testing.assert_allclose(kernel, [g[1], g[2], k[0], k[1], k[2]], rtol=1e-6, atol=1e-9)
+    # ... and every column (the plan-following LQG's model).
+    for j in range(3):
+        unit = np.zeros(3)
+        unit[j] = e
+        k = -d.inertia * (d.deviation_acceleration(unit, z, ff) - d.deviation_acceleration(-unit, z, ff)) / (2 * e)
+        g = -d.inertia * (d.deviation_acceleration(z, unit, ff) - d.deviation_acceleration(z, -unit, ff)) / (2 * e)
+        np.testing.assert_allclose(deviation_column(j, *d.args()), np.concatenate([g, k]), rtol=1e-6, atol=1e-9)
     if not any(point["beta"]):
         c = linear_coefficients(BARE, wheel_momentum=point["h"])
         np.testing.assert_allclose(kernel, [c["a2"], c["a3"], c["b1"], 0.0, c["b3"]], rtol=1e-12, atol=1e-15)
@@ -253,6 +261,41 @@ def test_registered_for_the_maneuver_task():
         policy = make_controller(name)
         assert isinstance(policy, ManeuverBaseline) and policy.decoupling == decoupling
         assert policy.name == CONTROLLERS[name].row_label
+    assert CONTROLLERS["lqg-maneuver"].env_id == MANEUVER_ENV_ID
+    assert isinstance(make_controller("lqg-maneuver"), PlanLQG)
+
+
+# The LQG reference in deviation coordinates
+
+@pytest.mark.parametrize("policy, bound", [(PlanLQG, 5e-4), (ManeuverLQG, 2e-3)])
+def test_lqg_in_deviation_coordinates_tracks_a_smooth_plan_without_noise(policy, bound):
+    """Noise- and disturbance-free, from the plan's start (2000 s): the
+    plan-following filter holds every tracking angle within 5e-4 rad
+    (measured 2.5e-4), the nadir filter within 2e-3 (measured 9.2e-4: its
+    model lacks the off-nadir terms)."""
+    _, errors = _run(policy(), 5400, disturbance=False, earth_sensor_sigma=0.0)
+    assert np.abs(errors[2000:, 0]).max() < bound
+
+
+@pytest.mark.parametrize("policy", [PlanLQG, ManeuverLQG])
+def test_lqg_batch_equals_single_and_is_deterministic(policy):
+    actions4, _ = _run(policy(), 300, num_envs=4)
+    env = gym.make_vec(MANEUVER_ENV_ID, num_envs=4, vectorization_mode="vector_entry_point")
+    obs, _ = env.reset(seed=0, options={"plan": _plan()})
+    singles = [policy() for _ in range(4)]
+    for k in range(300):
+        np.testing.assert_array_equal(np.array([p.act(obs[i]) for i, p in enumerate(singles)]), actions4[k])
+        obs, *_ = env.step(actions4[k])
+    env.close()
+    np.testing.assert_array_equal(_run(policy(), 300, num_envs=4)[0], actions4)
+
+
+@pytest.mark.parametrize("kwargs, match", [(dict(rate_step_feedforward=1), "rate_step_feedforward=1"),
+                                           (dict(momentum_removal="yes"), "momentum_removal='yes'"),
+                                           (dict(observation_names=("roll_measured",)), "observation_names lack")])
+def test_lqg_bad_construction_names_the_parameter(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        PlanLQG(**kwargs)
 
 
 @pytest.mark.parametrize("kwargs, match", [
@@ -300,8 +343,10 @@ def test_sensor_without_reading_predicts_and_recovers():
 
 def test_kernel_runs_as_plain_python():
     code = ("import numpy as np; from baselines.maneuver import ManeuverBaseline, MANEUVER_OBSERVATION_NAMES;"
-            "p = ManeuverBaseline(); o = np.zeros(len(MANEUVER_OBSERVATION_NAMES)); o[2] = 1; o[5] = 12; o[6] = 1;"
-            "o[9] = 0.1; o[12] = 1e-4; [p.act(o) for _ in range(3)]; print(p.act(o).tolist())")
+            "from baselines.maneuver_lqg import ManeuverLQG, PlanLQG;"
+            "o = np.zeros(len(MANEUVER_OBSERVATION_NAMES)); o[2] = 1; o[5] = 12; o[6] = 1; o[9] = 0.1; o[12] = 1e-4;"
+            "ps = [ManeuverBaseline(), PlanLQG(), ManeuverLQG()]; [p.act(o) for p in ps for _ in range(3)];"
+            "print([p.act(o).tolist() for p in ps])")
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     plain = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     compiled = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
