@@ -33,8 +33,10 @@ sat_attitude_env/EarthPointing-v0:
   batch_size: 512
   n_epochs: 10
   # A horizon of ~10^4 s (1/(1-gamma) decisions of 10 s), about two orbits:
-  # with 0.995 (2000 s) the agent traded roll, which the base controller's
-  # observer reads yaw from, for a yaw error that grows over an orbit.
+  # with 0.995 (2000 s) the agent lowered roll and raised yaw, which grows
+  # over an orbit; with 0.999 yaw stayed nearer the base controller's and
+  # pitch rose instead.  Neither run beat the base controller on `paper`
+  # (agents/README.md), and neither is shipped.
   gamma: 0.999
   gae_lambda: 0.98
   learning_rate: !!float 1e-4
