@@ -9,16 +9,17 @@
 # 10 s.  Timesteps are agent decisions of 10 simulated seconds.  See agents/README.md.
 sat_attitude_env/Maneuver-v0:
   n_envs: 16
-  n_timesteps: !!float 2e6
+  n_timesteps: !!float 4e6
   policy: AsymmetricMlpPolicy
   normalize: "{'norm_obs': True, 'norm_reward': True, 'clip_obs': 10.0}"
   env_wrapper:
     - agents.wrappers.AgentWrapper:
-        # Corrections of +-1e-3 N m on the wheels (wheel_scale 0.01: the base
-        # already supplies the plan's feed-forward) and +-0.3 A m^2 on the coils;
-        # reward scales tighter than the stand-alone's: the base holds ~1e-3 rad.
+        # Corrections of +-3e-4 N m on the wheels (wheel_scale 0.003: the base
+        # already supplies the plan's feed-forward; exploration ~4e-5 N m) and
+        # +-0.3 A m^2 on the coils; reward scales tighter than the stand-alone's:
+        # the base holds ~2e-3 rad on drawn plans.
         spec: {history: 16, include_actions: true, decision_period: 10,
-               wheel_scale: 0.01, coil_scale: 0.01,
+               wheel_scale: 0.003, coil_scale: 0.01,
                reward_scales: [3.0e-4, 1.0e-3, 1.0e-2], residual: maneuver,
                privileged: [tracking_error, tracking_rate, body_rate, wheel_momentum, disturbance_torque]}
   env_kwargs:
