@@ -1,10 +1,19 @@
 """The LQG reference on the maneuver task, in deviation coordinates.
 
-:class:`ManeuverLQG` flies ``Maneuver-v0`` with the Earth-pointing
-:class:`~baselines.lqg.LQGBaseline` design unchanged, fed the deviation from
-the desired frame:
+Two controllers fly ``Maneuver-v0`` with the Earth-pointing LQG design of
+:func:`~baselines.lqg.design_lqg` (its LQR, disturbance model and noise):
 
-* its roll/pitch measurement is the tracking roll and pitch solved from the
+* :class:`ManeuverLQG`: the Earth-pointing :class:`~baselines.lqg.LQGBaseline`
+  unchanged (steady-state filter of the nadir model), fed the deviation
+  from the desired frame;
+* :class:`PlanLQG` (registered ``lqg-maneuver``): its filter re-linearised
+  along the plan, a time-varying Kalman filter on the plan's deviation
+  dynamics and on the off-nadir measurement geometry, plus the rate-step
+  bookkeeping of :class:`~baselines.maneuver.ManeuverBaseline`.
+
+Both share the inputs and feed-forwards:
+
+* the roll/pitch measurement is the tracking roll and pitch solved from the
   earth sensor's nadir with zero yaw deviation
   (:func:`sat_attitude_env.maneuver.tracking_from_nadir`, as
   :class:`~baselines.maneuver.ManeuverBaseline` does);
@@ -12,26 +21,22 @@ the desired frame:
   wheel momenta, ``h_dot_ff = T_G(r_d) - I w_d_dot - w_d x (I w_d + h)``
   (:func:`~baselines.maneuver.one_way_decoupling` at zero deviation),
   evaluated at the middle of the coming period: it carries the gyroscopic
-  torque of the wheel momenta about the desired frame's rate, so the LQG
-  is given the nominal momenta ``(0, 0, H)`` and its own (nadir) gyroscopic
-  feed-forward stays out (at a roll ``b`` the nadir one misses the
-  ``Omega sin b`` part: 2e-5 N m on pitch from 0.14 N m s on ``h2`` at 10
-  deg);
+  torque of the wheel momenta about the desired frame's rate, so the LQG's
+  own (nadir) gyroscopic feed-forward stays out (at a roll ``b`` the nadir
+  one misses the ``Omega sin b`` part: 2e-5 N m on pitch from 0.14 N m s on
+  ``h2`` at 10 deg);
 * the coils remove momentum towards what the desired attitude needs,
   ``h_t = (H + C Omega) C_do o3 - I w_d`` (the paper method's law with the
-  desired frame's field), and the wheels absorb their torque; the LQG's own
-  removal is off;
-* the LQG's filter is told the wheel torque that was its own share of what
-  the wheels applied (:meth:`~baselines.lqg.LQGBaseline.set_executed_wheel_action`),
-  so a saturated wheel is not mistaken for a disturbance.
+  desired frame's field), and the wheels absorb their torque;
+* the filter is told the wheel torque that was the LQG's own share of what
+  the wheels applied, so a saturated wheel is not mistaken for a
+  disturbance.
 
-What it does not do: re-design the LQG at the dwell attitudes (the
-deviation dynamics there differ from nadir's by a few per cent in the yaw
-stiffness and by a pitch-yaw stiffness ``K31`` of ~1.8e-3 N m/rad at 10 deg
-of roll: ``docs/baselines.md``, "Maneuvers"), deliver the impulses of a
-constant-rate plan's rate steps, or handle the earth sensor's dropouts
-beyond feeding the filter its own estimate (zero innovation to first order).
-SI units and radians.
+:class:`ManeuverLQG` does not deliver the impulses of a constant-rate
+plan's rate steps, and neither re-designs the regulator (the nadir LQR acts
+on the estimate) nor handles the earth sensor's dropouts beyond a
+prediction (``ManeuverLQG`` feeds its filter its own estimate).  SI units
+and radians.
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ import math
 from typing import Optional, Sequence
 
 import numpy as np
+import scipy.linalg
 from numba import njit
 
 from sat_attitude_env.dynamics import limit_wheel_torque
@@ -48,7 +54,7 @@ from sat_attitude_env.maneuver import (MANEUVER_ENV_ID, desired_dcm_components, 
                                        tracking_from_nadir)
 from sat_attitude_env.params import S_GRAVITY_GRADIENT, satellite_row
 
-from .lqg import LQGBaseline, LQGDesign
+from .lqg import LQGBaseline, LQGDesign, _discretise
 from .maneuver import MANEUVER_OBSERVATION_NAMES, _with_impulse, deviation_column, one_way_decoupling
 from .paper import observation_columns, removal_dipole, validate_observation
 
@@ -436,9 +442,8 @@ class PlanLQG(ManeuverLQG):
         self.rate_step_feedforward = rate_step_feedforward
         super().__init__(config, design, **kwargs)
         cfg, d = self.config, self.design
-        import scipy.linalg
-
-        from .lqg import _discretise
+        # The nadir design's own discretisation (lqg's helper): the filter
+        # starts from its model, noise and steady-state covariance.
         f0, g0, h0, qd = _discretise(cfg, d.weights["torque_noise"], d.weights["disturbance_noise"],
                                      d.disturbance_torque)
         r = d.sigma**2 * np.eye(2)
