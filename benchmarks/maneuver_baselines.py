@@ -4,14 +4,14 @@ Runs :class:`baselines.maneuver.ManeuverBaseline` (nonlinear and linear
 decoupling, and the design alternatives ``rate_step_feedforward=False`` and
 ``measurement_yaw="estimate"``) and the LQG reference in deviation
 coordinates (:mod:`baselines.maneuver_lqg`) on the ``maneuver`` and
-``maneuver_nonsmooth`` scenarios (plans drawn per seed by ``ManeuverConfig()``) and on a dense
-variant of each whose plans fill the day (``ManeuverConfig(slews=(32, 32))``),
-and prints one markdown table per scenario: the max tracking error per axis
+``maneuver_nonsmooth`` scenarios (plans of 32 slews drawn per seed, filling
+most of the day) and on a noise- and disturbance-free variant of each, and
+prints one markdown table per scenario: the max tracking error per axis
 over the plan's dwells and over its slews after the first orbit (the window
 the evaluator leaves out of Earth pointing's figures too) and over the whole
 plan (worst over the seeds), the wheel effort, the peak wheel excursion,
-terminations and successes.  A noise- and disturbance-free variant of the
-dense plans shows what the decoupling alone changes.  The reference line is
+terminations and successes.  The noise- and disturbance-free variants show
+what the decoupling alone changes.  The reference line is
 :class:`baselines.paper.PaperBaseline` on the Earth-pointing ``paper``
 scenario with the same seeds.
 
@@ -31,7 +31,6 @@ from baselines.maneuver import ManeuverBaseline
 from baselines.maneuver_lqg import ManeuverLQG, PlanLQG
 from baselines.paper import PaperBaseline
 from sat_attitude_env.evaluation import evaluate_many
-from sat_attitude_env.maneuver import ManeuverConfig
 from sat_attitude_env.scenarios import Scenario, get_scenario, make_env
 
 _AXES = ("yaw", "roll", "pitch")
@@ -51,15 +50,12 @@ VARIANTS = (
 )
 
 
-def dense(name: str, quiet: bool = False) -> Scenario:
-    """``name`` with plans of 32 slews (those that do not fit the day are
-    dropped); ``quiet``: without disturbance torque and earth-sensor noise."""
+def quiet(name: str) -> Scenario:
+    """Scenario ``name`` without disturbance torque and earth-sensor noise."""
     sc = get_scenario(name)
-    smooth = sc.env_kwargs["maneuver"].smooth
-    fields = dict(sc.fields) | (dict(disturbance=False, earth_sensor_sigma=0.0) if quiet else {})
-    return Scenario(f"{name}_dense{'_quiet' if quiet else ''}",
-                    f"{sc.description}; 32 slews drawn{'; no disturbance, no sensor noise' if quiet else ''}",
-                    fields, env_id=sc.env_id, env_kwargs=dict(maneuver=ManeuverConfig(slews=(32, 32), smooth=smooth)))
+    fields = dict(sc.fields) | dict(disturbance=False, earth_sensor_sigma=0.0)
+    return Scenario(f"{name}_quiet", f"{sc.description}; no disturbance, no sensor noise", fields,
+                    env_id=sc.env_id, env_kwargs=sc.env_kwargs)
 
 
 def fly(policy, scenario, seeds, orbits=None) -> list:
@@ -158,8 +154,7 @@ def main(argv=None) -> None:
     seeds = list(range(args.seeds))
     orbits = 3.0 if args.quick else None
     print(reference(seeds, orbits), "\n")
-    scenarios = ["maneuver", "maneuver_nonsmooth", dense("maneuver"), dense("maneuver_nonsmooth")]
-    scenarios += [dense(name, quiet=True) for name in ("maneuver", "maneuver_nonsmooth")]
+    scenarios = ["maneuver", "maneuver_nonsmooth", quiet("maneuver"), quiet("maneuver_nonsmooth")]
     for scenario in scenarios:
         print(table(scenario, seeds, orbits), "\n", flush=True)
 

@@ -16,6 +16,7 @@ Adding a scenario is one :func:`register_scenario` call.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import types
 from dataclasses import dataclass, field
@@ -171,15 +172,20 @@ register_scenario(Scenario(
             "flight; needs the igrf extra; one day",
     dict(episode_orbits=ONE_DAY_ORBITS, magnetic_field="igrf", igrf_epoch=2025.0)))
 
+#: The maneuver scenarios' plans: as many slews as the wheel budget allows
+#: to fill most of the day (32 drawn; those past its end are dropped), so
+#: that what the evaluator scores after the first orbit is mostly maneuvers.
+_DAY_PLAN = ManeuverConfig(slews=(32, 32))
+
 register_scenario(Scenario(
-    "maneuver", f"Maneuver-v0: a plan drawn per seed by ManeuverConfig() ({ManeuverConfig().describe()}), "
-                "from 2000 s on, then Earth pointing; the paper's satellite, disturbances and noise; one day",
-    dict(episode_orbits=ONE_DAY_ORBITS), env_id=MANEUVER_ENV_ID, env_kwargs=dict(maneuver=ManeuverConfig())))
+    "maneuver", f"Maneuver-v0: a plan drawn per seed ({_DAY_PLAN.describe()}), from 2000 s to ~55000 s, "
+                "then Earth pointing; the paper's satellite, disturbances and noise; one day",
+    dict(episode_orbits=ONE_DAY_ORBITS), env_id=MANEUVER_ENV_ID, env_kwargs=dict(maneuver=_DAY_PLAN)))
 register_scenario(Scenario(
     "maneuver_nonsmooth", "as maneuver with constant-rate slews (the desired rate steps at each slew's start "
-                          "and end: ManeuverConfig(smooth=False)); one day",
+                          "and end: smooth=False); one day",
     dict(episode_orbits=ONE_DAY_ORBITS), env_id=MANEUVER_ENV_ID,
-    env_kwargs=dict(maneuver=ManeuverConfig(smooth=False))))
+    env_kwargs=dict(maneuver=dataclasses.replace(_DAY_PLAN, smooth=False))))
 
 
 def scenario(name, orbits: Optional[float] = None, full_state: bool = False, **overrides) -> tuple:
