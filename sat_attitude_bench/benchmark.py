@@ -32,9 +32,11 @@ from .policies import agents_extra_missing, check_agent_names, load_agents, row_
 __all__ = ["BENCHMARK_SCENARIOS", "BenchmarkJob", "benchmark", "run_scenario"]
 
 #: The default scenarios: the paper's, the robustness scenario, randomised
-#: disturbances on unseen seeds, the yaw-observable start, and the IGRF
-#: field (when the igrf extra is installed).
-BENCHMARK_SCENARIOS = tuple(s for s in ("paper", "robust", "generalization", "yaw_observable", "igrf")
+#: disturbances on unseen seeds, the yaw-observable start, the IGRF field
+#: (when the igrf extra is installed), and the maneuver task's day-long
+#: plans, smooth and constant-rate.
+BENCHMARK_SCENARIOS = tuple(s for s in ("paper", "robust", "generalization", "yaw_observable", "igrf", "maneuver",
+                                        "maneuver_nonsmooth")
                             if s in SCENARIOS and (s != "igrf" or importlib.util.find_spec("ppigrf")))
 
 
