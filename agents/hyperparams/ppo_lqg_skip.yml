@@ -3,6 +3,8 @@
 # MLP's output), so that behaviour cloning can fit the LQG's linear filter and
 # feedback on that path; everything else as ppo_lqg.yml (`sat-attitude train
 # --algo ppo --hyperparams ppo_lqg_skip`).  n_timesteps 0: the imitation alone.
+# Measured over seeds 0 and 1 (agents/README.md): 6-21 % lower than ppo_lqg.yml
+# on the paper day, mixed on robust and generalization; not shipped.
 sat_attitude_env/EarthPointing-v0:
   n_envs: 16
   n_timesteps: 0
