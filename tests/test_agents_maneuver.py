@@ -17,7 +17,7 @@ from agents.residual import RowResetController, make_base_controller
 from agents.train import TrainArgs, train
 from agents.vec_env import SatVecEnv, agent_sat_vec_env, env_kwargs_for, make_training_env, vector_env_class
 from agents.wrappers import AgentSpec, AgentWrapper
-from baselines.registry import flies_on
+from baselines.registry import flies_on, make_controller
 from sat_attitude_env import (ENV_ID, MANEUVER_ENV_ID, EarthPointingVectorEnv, ManeuverEnv,
                               ManeuverVectorEnv)
 from sat_attitude_env.evaluation import evaluate_many
@@ -229,6 +229,14 @@ def test_learn_save_load_and_replay_on_the_maneuver_scenario(tmp_path, residual)
         obs, *_ = env.step_wait()
     if residual:
         assert "yaw_stiffness" in policy.diagnostics()
+        # With a zero correction the agent flies exactly its base controller.
+        with torch.no_grad():
+            policy.model.policy.action_net.weight.zero_()
+            policy.model.policy.action_net.bias.zero_()
+        # (The direct actor calls the same, now zeroed, torch modules.)
+        mine, theirs = evaluate_many([policy, make_controller("paper-maneuver")], "maneuver", seeds=[3],
+                                     orbits=0.45, transient_orbits=0.0)
+        assert mine[0].max_abs_rad == theirs[0].max_abs_rad and mine[0].wheel_effort == theirs[0].wheel_effort
 
 
 def test_training_refuses_an_evaluation_on_another_environment(tmp_path):
