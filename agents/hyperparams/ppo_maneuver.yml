@@ -1,6 +1,7 @@
 # Stand-alone PPO on the maneuver task (`sat_attitude_env/Maneuver-v0`), plans drawn
-# every episode by the `maneuver` scenario's ManeuverConfig() (agents.train's own key
-# `policy: AsymmetricMlpPolicy`, not an RL Zoo file):
+# every episode by the environment's default ManeuverConfig() (2-4 slews; the `maneuver`
+# scenario draws 32 per day) (agents.train's own key `policy: AsymmetricMlpPolicy`, not an
+# RL Zoo file):
 #   sat-attitude train --algo ppo --env sat_attitude_env/Maneuver-v0 --hyperparams ppo_maneuver \
 #       --eval-scenarios maneuver --eval-orbits 2 --out runs/maneuver_ppo
 # Timesteps are agent decisions of 10 simulated seconds.  See agents/README.md.

@@ -1,8 +1,8 @@
 # PPO residual agent on the maneuver task (`sat_attitude_env/Maneuver-v0`) on top of
 # baselines.maneuver.ManeuverBaseline with the nonlinear one-way decoupling (base
 # controller "maneuver", the registry's paper-maneuver); plans drawn every episode by
-# the `maneuver` scenario's ManeuverConfig() (agents.train's own key
-# `policy: AsymmetricMlpPolicy`, not an RL Zoo file):
+# the environment's default ManeuverConfig() (2-4 slews; the `maneuver` scenario draws 32
+# per day) (agents.train's own key `policy: AsymmetricMlpPolicy`, not an RL Zoo file):
 #   sat-attitude train --algo ppo --env sat_attitude_env/Maneuver-v0 --hyperparams ppo_residual_maneuver \
 #       --eval-scenarios maneuver --eval-orbits 2 --out runs/maneuver_ppo_residual
 # The base controller acts every 1-s period; the agent adds a held correction every
