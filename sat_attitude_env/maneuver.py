@@ -41,7 +41,10 @@ momentum removal), needs at most ``momentum_fraction`` of
 ``max_wheel_torque`` (smooth plans), and keeps the desired nadir angles
 within ``fov_fraction`` of the earth sensor's range.  The gravity-gradient
 momentum turns between the ``b1`` and ``b2`` wheels at the orbit rate (it is
-fixed in inertial space), so its norm is what the rule counts.
+fixed in inertial space), so its norm is what the rule counts, as ``|T_G|``
+times the time: an upper bound, since the momentum of a torque in the orbit
+plane (a roll offset) is cyclic, at most ``2 |T_G| / Omega`` (0.61 N m s at
+10 deg of roll).
 :meth:`ManeuverPlan.validate` (a plan given at reset) refuses only what no
 controller could fly: desired nadir angles beyond the sensor's range, a
 static need beyond ``max_wheel_momentum``, or peak desired rates and

@@ -534,9 +534,10 @@ def test_tracking_moves_the_wheel_momentum_as_the_sizing_rule_says(target):
     # A stiff truth-feedback PD flies a 600 s slew, then a 1200 s dwell.
     # Early in the dwell the wheels hold wheel_need's dh (h1 ~ -H sin b2 for
     # a roll, h2 ~ +H sin b1 for a yaw, nothing for pitch) up to the
-    # gravity-gradient momentum taken during the slew; over the dwell that
-    # momentum grows at |T_G| (it turns between the b1 and b2 wheels at the
-    # orbit rate, so its norm, not a component, is what adds up).
+    # gravity-gradient momentum taken during the slew; over 900 s of the
+    # dwell that momentum grows at nearly |T_G| (it turns between the b1 and
+    # b2 wheels at the orbit rate, so its norm, not a component, is what adds
+    # up; over longer dwells it is cyclic: the test after this one).
     env = ManeuverEnv(**QUIET, episode_orbits=0.3, settle_time=100.0, attitude_limit=0.5, earth_sensor_range=0.6,
                       max_wheel_momentum=8.0)
     plan = ManeuverPlan(100.0, (Slew(target, 600.0, 1200.0),))
@@ -561,6 +562,31 @@ def test_tracking_moves_the_wheel_momentum_as_the_sizing_rule_says(target):
         later = np.searchsorted(t, 1700.0)
         ratio = np.linalg.norm(h[later] - h[end]) / (np.linalg.norm(gg) * (t[later] - t[end]))
         assert 0.9 < ratio <= 1.0
+
+
+def test_gravity_gradient_momentum_of_a_roll_dwell_is_cyclic_not_secular():
+    # A roll dwell's gravity-gradient torque is about b2, in the orbit plane;
+    # the body turns at Omega, so in inertial space the torque turns and the
+    # momentum it adds is (2 |T_G| / Omega) |sin(Omega t / 2)|: it peaks half
+    # an orbit into the dwell and is back to zero after one orbit.  The
+    # sizing rule's linear count |T_G| t is only an upper bound.
+    env = ManeuverEnv(**QUIET, episode_orbits=1.3, settle_time=100.0, attitude_limit=0.5, earth_sensor_range=0.6,
+                      max_wheel_momentum=8.0)
+    target = (0.0, 10 * DEG, 0.0)
+    plan = ManeuverPlan(100.0, (Slew(target, 600.0, 8500.0),))
+    _, info = env.reset(seed=0, options=dict(REST, plan=plan))
+    record = []
+    _track(env, info, 9000, record)
+    t = np.array([r[0] for r in record])
+    h = np.array([r[2] for r in record])
+    gg = np.linalg.norm(wheel_need(env.config, target, (0, 0, 0), (0, 0, 0))[2])
+    omega = env.config.orbit_rate
+    start = np.searchsorted(t, 800.0)
+    for later in (2000.0, 800.0 + math.pi / omega, 800.0 + 2 * math.pi / omega):
+        k = np.searchsorted(t, later)
+        cyclic = 2 * gg / omega * abs(math.sin(omega * (t[k] - t[start]) / 2))
+        assert np.linalg.norm(h[k] - h[start]) == pytest.approx(cyclic, abs=0.01)
+    assert np.linalg.norm(h[k] - h[start]) < 0.01 < 0.5 * gg * (t[k] - t[start])
 
 
 def test_yaw_about_the_desired_axis_shows_in_the_earth_sensor_off_nadir():
