@@ -10,7 +10,8 @@ states, noise draws and disturbances.
 On a task whose ``info`` has a ``tracking_error`` (the maneuver task) the
 angles scored are that error, the body's deviation from the desired frame,
 and their maxima are also kept per phase of the plan (``info["phase"]``:
-dwell or slew).
+a hold, scored as ``"dwell"`` and including the holds before the first slew
+and after the last, or a slew).
 
 Metrics per episode (see :data:`METRICS`).  Angles are taken after the
 *transient window* (default: the first orbit, ``transient_orbits=1``), which
@@ -52,8 +53,10 @@ METRICS = {
                    "(attitude_limit from a termination to the end of the window)",
     "rms_rad": "RMS yaw, roll, pitch after the transient window, rad (same rule)",
     "max_abs_by_phase_rad": "on the maneuver task: max |tracking error| per axis after the transient "
-                            "window during dwells ('dwell') and during slews ('slew'), rad (None "
-                            "elsewhere; a termination counts as attitude_limit in both)",
+                            "window while the desired frame holds ('dwell': info phase 0, the plan's "
+                            "dwells and the holds before its first slew and after its last) and during "
+                            "slews ('slew'), rad (None elsewhere; a termination counts as attitude_limit "
+                            "in both)",
     "yaw_estimate_rms_deg": "RMS of (policy's yaw_estimate - true yaw) after the transient, deg "
                             "(None if the policy reports none)",
     "yaw_estimate_skill": "1 - RMS(yaw estimate error) / RMS(true yaw) after the transient: "
