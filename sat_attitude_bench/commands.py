@@ -34,10 +34,13 @@ _OPEN_LOOP = "zero"
 def _stop_reason(terminated: bool, truncated: bool, steps: int, info: dict, cfg) -> str:
     t = float(info["time"])
     if terminated:
-        att = np.abs(np.asarray(info["attitude"], dtype=float))
+        # The maneuver task terminates on the tracking error, Earth pointing on the attitude.
+        key = "tracking_error" if "tracking_error" in info else "attitude"
+        att = np.abs(np.asarray(info[key], dtype=float))
         over = [a for a, v in zip(_AXES, att) if v > cfg.attitude_limit]
         if over:
-            why = f"{', '.join(over)} exceeded attitude_limit={cfg.attitude_limit:g} rad"
+            what = " tracking error" if key == "tracking_error" else ""
+            why = f"{', '.join(over)}{what} exceeded attitude_limit={cfg.attitude_limit:g} rad"
         else:
             why = "the state stopped being finite"
         return f"terminated at step {steps} (t = {t:g} s): {why}"
@@ -86,6 +89,7 @@ def _simulate(args) -> int:
         policy.reset(seed=args.seed, num_envs=1)
     zero = np.zeros(6, dtype=np.float32)
     max_abs = np.zeros(3)
+    max_tracking = np.zeros(3) if "tracking_error" in info else None
     steps, ret, start = 0, 0.0, time.perf_counter()
     terminated = truncated = False
     with progress_bar(cfg.episode_steps, "simulate", "step") as bar:
@@ -93,6 +97,8 @@ def _simulate(args) -> int:
             action = zero if policy is None else policy.act(obs[None])[0]
             obs, reward, terminated, truncated, info = env.step(action)
             np.maximum(max_abs, np.abs(info["attitude"]), out=max_abs)
+            if max_tracking is not None:
+                np.maximum(max_tracking, np.abs(info["tracking_error"]), out=max_tracking)
             ret += reward
             steps += 1
             bar.update()
@@ -106,6 +112,8 @@ def _simulate(args) -> int:
         "simulated_time_s": float(info["time"]),
         "stop": _stop_reason(terminated, truncated, steps, info, cfg),
         "max_abs_rad": dict(zip(_AXES, (float(f"{v:.4g}") for v in max_abs))),
+        **({} if max_tracking is None else
+           {"max_abs_tracking_error_rad": dict(zip(_AXES, (float(f"{v:.4g}") for v in max_tracking)))}),
         "final_wheel_momentum_Nms": [round(float(h), 4) for h in info["wheel_momentum"]],
         "return": round(float(ret), 3),
         "wall_clock_s": round(wall, 2),
@@ -187,7 +195,8 @@ def register(sub) -> None:
 
     sim = sub.add_parser("simulate", help="simulate one episode (open loop or with a controller) and summarise",
                          description="Simulate one episode and print why it stopped, the max |angle| per "
-                                     "axis (rad), the final wheel momenta and the return.")
+                                     "axis (rad; on the maneuver task also the max |tracking error|), the "
+                                     "final wheel momenta and the return.")
     sim.add_argument("--env", default=None,
                      help=f"environment id (default: the policy's, else {ENV_ID})")
     sim.add_argument("--policy", default=_OPEN_LOOP,

@@ -180,6 +180,18 @@ def test_simulate_says_why_it_stopped_and_runs_a_controller(capsys):
     assert max(out["max_abs_rad"].values()) < 0.01
 
 
+def test_simulate_on_the_maneuver_task_reports_the_tracking_error(capsys):
+    assert main(["simulate", "--json", "--env", "sat_attitude_env/Maneuver-v0"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert "tracking error exceeded attitude_limit" in out["stop"]
+    assert max(out["max_abs_tracking_error_rad"].values()) > 0.35
+    assert main(["simulate", "--json", "--policy", "paper-maneuver"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["env"] == "sat_attitude_env/Maneuver-v0" and out["stop"].startswith("truncated")
+    # The body follows the plan away from nadir; it stays on the desired frame.
+    assert max(out["max_abs_rad"].values()) > 0.05 > 0.01 > max(out["max_abs_tracking_error_rad"].values())
+
+
 def test_list_names_every_registered_controller_and_scenario(capsys):
     from sat_attitude_env.scenarios import SCENARIOS
 
