@@ -5,11 +5,15 @@ actions a classical *expert* takes on the training satellites (behaviour
 cloning), so that fine-tuning starts from a controller that already holds
 the attitude instead of from one that tumbles.
 
-The expert (:data:`EXPERTS`; ``"lqg"``: :class:`baselines.lqg.LQGBaseline`)
-is designed for the nominal satellite *at the agent's decision period*
+The expert (:data:`EXPERTS`, each for one environment,
+:data:`EXPERT_ENV_IDS`: ``"lqg"``, :class:`baselines.lqg.LQGBaseline` on
+Earth pointing; ``"paper-maneuver"``,
+:class:`baselines.maneuver.ManeuverBaseline` with the nonlinear one-way
+decoupling, the registry's ``paper-maneuver``, on ``Maneuver-v0``) is
+designed for the nominal satellite *at the agent's decision period*
 (``control_period`` = decision period): it decides at the instants the
-agent decides, and its Kalman filter assumes the zero-order hold the
-agent's action gets, so its actions are ones the agent can reproduce.  The expert drives
+agent decides, and its filters assume the zero-order hold the agent's
+action gets, so its actions are ones the agent can reproduce.  The expert drives
 ``n_envs`` training satellites (the training environment: its
 randomisation, initial ranges and episode length) for ``orbits`` orbits;
 each satellite restarts its expert when its episode ends
@@ -30,10 +34,11 @@ over a day): DART (``noise``: the expert's satellites execute its action
 plus Gaussian noise) and DAgger (``dagger_iterations``: the fitted actor
 drives new satellites, the expert labels every state, the actor is
 refitted on everything so far).  In both the executed action is not the
-expert's, and its Kalman filter, which predicts with the torque it
-believes was applied, is told the wheel torque actually executed
-(:func:`_tell_applied`); otherwise it reads the difference as a torque
-disturbance and its labels drift.
+expert's, and its filter (the LQG's Kalman filter; the rate filters,
+yaw-rate pseudo-measurement and yaw observer of ``ManeuverBaseline``),
+which predicts with the torque it believes was applied, is told the wheel
+torque actually executed (:func:`_tell_applied`); otherwise it reads the
+difference as a torque disturbance and its labels drift.
 
 While the critic is untrained its advantages are noise, and PPO's first
 updates can undo the imitation; ``actor_freeze_timesteps`` (a
@@ -50,10 +55,13 @@ import numpy as np
 
 from .spec import AgentSpec
 
-__all__ = ["EXPERTS", "WarmStart", "collect_expert_data", "make_expert", "set_actor_trainable", "warm_start"]
+__all__ = ["EXPERTS", "EXPERT_ENV_IDS", "WarmStart", "collect_expert_data", "make_expert", "set_actor_trainable", "warm_start"]
 
 #: Experts by name.
-EXPERTS = ("lqg",)
+EXPERTS = ("lqg", "paper-maneuver")
+
+#: The environment each expert reads the observations of.
+EXPERT_ENV_IDS = {"lqg": "sat_attitude_env/EarthPointing-v0", "paper-maneuver": "sat_attitude_env/Maneuver-v0"}
 
 #: The observation statistics' sample count after a warm start: so large
 #: that ``VecNormalize``'s running updates leave them where imitation set them.
@@ -125,14 +133,19 @@ def make_expert(name: str, decision_period_s: float, observation_names):
     deciding every ``decision_period_s`` seconds and holding its action."""
     from sat_attitude_env import SatelliteConfig
 
+    if name not in EXPERTS:
+        raise ValueError(f"expert {name!r}: must be one of {EXPERTS}")
+    base = SatelliteConfig()
+    steps = decision_period_s / base.control_period
+    config = base.replace(control_period=float(decision_period_s), substeps=int(round(base.substeps * steps)))
     if name == "lqg":
         from baselines.lqg import LQGBaseline
 
-        base = SatelliteConfig()
-        steps = decision_period_s / base.control_period
-        config = base.replace(control_period=float(decision_period_s), substeps=int(round(base.substeps * steps)))
         return LQGBaseline(config=config, observation_names=observation_names)
-    raise ValueError(f"expert {name!r}: must be one of {EXPERTS}")
+    if name == "paper-maneuver":
+        from baselines.maneuver import ManeuverBaseline
+
+        return ManeuverBaseline(config=config, decoupling="nonlinear", observation_names=observation_names)
 
 
 def collect_expert_data(spec: AgentSpec, env_id: str, env_kwargs: dict, settings: WarmStart, seed: int,
@@ -147,6 +160,10 @@ def collect_expert_data(spec: AgentSpec, env_id: str, env_kwargs: dict, settings
     from .residual import RowResetController
     from .vec_env import make_training_env
 
+    if EXPERT_ENV_IDS[settings.expert] != env_id:
+        fits = sorted(n for n, env in EXPERT_ENV_IDS.items() if env == env_id)
+        raise ValueError(f"warm_start.expert={settings.expert!r} is made for {EXPERT_ENV_IDS[settings.expert]}, "
+                         f"not {env_id}" + (f"; for {env_id}: {fits}" if fits else ""))
     venv = make_training_env(env_id, settings.n_envs, env_kwargs, spec.to_dict(), normalize=None, monitor=False,
                              seed=seed)
     try:
@@ -182,17 +199,18 @@ def collect_expert_data(spec: AgentSpec, env_id: str, env_kwargs: dict, settings
         venv.close()
 
 
-def _tell_applied(lqg, executed: np.ndarray) -> None:
-    """Tell the LQG's filter the wheel torque the satellites will really get
+def _tell_applied(expert, executed: np.ndarray) -> None:
+    """Tell the expert's filter the wheel torque the satellites will really get
     (``executed``, environment units) instead of its own
-    (:meth:`baselines.lqg.LQGBaseline.set_executed_wheel_action`), so that
+    (:meth:`baselines.lqg.LQGBaseline.set_executed_wheel_action`,
+    :meth:`baselines.maneuver.ManeuverBaseline.set_executed_wheel_action`), so that
     its next prediction, and so its next label, is of the state the
     executed actions lead to (DAgger, DART).  The coils' difference (their
     torque, ~1e-5 N m, a fraction of whose error matters) is left as the
     expert's.  Without this the expert takes the agent's deviations for an
     unknown torque and its labels drift (measured: DAgger rounds then
-    diverged)."""
-    lqg.set_executed_wheel_action(executed[:, :3])
+    diverged, for the LQG)."""
+    expert.set_executed_wheel_action(executed[:, :3])
 
 
 def _actor_parameters(policy) -> list:

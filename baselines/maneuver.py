@@ -526,6 +526,9 @@ class ManeuverBaseline(PaperBaseline):
     def reset(self, seed: Optional[int] = None, num_envs: int = 1) -> None:
         super().reset(seed, num_envs)
         self._state = np.zeros((self._n, MANEUVER_STATE_SIZE))
+        # The normalised wheel action of the last act() (as returned), for
+        # set_executed_wheel_action.
+        self._wheel_action = np.zeros((self._n, 3))
 
     def diagnostics(self) -> dict:
         out = super().diagnostics()
@@ -545,5 +548,45 @@ class ManeuverBaseline(PaperBaseline):
             self.reset(num_envs=n)
         action = np.empty((n, 6), dtype=np.float32)
         maneuver_controller_step(obs, self._state, self._kernel_params, self._sat, action)
+        self._wheel_action = action[:, :3].astype(np.float64)
         self._steps += 1
         return action if batched else action[0]
+
+    def set_executed_wheel_action(self, wheel_action) -> None:
+        """Tell the controller the wheel action the satellites executed over
+        the period :meth:`act` just decided, when it is not the one ``act``
+        returned (an agent or exploration noise drove them: DAgger, DART).
+
+        ``wheel_action`` ``(n, 3)`` (or ``(3,)`` for one satellite):
+        normalised wheel torques, clipped to ``[-1, 1]`` as the simulator
+        clips them, times ``max_wheel_torque`` of the nominal config (N m).
+        The known body torque of the period (the ``KNOWN`` columns, which
+        the rate filters, the yaw-rate pseudo-measurement and the yaw
+        observer read at the next step) then carries the wheel torque
+        actually executed, so the difference is not taken for an unknown
+        disturbance.  Left as ``act`` computed them: the control torques of
+        the loops (``CONTROL``: what the PID/PD asked, not what acted), the
+        rate-step impulse bookkeeping, the wheel momentum limits (they bind
+        only at saturated wheels) and the coils (their torque needs the
+        field of the period).  Telling the action ``act`` returned changes
+        nothing.  Call it between an ``act`` and the next; ``ValueError``
+        before the first ``act``, for another batch size or a non-finite
+        entry.
+        """
+        given = wheel_action
+        wheel_action = np.asarray(wheel_action, dtype=np.float64)
+        if wheel_action.shape == (3,):
+            wheel_action = wheel_action[None]
+        if wheel_action.shape != (self._n, 3):
+            raise ValueError(f"wheel_action of shape {np.shape(given)}: must be ({self._n}, 3) (or (3,) for "
+                             "one satellite), the satellites of the last act()")
+        if not np.all(np.isfinite(wheel_action)):
+            raise ValueError(f"wheel_action={given!r}: must be finite")
+        if not self._steps:
+            raise ValueError("set_executed_wheel_action before act(): no period has been decided")
+        executed = np.clip(wheel_action, -1.0, 1.0)
+        # The body feels minus the wheel torque: the filters' known torque is
+        # KNOWN - CONTROL - DELIVERED_IMPULSE (maneuver_controller_step), in
+        # which the wheel command the kernel assumed is already cancelled.
+        self._state[:, KNOWN:KNOWN + 3] -= (executed - self._wheel_action) * self.config.max_wheel_torque
+        self._wheel_action = executed
