@@ -574,7 +574,17 @@ def wheel_need(config: SatelliteConfig, beta, beta_dot, beta_ddot):
     ``beta``, ``beta_dot``, ``beta_ddot``: desired angles (rad), rates
     (rad/s), accelerations (rad/s^2).
     """
-    args = [float(v) for v in (*beta, *beta_dot, *beta_ddot)]
+    if not isinstance(config, SatelliteConfig):
+        raise TypeError(f"config must be a SatelliteConfig, got {type(config).__name__}")
+    args = []
+    for name, value in (("beta", beta), ("beta_dot", beta_dot), ("beta_ddot", beta_ddot)):
+        try:
+            items = [float(v) for v in value]
+        except (TypeError, ValueError):
+            raise ValueError(f"wheel_need: {name}={value!r} must be three finite real numbers") from None
+        if len(items) != 3 or not all(math.isfinite(v) for v in items):
+            raise ValueError(f"wheel_need: {name}={value!r} must be three finite real numbers")
+        args += items
     out = np.array(_wheel_need(*args, satellite_row(config)[None], config.orbit_rate))
     return out[0:3], out[3:6], out[6:9]
 
@@ -633,6 +643,10 @@ def draw_plan(rng: np.random.Generator, config: SatelliteConfig, maneuver: Maneu
     duration keep within the budgets of :class:`ManeuverConfig` (gravity
     gradient counted from the plan's start).
     """
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    if not isinstance(config, SatelliteConfig):
+        raise TypeError(f"config must be a SatelliteConfig, got {type(config).__name__}")
     if not isinstance(maneuver, ManeuverConfig):
         raise TypeError(f"maneuver must be a ManeuverConfig, got {type(maneuver).__name__}")
     lo, hi = maneuver.slews

@@ -185,6 +185,23 @@ def test_draw_plan_is_seeded_and_sized(man):
     assert [s.duration for s in flat.slews] == [s.duration for s in a.slews] and flat.smooth is False
 
 
+def test_sizing_functions_refuse_bad_arguments_by_name():
+    cfg, man = SatelliteConfig(), ManeuverConfig()
+    with pytest.raises(TypeError, match="rng must be a numpy.random.Generator, got int"):
+        draw_plan(0, cfg, man)
+    with pytest.raises(TypeError, match="config must be a SatelliteConfig, got NoneType"):
+        draw_plan(np.random.default_rng(0), None, man)
+    with pytest.raises(TypeError, match="config must be a SatelliteConfig, got NoneType"):
+        wheel_need(None, (0, 0, 0), (0, 0, 0), (0, 0, 0))
+    # A NaN angle would otherwise come back as a NaN need.
+    with pytest.raises(ValueError, match=r"beta=\(nan, 0, 0\)"):
+        wheel_need(cfg, (math.nan, 0, 0), (0, 0, 0), (0, 0, 0))
+    with pytest.raises(ValueError, match=r"beta_dot=\(0, 0\)"):
+        wheel_need(cfg, (0, 0, 0), (0, 0), (0, 0, 0))
+    with pytest.raises(ValueError, match="beta_ddot='abc'"):
+        wheel_need(cfg, (0, 0, 0), (0, 0, 0), "abc")
+
+
 def test_draw_plan_drops_what_does_not_fit_and_check_refuses_short_episodes():
     cfg = SatelliteConfig(episode_orbits=0.5)  # 3480 s: start 2000 s, room for one slew and dwell
     plan = draw_plan(np.random.default_rng(0), cfg, ManeuverConfig(slews=(3, 3)))
