@@ -175,6 +175,9 @@ register_scenario(Scenario(
 #: The maneuver scenarios' plans: as many slews as the wheel budget allows
 #: to fill most of the day (32 drawn; those past its end are dropped), so
 #: that what the evaluator scores after the first orbit is mostly maneuvers.
+#: The sizing rule counts gravity gradient linearly from the plan's start,
+#: so after about mid-day it scales the targets down to a degree or less
+#: (docs/physics.md §9).
 _DAY_PLAN = ManeuverConfig(slews=(32, 32))
 
 register_scenario(Scenario(
