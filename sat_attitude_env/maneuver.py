@@ -33,18 +33,17 @@ moves ``-H sin b2`` into the ``b1`` wheel and a yaw ``b1`` moves
 ``+H sin b1 cos b2`` into the ``b2`` wheel (the components of ``H C_do o3``),
 and a slew at rate ``w`` adds ``-I w`` for its duration.  Gravity gradient
 at the desired attitude (about ``b2`` for a roll: ``3 Omega^2 (A - C) sin b2
-cos b2``, 2.8e-4 N m at 10 deg) adds up in the wheels for as long as it acts.
-:func:`draw_plan` scales each drawn target down until the whole plan, with
-gravity gradient counted cumulatively from the plan's start (no credit for
-momentum removal), needs at most ``momentum_fraction`` of
-``max_wheel_momentum`` on every wheel, at most ``torque_fraction`` of
-``max_wheel_torque`` (smooth plans), and keeps the desired nadir angles
-within ``fov_fraction`` of the earth sensor's range.  The gravity-gradient
-momentum turns between the ``b1`` and ``b2`` wheels at the orbit rate (it is
-fixed in inertial space), so its norm is what the rule counts, as ``|T_G|``
-times the time: an upper bound, since the momentum of a torque in the orbit
-plane (a roll offset) is cyclic, at most ``2 |T_G| / Omega`` (0.61 N m s at
-10 deg of roll).
+cos b2``, 2.8e-4 N m at 10 deg) adds momentum to the wheels while it acts;
+since the body turns with the orbit, the part of that torque in the orbit
+plane turns in inertial space and its momentum is cyclic (at most
+``2 |T_G| / Omega``, 0.61 N m s at 10 deg of roll); only the part along the
+orbit normal builds up.  :func:`draw_plan` scales each drawn target down
+until the whole plan, with the gravity-gradient momentum integrated from
+the plan's start as a vector in inertial axes (no credit for momentum
+removal), needs at most ``momentum_fraction`` of ``max_wheel_momentum`` on
+every wheel, at most ``torque_fraction`` of ``max_wheel_torque`` (smooth
+plans), and keeps the desired nadir angles within ``fov_fraction`` of the
+earth sensor's range.
 :meth:`ManeuverPlan.validate` (a plan given at reset) refuses only what no
 controller could fly: desired nadir angles beyond the sensor's range, a
 static need beyond ``max_wheel_momentum``, or peak desired rates and
@@ -590,43 +589,80 @@ def wheel_need(config: SatelliteConfig, beta, beta_dot, beta_ddot):
 
 
 @njit(cache=True)
-def _slew_budget(start, end, duration, dwell, smooth, gg_so_far, sat, omega, limits):
+def _inertial(c, t1, t2, t3, u):
+    """A desired-axes vector ``t`` in the frame that coincides with the orbit
+    frame at ``t = 0`` and stays fixed in inertial space (it turns by ``-u``,
+    ``u = Omega t``, about the inertially fixed orbit normal); ``c`` the
+    components of ``C_do``."""
+    o1 = c[0] * t1 + c[3] * t2 + c[6] * t3
+    o2 = c[1] * t1 + c[4] * t2 + c[7] * t3
+    o3 = c[2] * t1 + c[5] * t2 + c[8] * t3
+    cu, su = math.cos(u), math.sin(u)
+    return cu * o1 - su * o2, su * o1 + cu * o2, o3
+
+
+@njit(cache=True)
+def _slew_budget(start, end, t0, duration, dwell, smooth, gg_so_far, sat, omega, limits):
     """``(ok, gg_after)``: whether a slew from ``start`` to ``end`` (rad, 3
-    each) in ``duration`` s, then ``dwell`` s at ``end``, keeps within the
-    budgets ``limits`` (wheel momentum N m s, wheel torque N m, nadir angle
-    rad) with ``gg_so_far`` N m s of gravity-gradient momentum already taken
-    by the wheels; and the cumulative gravity-gradient momentum after it.
-    Checked at :data:`_SAMPLES` evenly spaced times of the slew."""
+    each) starting at ``t0`` (s) and lasting ``duration`` s, then ``dwell``
+    s at ``end``, keeps within the budgets ``limits`` (wheel momentum N m s,
+    wheel torque N m, nadir angle rad) with ``gg_so_far`` (3, N m s) of
+    gravity-gradient momentum already taken by the wheels; and that
+    momentum after it.
+
+    The gravity-gradient momentum is integrated as a vector in inertial
+    axes (no credit for momentum removal): the torque's part in the orbit
+    plane turns with the orbit, so over a dwell its momentum is cyclic
+    (at most ``2 |T| / Omega``) and only the part along the orbit normal
+    builds up; counting magnitudes instead overstated the need tenfold over
+    a day of slews.  Checked at :data:`_SAMPLES` evenly spaced times of the
+    slew and of the dwell."""
     h_limit, tau_limit, fov_limit = limits[0], limits[1], limits[2]
     step = duration / (_SAMPLES - 1)
-    gg_total = gg_so_far
+    x, y, z = gg_so_far[0], gg_so_far[1], gg_so_far[2]
     d1, d2, d3 = end[0] - start[0], end[1] - start[1], end[2] - start[2]
-    for j in range(_SAMPLES + 1):
-        if j < _SAMPLES:
-            s, ds, dds = _profile(j / (_SAMPLES - 1), smooth)
-            r, a = ds / duration, dds / (duration * duration)
-        else:  # the dwell
-            s, r, a = 1.0, 0.0, 0.0
+    # Every check runs to the end, so that the momentum returned is the whole
+    # slew's and dwell's even when a budget is exceeded.
+    ok = True
+    for j in range(_SAMPLES):
+        s, ds, dds = _profile(j / (_SAMPLES - 1), smooth)
+        r, a = ds / duration, dds / (duration * duration)
         # The observation's bounds hold whatever the budgets allow.
         if max(abs(d1), max(abs(d2), abs(d3))) * max(abs(r), abs(a) * MAX_DESIRED_RATE / MAX_DESIRED_ACCELERATION) \
                 > MAX_DESIRED_RATE:
-            return False, gg_total
+            ok = False
         b1, b2, b3 = start[0] + d1 * s, start[1] + d2 * s, start[2] + d3 * s
         c = desired_dcm_components(b1, b2, b3)
         nadir_roll, nadir_pitch = nadir_angles(c[0], c[3], c[6])
         if max(abs(nadir_roll), abs(nadir_pitch)) > fov_limit:
-            return False, gg_total
+            ok = False
         n = _wheel_need(b1, b2, b3, d1 * r, d2 * r, d3 * r, d1 * a, d2 * a, d3 * a, sat, omega)
-        gg = math.sqrt(n[6] * n[6] + n[7] * n[7] + n[8] * n[8])
-        if j == _SAMPLES:
-            gg_total += gg * dwell
-        elif j > 0:
-            gg_total += gg * step
-        if max(abs(n[0]), max(abs(n[1]), abs(n[2]))) + gg_total > h_limit:
-            return False, gg_total
+        if j > 0:
+            g1, g2, g3 = _inertial(c, n[6], n[7], n[8], omega * (t0 + j * step))
+            x, y, z = x + g1 * step, y + g2 * step, z + g3 * step
+        if max(abs(n[0]), max(abs(n[1]), abs(n[2]))) + math.sqrt(x * x + y * y + z * z) > h_limit:
+            ok = False
         if smooth and max(abs(n[3]), max(abs(n[4]), abs(n[5]))) > tau_limit:
-            return False, gg_total
-    return True, gg_total
+            ok = False
+    # The dwell at ``end``: a constant torque in desired axes, integrated exactly.
+    c = desired_dcm_components(end[0], end[1], end[2])
+    n = _wheel_need(end[0], end[1], end[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, sat, omega)
+    need = max(abs(n[0]), max(abs(n[1]), abs(n[2])))
+    o1 = c[0] * n[6] + c[3] * n[7] + c[6] * n[8]
+    o2 = c[1] * n[6] + c[4] * n[7] + c[7] * n[8]
+    o3 = c[2] * n[6] + c[5] * n[7] + c[8] * n[8]
+    ua = omega * (t0 + duration)
+    sa, ca = math.sin(ua), math.cos(ua)
+    gg = np.array([x, y, z])
+    for j in range(1, _SAMPLES if dwell > 0.0 else 1):
+        tau = dwell * j / (_SAMPLES - 1)
+        sb, cb = math.sin(ua + omega * tau), math.cos(ua + omega * tau)
+        gg[0] = x + (o1 * (sb - sa) + o2 * (cb - ca)) / omega
+        gg[1] = y + (o1 * (ca - cb) + o2 * (sb - sa)) / omega
+        gg[2] = z + o3 * tau
+        if need + math.sqrt(gg[0] * gg[0] + gg[1] * gg[1] + gg[2] * gg[2]) > h_limit:
+            ok = False
+    return ok, gg
 
 
 def draw_plan(rng: np.random.Generator, config: SatelliteConfig, maneuver: ManeuverConfig) -> ManeuverPlan:
@@ -640,8 +676,9 @@ def draw_plan(rng: np.random.Generator, config: SatelliteConfig, maneuver: Maneu
     ``return_to_nadir`` the last kept slew (of two or more) goes to nadir.
     Each other target is then scaled down, in steps of 2.5 % of the draw,
     until its slew, its dwell and a return to nadir in the next slew's
-    duration keep within the budgets of :class:`ManeuverConfig` (gravity
-    gradient counted from the plan's start).
+    duration keep within the budgets of :class:`ManeuverConfig` (the
+    gravity-gradient momentum integrated from the plan's start, in inertial
+    axes).
     """
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
@@ -670,20 +707,20 @@ def draw_plan(rng: np.random.Generator, config: SatelliteConfig, maneuver: Maneu
     limits = np.array([maneuver.momentum_fraction * config.max_wheel_momentum,
                        maneuver.torque_fraction * config.max_wheel_torque,
                        maneuver.fov_fraction * config.earth_sensor_range])
-    previous, gg = nadir, 0.0
+    previous, gg, t = nadir, np.zeros(3), start
     slews = []
     factors = np.linspace(1.0, 0.0, 41)
     for k in range(kept):
         is_return = maneuver.return_to_nadir and kept >= 2 and k == kept - 1
         for f in (factors[-1:] if is_return else factors):
             target = nadir if is_return else f * np.array(targets[k])
-            ok, gg_after = _slew_budget(previous, target, durations[k], dwells[k], maneuver.smooth, gg,
+            ok, gg_after = _slew_budget(previous, target, t, durations[k], dwells[k], maneuver.smooth, gg,
                                         sat, omega, limits)
             if ok and k + 1 < kept and not is_return:
-                ok, _ = _slew_budget(target, nadir, durations[k + 1], 0.0, maneuver.smooth, gg_after,
-                                     sat, omega, limits)
+                ok, _ = _slew_budget(target, nadir, t + durations[k] + dwells[k], durations[k + 1], 0.0,
+                                     maneuver.smooth, gg_after, sat, omega, limits)
             if ok or f == 0.0:
                 break
         slews.append(Slew(tuple(float(v) for v in target), float(durations[k]), float(dwells[k])))
-        previous, gg = target, gg_after
+        previous, gg, t = target, gg_after, t + durations[k] + dwells[k]
     return ManeuverPlan(start, tuple(slews), maneuver.smooth)

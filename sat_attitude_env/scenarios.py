@@ -174,10 +174,9 @@ register_scenario(Scenario(
 
 #: The maneuver scenarios' plans: as many slews as the wheel budget allows
 #: to fill most of the day (32 drawn; those past its end are dropped), so
-#: that what the evaluator scores after the first orbit is mostly maneuvers.
-#: The sizing rule counts gravity gradient linearly from the plan's start,
-#: so after about mid-day it scales most targets down (median largest
-#: angle 0.7 deg over seeds 0-4, against 5.5 deg before: docs/physics.md §9).
+#: that what the evaluator scores after the first orbit is mostly maneuvers
+#: (median largest target angle over seeds 0-4: 8.1 deg before 28000 s,
+#: 6.8 deg after; docs/physics.md §9).
 _DAY_PLAN = ManeuverConfig(slews=(32, 32))
 
 register_scenario(Scenario(

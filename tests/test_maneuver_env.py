@@ -585,8 +585,8 @@ def test_gravity_gradient_momentum_of_a_roll_dwell_is_cyclic_not_secular():
     # A roll dwell's gravity-gradient torque is about b2, in the orbit plane;
     # the body turns at Omega, so in inertial space the torque turns and the
     # momentum it adds is (2 |T_G| / Omega) |sin(Omega t / 2)|: it peaks half
-    # an orbit into the dwell and is back to zero after one orbit.  The
-    # sizing rule's linear count |T_G| t is only an upper bound.
+    # an orbit into the dwell and is back to zero after one orbit, as the
+    # sizing rule integrates it (test below).
     env = ManeuverEnv(**QUIET, episode_orbits=1.3, settle_time=100.0, attitude_limit=0.5, earth_sensor_range=0.6,
                       max_wheel_momentum=8.0)
     target = (0.0, 10 * DEG, 0.0)
@@ -604,6 +604,32 @@ def test_gravity_gradient_momentum_of_a_roll_dwell_is_cyclic_not_secular():
         cyclic = 2 * gg / omega * abs(math.sin(omega * (t[k] - t[start]) / 2))
         assert np.linalg.norm(h[k] - h[start]) == pytest.approx(cyclic, abs=0.01)
     assert np.linalg.norm(h[k] - h[start]) < 0.01 < 0.5 * gg * (t[k] - t[start])
+
+
+def test_the_sizing_rule_integrates_the_gravity_gradient_momentum_in_inertial_axes():
+    from sat_attitude_env.maneuver import _slew_budget
+    from sat_attitude_env.params import satellite_row
+
+    cfg = SatelliteConfig()
+    omega, sat = cfg.orbit_rate, satellite_row(cfg)[None]
+    target = np.array([0.0, 10 * DEG, 0.0])
+    gg = np.linalg.norm(wheel_need(cfg, target, (0, 0, 0), (0, 0, 0))[2])
+    limits = np.array([100.0, 1.0, 1.0])
+    period = 2 * math.pi / omega
+    # A slew of 1 s (its own share negligible), then a dwell of half an
+    # orbit and of a whole one: the momentum is the cyclic 2 |T_G| / Omega
+    # at its peak, then back to (nearly) zero, whatever the start time.
+    for t0 in (0.0, 1234.0):
+        _, half = _slew_budget(target, target, t0, 1.0, 0.5 * period, True, np.zeros(3), sat, omega, limits)
+        _, whole = _slew_budget(target, target, t0, 1.0, period, True, np.zeros(3), sat, omega, limits)
+        assert np.linalg.norm(half) == pytest.approx(2 * gg / omega, rel=1e-3)
+        assert np.linalg.norm(whole) < 1e-3 * gg / omega
+    # The budget binds on the peak, not on the dwell's end: a wheel budget
+    # just under the need plus that peak refuses the whole-orbit dwell.
+    need = max(abs(wheel_need(cfg, target, (0, 0, 0), (0, 0, 0))[0]))
+    tight = np.array([need + 1.5 * gg / omega, 1.0, 1.0])
+    assert not _slew_budget(target, target, 0.0, 1.0, period, True, np.zeros(3), sat, omega, tight)[0]
+    assert _slew_budget(target, target, 0.0, 1.0, 0.2 * period, True, np.zeros(3), sat, omega, tight)[0]
 
 
 def test_yaw_about_the_desired_axis_shows_in_the_earth_sensor_off_nadir():
