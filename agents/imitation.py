@@ -55,13 +55,21 @@ import numpy as np
 
 from .spec import AgentSpec
 
-__all__ = ["EXPERTS", "EXPERT_ENV_IDS", "WarmStart", "collect_expert_data", "make_expert", "set_actor_trainable", "warm_start"]
+__all__ = ["EXPERTS", "EXPERT_ENV_IDS", "FITS", "WarmStart", "collect_expert_data", "make_expert", "set_actor_trainable", "warm_start"]
 
 #: Experts by name.
 EXPERTS = ("lqg", "paper-maneuver")
 
 #: The environment each expert reads the observations of.
 EXPERT_ENV_IDS = {"lqg": "sat_attitude_env/EarthPointing-v0", "paper-maneuver": "sat_attitude_env/Maneuver-v0"}
+
+#: How the actor is fitted to the expert's actions (:class:`WarmStart`).
+FITS = ("adam", "linear")
+
+#: Ridge term of the linear fit, as a share of the mean diagonal of the
+#: normal equations: numerical only (normalised columns that are constant in
+#: the data, such as a sensor flag that never dropped, make them singular).
+LINEAR_RIDGE = 1e-6
 
 #: The observation statistics' sample count after a warm start: so large
 #: that ``VecNormalize``'s running updates leave them where imitation set them.
@@ -89,6 +97,13 @@ class WarmStart:
             al. 2017): the data then covers the states just off the
             expert's path, labelled with the expert's own action.  The
             expert's filter takes the noise for the torque noise it models.
+        fit: ``"adam"``: the whole actor by Adam on the mean squared error
+            (``epochs``, ``dagger_epochs``, ``batch_size``,
+            ``learning_rate``); ``"linear"``: the actor's linear skip path
+            (``policy_kwargs: actor_skip=True``) by linear least squares on
+            all the data so far (:func:`_fit_linear`), the MLP's share of the
+            action net set to zero, so the actor is a linear map of its
+            normalised observation (the Adam settings are then unused).
     """
 
     expert: str = "lqg"
@@ -101,8 +116,11 @@ class WarmStart:
     dagger_iterations: int = 0
     dagger_epochs: int = 10
     noise: float = 0.0
+    fit: str = "adam"
 
     def __post_init__(self):
+        if self.fit not in FITS:
+            raise ValueError(f"warm_start.fit={self.fit!r}: must be one of {FITS}")
         if self.expert not in EXPERTS:
             raise ValueError(f"warm_start.expert={self.expert!r}: must be one of {EXPERTS}")
         for name in ("n_envs", "epochs", "batch_size", "dagger_iterations", "dagger_epochs"):
@@ -243,6 +261,9 @@ def warm_start(model, venv, spec: AgentSpec, env_id: str, env_kwargs: dict, sett
     if not hasattr(policy, "mlp_extractor") or hasattr(policy, "lstm_actor"):
         raise ValueError(f"warm_start: behaviour cloning is implemented for PPO's MLP actor, not "
                          f"{type(policy).__name__}")
+    if settings.fit == "linear" and not getattr(policy.mlp_extractor, "actor_skip", False):
+        raise ValueError("warm_start.fit='linear' fits the actor's linear skip path: needs policy "
+                         "AsymmetricMlpPolicy with policy_kwargs actor_skip=True")
     x, y, stats = collect_expert_data(spec, env_id, env_kwargs, settings, seed)
     norm = find_layer(venv, VecNormalize)
     actor_dim = spec.actor_dim(_env_obs_dim(venv))
@@ -271,8 +292,12 @@ def warm_start(model, venv, spec: AgentSpec, env_id: str, env_kwargs: dict, sett
     del x
     optimiser = th.optim.Adam(_actor_parameters(policy), lr=settings.learning_rate)
     generator = th.Generator().manual_seed(int(seed))
-    rounds = [{"samples": stats["samples"], "terminations": stats["terminations"],
-               "mse": _fit(policy, optimiser, generator, xs, ys, settings.epochs, settings.batch_size)}]
+    def fit(epochs):
+        if settings.fit == "linear":
+            return _fit_linear(policy, xs, ys)
+        return _fit(policy, optimiser, generator, xs, ys, epochs, settings.batch_size)
+
+    rounds = [{"samples": stats["samples"], "terminations": stats["terminations"], "mse": fit(settings.epochs)}]
     if on_round is not None:
         on_round(stats["samples"], 0)
     for k in range(settings.dagger_iterations):
@@ -282,8 +307,7 @@ def warm_start(model, venv, spec: AgentSpec, env_id: str, env_kwargs: dict, sett
         ys.append(yk.astype(np.float32))
         del xk
         rounds.append({"samples": sk["samples"], "terminations": sk["terminations"],
-                       "mse": _fit(policy, optimiser, generator, xs, ys, settings.dagger_epochs,
-                                   settings.batch_size)})
+                       "mse": fit(settings.dagger_epochs)})
         if on_round is not None:
             on_round(sum(r["samples"] for r in rounds), k + 1)
     with th.no_grad():
@@ -315,6 +339,39 @@ def _fit(policy, optimiser, generator, xs: list, ys: list, epochs: int, batch_si
         loss = total / len(xa)
     policy.set_training_mode(False)
     return loss
+
+
+def _fit_linear(policy, xs: list, ys: list) -> float:
+    """Linear least squares of the targets ``ys`` on ``[xs, 1]`` (the
+    normalised actor observations) by the normal equations in float64 with
+    a :data:`LINEAR_RIDGE` term, written into the action net's columns of
+    the skip path and its bias; the columns of the MLP's latent are set to
+    zero.  Returns the mean squared error of the fit on the data.  (numpy's
+    SVD least squares would hold the whole design matrix in float64; the
+    normal equations are accumulated one block of samples at a time.)"""
+    import torch as th
+
+    d = xs[0].shape[1]
+    gram = np.zeros((d + 1, d + 1))
+    cross = np.zeros((d + 1, ys[0].shape[1]))
+    n = 0
+    for x, y in zip(xs, ys):
+        a = np.hstack([x.astype(np.float64), np.ones((len(x), 1))])
+        gram += a.T @ a
+        cross += a.T @ y.astype(np.float64)
+        n += len(x)
+    ridge = LINEAR_RIDGE * np.trace(gram) / (d + 1)
+    w = np.linalg.solve(gram + ridge * np.eye(d + 1), cross)
+    with th.no_grad():
+        weight = policy.action_net.weight
+        weight.zero_()
+        weight[:, :d] = th.as_tensor(w[:d].T, dtype=weight.dtype)
+        policy.action_net.bias.copy_(th.as_tensor(w[d], dtype=weight.dtype))
+        total = 0.0
+        for x, y in zip(xs, ys):
+            pred = policy.action_net(policy.mlp_extractor.forward_actor(th.as_tensor(x)))
+            total += float(th.sum((pred - th.as_tensor(y)) ** 2)) / y.shape[1]
+    return total / n
 
 
 def _env_obs_dim(venv) -> int:

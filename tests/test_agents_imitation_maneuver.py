@@ -57,7 +57,7 @@ def test_told_executed_wheel_action_the_rate_estimates_follow_the_noise():
     """Told the wheel torque that really acted (DART, DAgger), the filters
     predict with it: the roll/pitch rate estimates stay several times closer
     to the truth than when they take the difference for a disturbance
-    (measured 4.6e-6 against 1.7e-5 rad/s at sigma 0.005)."""
+    (measured 3.8e-6 against 1.1e-5 rad/s)."""
     told, untold = _fly(True, 0.005), _fly(False, 0.005)
     assert told < 0.4 * untold
 
@@ -154,3 +154,54 @@ def test_tiny_warm_start_on_the_maneuver_task(tmp_path):
     assert policy.env_id == MANEUVER_ENV_ID
     rows = evaluate_many([policy], "maneuver", seeds=[10_000], orbits=0.45, transient_orbits=0.0)[0]
     assert np.isfinite(max(rows[0].max_abs_rad.values()))
+
+
+def _linear_entry(policy_kwargs: str, dagger: int = 0) -> dict:
+    ws = {"expert": "paper-maneuver", "n_envs": 2, "orbits": 0.1, "noise": 0.02, "dagger_iterations": dagger,
+          "fit": "linear"}
+    return {"n_envs": 2, "n_timesteps": 0, "policy": "AsymmetricMlpPolicy",
+            "normalize": "{'norm_obs': True, 'norm_reward': True}",
+            "env_wrapper": [{"agents.wrappers.AgentWrapper": {"spec": SPEC | {"privileged": ["tracking_error"]}}}],
+            "env_kwargs": ENV_KWARGS, "warm_start": ws, "gamma": 0.99, "n_steps": 32, "batch_size": 32,
+            "n_epochs": 2, "policy_kwargs": policy_kwargs}
+
+
+def test_linear_fit_is_the_least_squares_map_on_the_skip_path(tmp_path):
+    """``fit: linear``: the actor's mean is numpy's least-squares linear map
+    of the expert's data (same seed, same data), the MLP's share of the
+    action net zero; without the skip path it is refused."""
+    from agents.policy import load_policy
+    from agents.rundir import find_layer
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    entry = _linear_entry("dict(net_arch=dict(pi=[8], vf=[8]), log_std_init=-3.0, actor_skip=True)")
+    path = tmp_path / "lin.yml"
+    path.write_text(yaml.safe_dump({MANEUVER_ENV_ID: entry}))
+    model = train(TrainArgs(algo="ppo", env=MANEUVER_ENV_ID, hyperparams=str(path), timesteps=0,
+                            out=str(tmp_path / "lin"), eval_freq=0, seed=3, progress_bar=False))
+    spec = AgentSpec.from_dict(entry["env_wrapper"][0]["agents.wrappers.AgentWrapper"]["spec"])
+    x, y, _ = collect_expert_data(spec, MANEUVER_ENV_ID, ENV_KWARGS, WarmStart(**entry["warm_start"]), 3)
+    norm = find_layer(model.get_env(), VecNormalize)
+    d = spec.actor_dim(len(MANEUVER_OBSERVATION_NAMES))
+    z = np.clip((x[:, :d] - norm.obs_rms.mean[:d]) / np.sqrt(norm.obs_rms.var[:d] + norm.epsilon),
+                -norm.clip_obs, norm.clip_obs).astype(np.float32)
+    design = np.hstack([z.astype(np.float64), np.ones((len(z), 1))])
+    best = np.mean((design @ np.linalg.lstsq(design, y.astype(np.float64), rcond=None)[0] - y) ** 2)
+    policy = model.policy
+    weight = policy.action_net.weight.detach().numpy()
+    assert not weight[:, d:].any()
+    with torch.no_grad():
+        mine = policy.action_net(policy.mlp_extractor.forward_actor(torch.as_tensor(z))).numpy()
+    # These 280 samples of 69 nearly collinear columns (a 15-s history of
+    # slowly varying entries) are ill-conditioned, so the ridge term moves the
+    # fit off numpy's minimum-norm solution: within 30 % of its squared error
+    # (measured 1.23x), and far below the targets' mean square.
+    assert best <= np.mean((mine - y) ** 2) < 1.3 * best < 0.1 * np.mean(y ** 2)
+    assert load_policy(tmp_path / "lin").env_id == MANEUVER_ENV_ID
+
+    path.write_text(yaml.safe_dump({MANEUVER_ENV_ID: _linear_entry("dict(net_arch=dict(pi=[8], vf=[8]))")}))
+    with pytest.raises(ValueError, match="actor_skip=True"):
+        train(TrainArgs(algo="ppo", env=MANEUVER_ENV_ID, hyperparams=str(path), timesteps=0,
+                        out=str(tmp_path / "nolin"), eval_freq=0, progress_bar=False))
+    with pytest.raises(ValueError, match="warm_start.fit"):
+        WarmStart(expert="paper-maneuver", fit="sgd")
