@@ -69,6 +69,8 @@ class AgentPolicy:
         name: shown in tables.
         deterministic: use the policy's mean action (evaluation default).
         observation_names: names of the ``env_obs_dim`` observation entries.
+        control_period: the environment's control period, s (the time
+            between two ``act`` calls); needed by ``spec.filters``.
         direct_actor: act through :func:`agents.inference.extract_actor`
             (the policy's torch modules called directly: the actions of
             ``model.predict``, bit for bit, at a fraction of its cost);
@@ -87,13 +89,14 @@ class AgentPolicy:
     def __init__(self, model, spec: AgentSpec, env_id: str, env_obs_dim: int,
                  obs_mean=None, obs_var=None, clip_obs: float = 10.0, epsilon: float = 1e-8,
                  name: str = "agent", deterministic: bool = True, observation_names=None,
-                 direct_actor: bool = True):
+                 direct_actor: bool = True, control_period: Optional[float] = None):
         self.model = model
         # The harness hands a policy the observation columns it names.
         self.observation_names = None if observation_names is None else tuple(observation_names)
         self.spec = spec
         self.env_id = env_id
         self.env_obs_dim = int(env_obs_dim)
+        self.control_period = control_period
         self.name = name
         self.deterministic = deterministic
         self.recurrent = hasattr(model, "_last_lstm_states")
@@ -124,7 +127,7 @@ class AgentPolicy:
 
     def reset(self, seed: Optional[int] = None, num_envs: int = 1) -> None:
         self.num_envs = int(num_envs)
-        self._history = HistoryBuffer(self.num_envs, self.env_obs_dim, self.spec)
+        self._history = HistoryBuffer(self.num_envs, self.env_obs_dim, self.spec, self.control_period)
         self._calls = 0
         self._agent_action = np.zeros((self.num_envs, ACTION_DIM), dtype=np.float32)
         self._out = self._agent_action
@@ -282,12 +285,12 @@ def _verify(root: Path, prefix: str, names) -> None:
 
 
 def _env_layout(env_id: str):
-    """The observation space and observation names of ``env_id``."""
+    """The observation space, observation names and control period (s) of ``env_id``."""
     from .vec_env import env_kwargs_for
 
     env = gym.make(env_id, **env_kwargs_for(env_id, {}))
     try:
-        return env.observation_space, env.unwrapped.observation_names
+        return env.observation_space, env.unwrapped.observation_names, env.unwrapped.config.control_period
     finally:
         env.close()
 
@@ -298,14 +301,14 @@ def policy_for_model(model, spec: AgentSpec, env_id: str, name: str = "agent",
     current statistics of its environment's ``VecNormalize`` (if any)."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    space, names = _env_layout(env_id)
+    space, names, period = _env_layout(env_id)
     norm = find_layer(model.get_env(), VecNormalize)
     stats = {}
     if norm is not None and norm.norm_obs:
         stats = dict(obs_mean=norm.obs_rms.mean.copy(), obs_var=norm.obs_rms.var.copy(), clip_obs=norm.clip_obs,
                      epsilon=norm.epsilon)
     return AgentPolicy(model, spec, env_id, space.shape[0], name=name, deterministic=deterministic,
-                       observation_names=names, **stats)
+                       observation_names=names, control_period=period, **stats)
 
 
 def load_policy(source, name: Optional[str] = None, which: str = "final", verify: bool = True,
@@ -354,7 +357,7 @@ def load_policy(source, name: Optional[str] = None, which: str = "final", verify
     if verify and not shipped:
         _verify(root, prefix, files)
     try:
-        env_space, observation_names = _env_layout(env_id)
+        env_space, observation_names, control_period = _env_layout(env_id)
     except ValueError as e:
         raise AgentLoadError(f"{manifest_path}: {e}") from None
     expected = spec.observation_space(env_space)
@@ -387,4 +390,5 @@ def load_policy(source, name: Optional[str] = None, which: str = "final", verify
         if norm_obs:
             stats = dict(obs_mean=mean, obs_var=var, clip_obs=clip_obs, epsilon=epsilon)
     return AgentPolicy(model, spec, env_id, env_space.shape[0], name=name or default_name,
-                       deterministic=deterministic, observation_names=observation_names, **stats)
+                       deterministic=deterministic, observation_names=observation_names,
+                       control_period=control_period, **stats)

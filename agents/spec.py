@@ -1,6 +1,7 @@
 """What an agent is, apart from its network: :class:`AgentSpec` (history,
-decision period, action scaling, training reward, base controller) and
-:class:`HistoryBuffer`, the batched history both the training wrappers
+low-pass filter bank, decision period, action scaling, training reward,
+base controller) and :class:`HistoryBuffer`, the batched history (and
+filter states) both the training wrappers
 (:mod:`agents.wrappers`) and the evaluation policy (:mod:`agents.policy`)
 use.  Needs only numpy and Gymnasium, so loading a policy's description
 never imports the training stack.
@@ -52,6 +53,16 @@ class AgentSpec:
             pointing, ``"maneuver"`` on the maneuver task, see
             :mod:`agents.residual`) whose action the agent's is added to,
             or empty for a standalone agent.
+        filters: time constants ``tau`` (s, each > 0, distinct) of a fixed
+            bank of first-order low-pass filters (exponential moving
+            averages) the actor also reads: for each ``tau``, one state per
+            observation channel and, with ``include_actions``, per
+            component of the agent's previous action (agent units).  They
+            give the actor memory beyond the ``history`` window (the LQG's
+            estimator integrates its sensors over ~1000-2000 s).  Updated
+            once per decision, from the values the history stacks at that
+            decision (see :class:`HistoryBuffer`).  Empty (default): no
+            filters, and the agent observation is the history alone.
         privileged: training-only truth for an asymmetric critic
             (:mod:`agents.asymmetric`): names of :data:`PRIVILEGED_KEYS`
             appended, from the simulator's info at the same instant, after
@@ -67,6 +78,7 @@ class AgentSpec:
     reward_scales: tuple = ()
     residual: str = ""
     privileged: tuple = ()
+    filters: tuple = ()
 
     def __post_init__(self):
         for name in ("history", "decision_period"):
@@ -100,6 +112,17 @@ class AgentSpec:
                              f"{PRIVILEGED_KEYS}, got {bad}")
         object.__setattr__(self, "privileged", privileged)
 
+        if isinstance(self.filters, (str, bytes)) or not np.iterable(self.filters):
+            raise ValueError(f"AgentSpec.filters={self.filters!r}: must be a list of time constants, s")
+        try:
+            taus = tuple(float(x) for x in self.filters)
+        except (TypeError, ValueError):
+            raise ValueError(f"AgentSpec.filters={self.filters!r}: must be a list of time constants, s") from None
+        if any(isinstance(x, bool) for x in self.filters) or any(not np.isfinite(x) or x <= 0 for x in taus) \
+                or len(set(taus)) != len(taus):
+            raise ValueError(f"AgentSpec.filters={self.filters!r}: must be distinct positive time constants, s")
+        object.__setattr__(self, "filters", taus)
+
     @classmethod
     def from_dict(cls, d: dict) -> "AgentSpec":
         known = {f.name for f in dataclasses.fields(cls)}
@@ -112,11 +135,27 @@ class AgentSpec:
         d = dataclasses.asdict(self)
         d["reward_scales"] = list(self.reward_scales)
         d["privileged"] = list(self.privileged)
+        # Without filters the manifest is the one written before they existed.
+        if self.filters:
+            d["filters"] = list(self.filters)
+        else:
+            del d["filters"]
         return d
 
     def actor_dim(self, env_obs_dim: int) -> int:
-        """Size of the agent observation the actor reads."""
-        return self.history * (int(env_obs_dim) + (ACTION_DIM if self.include_actions else 0))
+        """Size of the agent observation the actor reads: the history, then
+        the filter states (``len(filters)`` per channel)."""
+        return (self.history + len(self.filters)) * (int(env_obs_dim) + (ACTION_DIM if self.include_actions else 0))
+
+    def filter_gains(self, control_period: float) -> np.ndarray:
+        """Per-decision gains ``g = 1 - exp(-T / tau)`` of :attr:`filters`
+        (float64, one per ``tau``), ``T = decision_period * control_period``
+        (s) the time between decisions: the exact discretisation of
+        ``dx/dt = (u - x) / tau`` for an input ``u`` held between decisions."""
+        period = float(control_period)
+        if not np.isfinite(period) or period <= 0:
+            raise ValueError(f"control_period={control_period!r}: must be a positive time, s")
+        return -np.expm1(-self.decision_period * period / np.asarray(self.filters, dtype=np.float64))
 
     @property
     def privileged_dim(self) -> int:
@@ -144,6 +183,14 @@ class AgentSpec:
         if self.include_actions:
             low.append(-np.ones(ACTION_DIM * self.history, dtype=np.float32))
             high.append(np.ones(ACTION_DIM * self.history, dtype=np.float32))
+        if self.filters:
+            # A low-pass state is a weighted mean of its inputs: in their bounds.
+            m = len(self.filters)
+            low.append(np.tile(env_space.low, m))
+            high.append(np.tile(env_space.high, m))
+            if self.include_actions:
+                low.append(-np.ones(ACTION_DIM * m, dtype=np.float32))
+                high.append(np.ones(ACTION_DIM * m, dtype=np.float32))
         if self.privileged:
             low.append(np.full(self.privileged_dim, -np.inf, dtype=np.float32))
             high.append(np.full(self.privileged_dim, np.inf, dtype=np.float32))
@@ -152,31 +199,82 @@ class AgentSpec:
 
 
 class HistoryBuffer:
-    """The last ``k`` observations (and actions) of ``n`` satellites.
+    """The last ``k`` observations (and actions) of ``n`` satellites, and
+    the low-pass filter states of :attr:`AgentSpec.filters`.
 
     Arrays are batched along the first axis; :meth:`reset` restarts the
     rows in ``mask``, :meth:`push` appends one decision, :meth:`stacked`
-    gives the agent observations ``(n, k*d [+ k*6])`` in float32.
+    gives the agent observations ``(n, k*d [+ k*6] [+ m*d [+ m*6]])`` in
+    float32: the observation history, the action history, then the ``m``
+    filters' observation states (filter-major: all ``d`` channels of the
+    first ``tau``, then the next) and their action states.
+
+    Filters: at every :meth:`push` of observation ``o`` and action ``a``
+    (the values the history stacks, rounded to float32),
+    ``x <- x + g * (u - x)`` per filter in float64 with ``g`` of
+    :meth:`AgentSpec.filter_gains` (``control_period``, s, the
+    environment's, required when there are filters).  They run at the
+    decision period because the actor only ever sees the observations at
+    decision instants (training's action-repeat layer returns the last
+    one, and the expert it imitates decides at the same instants); the
+    same arithmetic in training and at evaluation keeps the two
+    bit-identical.  A reset sets the observation states to the first
+    observation and the action states to zero, as the history is filled.
     """
 
-    def __init__(self, n: int, obs_dim: int, spec: AgentSpec):
+    def __init__(self, n: int, obs_dim: int, spec: AgentSpec, control_period: Optional[float] = None):
         self.spec = spec
         self.obs = np.zeros((n, spec.history, obs_dim), dtype=np.float32)
         self.act = np.zeros((n, spec.history, ACTION_DIM), dtype=np.float32)
+        self.filt_obs = self.filt_act = self._gain = None
+        if spec.filters:
+            if control_period is None:
+                raise ValueError(f"AgentSpec.filters={list(spec.filters)}: the history needs the "
+                                 "environment's control_period (s)")
+            self._gain = spec.filter_gains(control_period)[:, None]
+            m = len(spec.filters)
+            self.filt_obs = np.zeros((n, m, obs_dim))
+            self.filt_act = np.zeros((n, m, ACTION_DIM))
 
     def reset(self, obs: np.ndarray, mask: Optional[np.ndarray] = None) -> None:
         rows = slice(None) if mask is None else mask
         self.obs[rows] = np.asarray(obs, dtype=np.float32)[rows][:, None, :]
         self.act[rows] = 0.0
+        if self._gain is not None:
+            self.filt_obs[rows] = self.obs[rows, -1][:, None, :]
+            self.filt_act[rows] = 0.0
 
     def push(self, obs: np.ndarray, action: np.ndarray) -> None:
         self.obs[:, :-1] = self.obs[:, 1:]
         self.obs[:, -1] = obs
         self.act[:, :-1] = self.act[:, 1:]
         self.act[:, -1] = action
+        if self._gain is not None:
+            # From the float32 values just stored: what the history holds.
+            self.filt_obs += self._gain * (self.obs[:, -1][:, None, :] - self.filt_obs)
+            self.filt_act += self._gain * (self.act[:, -1][:, None, :] - self.filt_act)
 
     def stacked(self, rows=slice(None)) -> np.ndarray:
-        parts = [self.obs[rows].reshape(self.obs[rows].shape[0], -1)]
+        n = self.obs[rows].shape[0]
+        parts = [self.obs[rows].reshape(n, -1)]
         if self.spec.include_actions:
-            parts.append(self.act[rows].reshape(self.act[rows].shape[0], -1))
+            parts.append(self.act[rows].reshape(n, -1))
+        if self._gain is not None:
+            parts.append(self.filt_obs[rows].reshape(n, -1).astype(np.float32))
+            if self.spec.include_actions:
+                parts.append(self.filt_act[rows].reshape(n, -1).astype(np.float32))
         return np.concatenate(parts, axis=1)
+
+    def get_state(self) -> dict:
+        """Copies of the buffers (the filter states only when there are filters)."""
+        state = {"obs": self.obs.copy(), "act": self.act.copy()}
+        if self._gain is not None:
+            state |= {"filt_obs": self.filt_obs.copy(), "filt_act": self.filt_act.copy()}
+        return state
+
+    def set_state(self, state: dict) -> None:
+        self.obs[...] = state["obs"]
+        self.act[...] = state["act"]
+        if self._gain is not None:
+            self.filt_obs[...] = state["filt_obs"]
+            self.filt_act[...] = state["filt_act"]

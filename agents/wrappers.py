@@ -18,7 +18,9 @@ environment's observation size) is::
 oldest first; ``o`` raw environment observations taken at decision
 instants, ``a`` the agent's own actions in its scaled units ``[-1, 1]``.
 After a reset the observation history is filled with the first
-observation and the action history with zeros.
+observation and the action history with zeros.  With
+``AgentSpec.filters`` the low-pass states of the same ``o`` (and ``a``)
+follow, updated at every decision (:class:`HistoryBuffer`).
 
 The environment action is ``a * (wheel_scale, wheel_scale, wheel_scale,
 coil_scale, coil_scale, coil_scale)``: with ``wheel_scale = 0.01`` the
@@ -73,7 +75,8 @@ class VecAgentWrapper(VecEnvWrapper):
     def __init__(self, venv, spec: AgentSpec):
         self.agent_spec = spec
         self._scale = spec.action_scale.astype(np.float32)
-        self.history = HistoryBuffer(venv.num_envs, venv.observation_space.shape[0], spec)
+        period = venv.get_attr("config")[0].control_period if spec.filters else None
+        self.history = HistoryBuffer(venv.num_envs, venv.observation_space.shape[0], spec, period)
         super().__init__(venv, observation_space=spec.observation_space(venv.observation_space),
                          action_space=spaces.Box(-1.0, 1.0, (ACTION_DIM,), dtype=np.float32))
         self._actions = None
@@ -119,11 +122,10 @@ class VecAgentWrapper(VecEnvWrapper):
         return self._observation(), rewards, dones, infos
 
     def get_state(self) -> dict:
-        return {"obs": self.history.obs.copy(), "act": self.history.act.copy()}
+        return self.history.get_state()
 
     def set_state(self, state: dict) -> None:
-        self.history.obs[...] = state["obs"]
-        self.history.act[...] = state["act"]
+        self.history.set_state(state)
 
 
 class AgentWrapper(gym.Wrapper):
@@ -147,7 +149,8 @@ class AgentWrapper(gym.Wrapper):
             spec = AgentSpec.from_dict(spec)
         self.agent_spec = spec
         self._scale = spec.action_scale
-        self.history = HistoryBuffer(1, env.observation_space.shape[0], spec)
+        period = env.unwrapped.config.control_period if spec.filters else None
+        self.history = HistoryBuffer(1, env.observation_space.shape[0], spec, period)
         self.observation_space = spec.observation_space(env.observation_space)
         self.action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), dtype=np.float32)
         self._base = self._obs = None
