@@ -187,3 +187,29 @@ def test_warm_start_with_filters_trains_saves_and_replays(tmp_path):
     assert a.shape == (3, 6) and np.all(np.isfinite(a))
     f = loaded._history.filt_obs
     assert f[1, 0, 0] == pytest.approx(1e-3) and f[0, 0, 0] == 0.0 and np.all(np.isfinite(f))
+
+
+def test_rl_zoo_wrapper_gives_the_batched_paths_filter_states():
+    """AgentWrapper (one 1-s environment, the RL Zoo path) builds the same
+    agent observation, filters included, as the batched training path."""
+    from agents.vec_env import agent_sat_vec_env
+    from agents.wrappers import AgentWrapper, VecAgentWrapper
+    from sat_attitude_env import EarthPointingEnv
+
+    spec = AgentSpec.from_dict(SPEC | {"privileged": []})
+    kwargs = {"episode_orbits": 0.05}
+    venv = VecAgentWrapper(agent_sat_vec_env(1, ENV_ID, kwargs, spec), spec)
+    zoo = AgentWrapper(EarthPointingEnv(**kwargs), spec)
+    venv.seed(4)
+    got_v = venv.reset()
+    got_z, _ = zoo.reset(seed=4)
+    assert zoo.observation_space.shape == got_z.shape == (spec.actor_dim(7),)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        # The single environment's observations can differ from the vector
+        # environment's in the last float32 bit; the layout and the filters agree.
+        np.testing.assert_allclose(got_z, got_v[0], rtol=1e-5, atol=1e-9)
+        a = rng.uniform(-1, 1, 6).astype(np.float32)
+        got_v, *_ = venv.step(a[None])
+        got_z, *_ = zoo.step(a)
+    assert np.abs(got_z[4 * 13:]).max() > 0
