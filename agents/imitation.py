@@ -26,8 +26,9 @@ The observation-normalisation statistics of the training environment's
 ``VecNormalize`` are set from the expert's data and then kept fixed
 (:data:`FROZEN_COUNT`), the actor (``mlp_extractor.policy_net``
 and ``action_net``) is fitted to the targets by Adam on the mean squared
-error, and the Gaussian's ``log_std`` is set to ``log_std`` (the
-exploration fine-tuning starts with).
+error (or, ``fit="linear"``, its linear skip path by least squares:
+:func:`_fit_linear`), and the Gaussian's ``log_std`` is set to ``log_std``
+(the exploration fine-tuning starts with).
 
 Covering the states the learner will visit (its small errors compound
 over a day): DART (``noise``: the expert's satellites execute its action
