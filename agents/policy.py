@@ -70,7 +70,8 @@ class AgentPolicy:
         deterministic: use the policy's mean action (evaluation default).
         observation_names: names of the ``env_obs_dim`` observation entries.
         control_period: the environment's control period, s (the time
-            between two ``act`` calls); needed by ``spec.filters``.
+            between two ``act`` calls), for ``spec.filters``; default: that
+            of ``env_id``'s registered configuration.
         direct_actor: act through :func:`agents.inference.extract_actor`
             (the policy's torch modules called directly: the actions of
             ``model.predict``, bit for bit, at a fraction of its cost);
@@ -96,6 +97,8 @@ class AgentPolicy:
         self.spec = spec
         self.env_id = env_id
         self.env_obs_dim = int(env_obs_dim)
+        if control_period is None and spec.filters:
+            control_period = _env_layout(env_id)[2]
         self.control_period = control_period
         self.name = name
         self.deterministic = deterministic

@@ -175,7 +175,9 @@ def test_warm_start_with_filters_trains_saves_and_replays(tmp_path):
     assert manifest["agent"]["filters"] == TAUS
     loaded = load_policy(run)
     assert loaded.spec == AgentSpec.from_dict(SPEC) and loaded._actor_dim == actor_dim
-    assert loaded._actor is not None
+    assert loaded._actor is not None and loaded.control_period == 1.0
+    # Built without a control period, a policy takes its environment's.
+    assert AgentPolicy(loaded.model, loaded.spec, ENV_ID, 7).control_period == 1.0
     # The loaded agent acts on 1-s observations of a batch, each satellite its own filters.
     loaded.reset(num_envs=3)
     obs = np.zeros((3, 7), dtype=np.float32)
