@@ -44,8 +44,10 @@ def main(argv=None) -> None:
     torch.set_num_threads(1)
     rng = np.random.default_rng(0)
     print(f"AgentPolicy.act, n = {args.n}, {args.calls} calls, one torch thread (us per call)")
-    print(f"{'agent':<16}{'path':<10}{'mean':>9}{'decision':>11}{'hold':>9}")
-    for name in pretrained_names():
+    names = pretrained_names()
+    width = max([len(name) for name in names] + [5]) + 2
+    print(f"{'agent':<{width}}{'path':<10}{'mean':>9}{'decision':>11}{'hold':>9}")
+    for name in names:
         for label, direct_actor in (("predict", False), ("direct", True)):
             policy = load_policy(name)
             if not direct_actor:
@@ -56,7 +58,7 @@ def main(argv=None) -> None:
             # Observations near the operating point (angles ~1e-3 rad, rates ~1e-6 rad/s, momenta ~1 N m s).
             obs = (rng.standard_normal((64, args.n, policy.env_obs_dim)) * 1e-3).astype(np.float32)
             r = _time_calls(policy, obs, args.calls)
-            print(f"{name:<16}{label:<10}{r['per_call_us']:>9.1f}{r['decision_us']:>11.1f}{r['hold_us']:>9.2f}")
+            print(f"{name:<{width}}{label:<10}{r['per_call_us']:>9.1f}{r['decision_us']:>11.1f}{r['hold_us']:>9.2f}")
 
 
 if __name__ == "__main__":
