@@ -9,7 +9,9 @@ pytest.importorskip("sb3_contrib")
 from agents.inference import UnsupportedActor, extract_actor  # noqa: E402
 from agents.policy import load_policy, pretrained_names  # noqa: E402
 
-SHIPPED = [name for name in ("ppo", "sac", "recurrent_ppo", "ppo_residual", "ppo_lqg") if name in pretrained_names()]
+#: Every shipped agent: a new one is checked as soon as it is shipped.
+SHIPPED = pretrained_names()
+
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_direct_actor_equals_predict(name):
