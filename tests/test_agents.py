@@ -278,6 +278,21 @@ def test_recurrent_ppo_resume_restores_lstm_state(tmp_path, monkeypatch):
     assert resumed._last_lstm_states is not None
 
 
+@pytest.fixture
+def default_stop_signals():
+    """SIGINT and SIGTERM at Python's defaults for the test.  A process
+    started in the background by a non-interactive shell (nohup, CI
+    runners) inherits SIGINT ignored, and training, rightly, leaves an
+    ignored signal alone: the tests of its handling need the default."""
+    saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    yield
+    for s, handler in saved.items():
+        signal.signal(s, handler)
+
+
+@pytest.mark.usefixtures("default_stop_signals")
 def test_ctrl_c_checkpoints_at_the_next_rollout_and_resumes(tmp_path, monkeypatch, capsys):
     whole = train(tiny_args(tmp_path, "ppo", out="whole", timesteps=512))
     calls = {"n": 0}
@@ -337,6 +352,7 @@ sys.exit(rc)
     np.testing.assert_allclose(params(resumed), params(whole), rtol=0, atol=1e-6)
 
 
+@pytest.mark.usefixtures("default_stop_signals")
 def test_a_stop_signal_during_the_warm_start_marks_the_run_interrupted(tmp_path, monkeypatch):
     import agents.imitation
 
