@@ -80,7 +80,7 @@ from sat_attitude_env.linear import linear_model
 
 from .gains import check_config
 from .limits import disturbance_coefficients
-from .paper import observation_columns, removal_dipole, validate_observation
+from .paper import observation_batch, observation_columns, removal_dipole, validate_wheel_action
 
 __all__ = ["LQGDesign", "LQGBaseline", "design_lqg", "disturbance_torque_matrix", "lqg_step",
            "KernelParams", "DISTURBANCE_MODELS", "N_STATES"]
@@ -549,13 +549,8 @@ class LQGBaseline:
     def act(self, observation) -> np.ndarray:
         """Normalised actions ``(n, 6)`` for observations ``(n, obs_dim)``
         (or ``(6,)`` for ``(obs_dim,)``)."""
-        obs, batched = validate_observation(observation, self.obs_dim)
+        obs, batched = observation_batch(self, observation, bool(self._step_counts.any()))
         n = obs.shape[0]
-        if n != self._n:
-            if self._step_counts.any():
-                raise ValueError(f"observation batch of {n} satellites, but the policy is running "
-                                 f"{self._n}; call reset(num_envs={n}) first")
-            self.reset(num_envs=n)
         action = np.empty((n, 6), dtype=np.float32)
         lqg_step(obs, self._z, self._torque, self._step_counts, *self._arrays, self._params, action)
         self._wheel_action = action[:, :3].astype(np.float64)
@@ -579,15 +574,7 @@ class LQGBaseline:
         ``act`` and the next; ``ValueError`` before the first ``act``, for
         another batch size or a non-finite entry.
         """
-        given = wheel_action
-        wheel_action = np.asarray(wheel_action, dtype=np.float64)
-        if wheel_action.shape == (3,):
-            wheel_action = wheel_action[None]
-        if wheel_action.shape != (self._n, 3):
-            raise ValueError(f"wheel_action of shape {np.shape(given)}: must be ({self._n}, 3) (or (3,) for "
-                             "one satellite), the satellites of the last act()")
-        if not np.all(np.isfinite(wheel_action)):
-            raise ValueError(f"wheel_action={given!r}: must be finite")
+        wheel_action = validate_wheel_action(wheel_action, self._n)
         if not self._step_counts.all():
             raise ValueError("set_executed_wheel_action before act(): no period has been decided")
         executed = np.clip(wheel_action, -1.0, 1.0)

@@ -79,8 +79,8 @@ from .paper import (CONTROL, KNOWN, P_BIAS_MOMENTUM, P_DT, P_FEEDFORWARD, P_FIEL
                     P_REMOVAL_TIME_CONSTANT, P_SIN_INC, P_COS_INC, PARAMS_SIZE, PITCH,
                     PITCH_ACCELERATION, PITCH_INTEGRAL, PITCH_RATE, ROLL, ROLL_ACCELERATION,
                     ROLL_INTEGRAL, ROLL_RATE, STARTED, YAW, YAW_RATE, YAW_RATE_MEASUREMENT,
-                    PaperBaseline, _clip, decoupling_torque, linear_coefficients_at, removal_dipole,
-                    validate_observation)
+                    PaperBaseline, _clip, decoupling_torque, linear_coefficients_at, observation_batch,
+                    removal_dipole, validate_wheel_action)
 
 __all__ = ["ManeuverBaseline", "DECOUPLINGS", "MEASUREMENT_YAW", "MANEUVER_OBSERVATION_NAMES", "deviation_column",
            "deviation_yaw_coefficients",
@@ -539,13 +539,8 @@ class ManeuverBaseline(PaperBaseline):
     def act(self, observation) -> np.ndarray:
         """Normalised actions ``(n, 6)`` for observations ``(n, obs_dim)``
         (or ``(6,)`` for ``(obs_dim,)``)."""
-        obs, batched = validate_observation(observation, self.obs_dim)
+        obs, batched = observation_batch(self, observation, self._steps > 0)
         n = obs.shape[0]
-        if n != self._n:
-            if self._steps:
-                raise ValueError(f"observation batch of {n} satellites, but the policy is running "
-                                 f"{self._n}; call reset(num_envs={n}) first")
-            self.reset(num_envs=n)
         action = np.empty((n, 6), dtype=np.float32)
         maneuver_controller_step(obs, self._state, self._kernel_params, self._sat, action)
         self._wheel_action = action[:, :3].astype(np.float64)
@@ -573,15 +568,7 @@ class ManeuverBaseline(PaperBaseline):
         before the first ``act``, for another batch size or a non-finite
         entry.
         """
-        given = wheel_action
-        wheel_action = np.asarray(wheel_action, dtype=np.float64)
-        if wheel_action.shape == (3,):
-            wheel_action = wheel_action[None]
-        if wheel_action.shape != (self._n, 3):
-            raise ValueError(f"wheel_action of shape {np.shape(given)}: must be ({self._n}, 3) (or (3,) for "
-                             "one satellite), the satellites of the last act()")
-        if not np.all(np.isfinite(wheel_action)):
-            raise ValueError(f"wheel_action={given!r}: must be finite")
+        wheel_action = validate_wheel_action(wheel_action, self._n)
         if not self._steps:
             raise ValueError("set_executed_wheel_action before act(): no period has been decided")
         executed = np.clip(wheel_action, -1.0, 1.0)

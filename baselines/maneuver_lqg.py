@@ -56,7 +56,7 @@ from sat_attitude_env.params import S_GRAVITY_GRADIENT, satellite_row
 
 from .lqg import LQGBaseline, LQGDesign, _discretise
 from .maneuver import MANEUVER_OBSERVATION_NAMES, _with_impulse, deviation_column, one_way_decoupling
-from .paper import observation_columns, removal_dipole, validate_observation
+from .paper import observation_batch, observation_columns, removal_dipole
 
 __all__ = ["ManeuverLQG", "maneuver_lqg_inputs", "maneuver_lqg_wheels"]
 
@@ -207,13 +207,8 @@ class ManeuverLQG:
     def act(self, observation) -> np.ndarray:
         """Normalised actions ``(n, 6)`` for observations ``(n, obs_dim)``
         (or ``(6,)`` for ``(obs_dim,)``)."""
-        obs, batched = validate_observation(observation, self.obs_dim)
+        obs, batched = observation_batch(self, observation, self._steps > 0)
         n = obs.shape[0]
-        if n != self._n:
-            if self._steps:
-                raise ValueError(f"observation batch of {n} satellites, but the policy is running "
-                                 f"{self._n}; call reset(num_envs={n}) first")
-            self.reset(num_envs=n)
         d = self._lqg.diagnostics()
         estimate = np.stack([d["yaw_estimate"], d["roll_estimate"], d["pitch_estimate"]], axis=1)
         inner, ff, dipole, coil = (np.empty((n, k)) for k in (7, 3, 3, 3))
@@ -487,13 +482,8 @@ class PlanLQG(ManeuverLQG):
         return view
 
     def act(self, observation) -> np.ndarray:
-        obs, batched = validate_observation(observation, self.obs_dim)
+        obs, batched = observation_batch(self, observation, self._steps > 0)
         n = obs.shape[0]
-        if n != self._n:
-            if self._steps:
-                raise ValueError(f"observation batch of {n} satellites, but the policy is running "
-                                 f"{self._n}; call reset(num_envs={n}) first")
-            self.reset(num_envs=n)
         action = np.empty((n, 6), dtype=np.float32)
         plan_lqg_step(obs, self._columns, self._z, self._cov, self._torque, self._step_counts, self._rates,
                       self.rate_step_feedforward, self._q,

@@ -44,7 +44,8 @@ from .observers import (RATE_FILTERS, RateFilter, pseudo_yaw_rate, rate_filter_u
                         steady_state_yaw_rate, yaw_observer_update)
 
 __all__ = ["PaperBaseline", "FullStateBaseline", "SteadyStateYawBaseline", "decoupling_torque",
-           "observation_columns", "validate_observation", "controller_step", "removal_dipole", "PARAMS_SIZE", "STATE_SIZE"]
+           "observation_batch", "observation_columns", "validate_observation", "validate_wheel_action",
+           "controller_step", "removal_dipole", "PARAMS_SIZE", "STATE_SIZE"]
 
 _NEEDED = ("roll_measured", "pitch_measured", "wheel_momentum_1", "wheel_momentum_2",
            "wheel_momentum_3", "cos_orbit_phase", "sin_orbit_phase")
@@ -317,6 +318,38 @@ def validate_observation(observation, obs_dim: int) -> tuple:
     return obs, batched
 
 
+def validate_wheel_action(wheel_action, n: int) -> np.ndarray:
+    """``wheel_action`` (``(n, 3)``, or ``(3,)`` for one satellite) as a
+    float64 ``(n, 3)`` array, for a controller's ``set_executed_wheel_action``;
+    ``ValueError`` on another shape or a non-finite entry."""
+    given = wheel_action
+    wheel_action = np.asarray(wheel_action, dtype=np.float64)
+    if wheel_action.shape == (3,):
+        wheel_action = wheel_action[None]
+    if wheel_action.shape != (n, 3):
+        raise ValueError(f"wheel_action of shape {np.shape(given)}: must be ({n}, 3) (or (3,) for "
+                         "one satellite), the satellites of the last act()")
+    if not np.all(np.isfinite(wheel_action)):
+        raise ValueError(f"wheel_action={given!r}: must be finite")
+    return wheel_action
+
+
+def observation_batch(policy, observation, started: bool) -> tuple:
+    """``(obs, batched)`` for a controller's ``act``: the observation
+    checked by :func:`validate_observation` against ``policy.obs_dim``, the
+    controller reset to its batch size if that changed before it
+    ``started``; a change once started is a ``ValueError`` (it would mix
+    satellites' memories)."""
+    obs, batched = validate_observation(observation, policy.obs_dim)
+    n = obs.shape[0]
+    if n != policy._n:
+        if started:
+            raise ValueError(f"observation batch of {n} satellites, but the policy is running "
+                             f"{policy._n}; call reset(num_envs={n}) first")
+        policy.reset(num_envs=n)
+    return obs, batched
+
+
 class PaperBaseline:
     """The paper's method (stage 2) for ``n`` satellites without a yaw sensor.
 
@@ -467,13 +500,8 @@ class PaperBaseline:
     def act(self, observation) -> np.ndarray:
         """Normalised actions ``(n, 6)`` for observations ``(n, obs_dim)``
         (or ``(6,)`` for ``(obs_dim,)``)."""
-        obs, batched = validate_observation(observation, self.obs_dim)
+        obs, batched = observation_batch(self, observation, self._steps > 0)
         n = obs.shape[0]
-        if n != self._n:
-            if self._steps:
-                raise ValueError(f"observation batch of {n} satellites, but the policy is running "
-                                 f"{self._n}; call reset(num_envs={n}) first")
-            self.reset(num_envs=n)
         action = np.empty((n, 6), dtype=np.float32)
         controller_step(obs, self._state, self._kernel_params, action)
         self._steps += 1
