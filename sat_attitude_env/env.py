@@ -16,7 +16,7 @@ from .params import describe_satellite
 from .render import strip_chart
 from .task import draw_episode, validate_options
 
-__all__ = ["EarthPointingEnv", "INFO_KEYS", "validate_action", "validate_info_keys", "make_config"]
+__all__ = ["EarthPointingEnv", "INFO_KEYS", "gym_step", "validate_action", "validate_info_keys", "make_config"]
 
 #: The truth ``info`` can hold (``reward_terms`` a dict of three floats).
 INFO_KEYS = ("attitude", "body_rate", "wheel_momentum", "wheel_torque", "dipole", "magnetic_field",
@@ -75,6 +75,28 @@ def validate_action(action, batch: Optional[int] = None) -> np.ndarray:
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape}, got {a.shape}")
     return np.asarray(a, dtype=np.float64)
+
+
+def gym_step(env, step_fn, action) -> tuple:
+    """Gymnasium's ``step`` of a single environment over its compiled
+    episode step ``step_fn`` (:func:`~sat_attitude_env.episode.episode_step`
+    or the maneuver task's): checks, one satellite stepped, ``info``
+    assembled by the environment's ``_finish``, the end flags."""
+    if not env._started:
+        raise RuntimeError("call reset() before step()")
+    if env._ended:
+        gym.logger.warn("step() called after the episode ended (terminated or truncated); "
+                        "call reset() first: the state keeps evolving past the end")
+    a = validate_action(action)
+    obs, reward, flags, truth, (ended, not_finite) = step_fn(env._params, env._state, a[None], env._step_mode)
+    obs, info = env._finish(obs, truth, True)
+    if not_finite:
+        info["state_finite"] = False
+    if ended:
+        info["is_success"] = bool(flags[2, 0])
+        env._ended = True
+        return obs, float(reward[0]), bool(flags[0, 0]), bool(flags[1, 0]), info
+    return obs, float(reward[0]), False, False, info
 
 
 class EarthPointingEnv(gym.Env):
@@ -231,22 +253,7 @@ class EarthPointingEnv(gym.Env):
         return self._finish(obs, truth, False)
 
     def step(self, action):
-        if not self._started:
-            raise RuntimeError("call reset() before step()")
-        if self._ended:
-            gym.logger.warn("step() called after the episode ended (terminated or truncated); "
-                            "call reset() first: the state keeps evolving past the end")
-        a = validate_action(action)
-        obs, reward, flags, truth, (ended, not_finite) = episode_step(self._params, self._state, a[None],
-                                                                     self._step_mode)
-        obs, info = self._finish(obs, truth, True)
-        if not_finite:
-            info["state_finite"] = False
-        if ended:
-            info["is_success"] = bool(flags[2, 0])
-            self._ended = True
-            return obs, float(reward[0]), bool(flags[0, 0]), bool(flags[1, 0]), info
-        return obs, float(reward[0]), False, False, info
+        return gym_step(self, episode_step, action)
 
     def render(self):
         if self.render_mode is None:

@@ -14,7 +14,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
 from .config import SatelliteConfig
-from .env import INFO_KEYS, make_config, validate_action
+from .env import INFO_KEYS, gym_step, make_config
 from .maneuver import ManeuverConfig, ManeuverPlan, draw_plan
 from .maneuver_episode import MANEUVER_TRUTH, OBSERVE, STEP, ManeuverParams, ManeuverState, maneuver_step
 from .observation import ObservationLayout
@@ -244,22 +244,7 @@ class ManeuverEnv(gym.Env):
         return self._finish(obs, truth, False)
 
     def step(self, action):
-        if not self._started:
-            raise RuntimeError("call reset() before step()")
-        if self._ended:
-            gym.logger.warn("step() called after the episode ended (terminated or truncated); "
-                            "call reset() first: the state keeps evolving past the end")
-        a = validate_action(action)
-        obs, reward, flags, truth, (ended, not_finite) = maneuver_step(self._params, self._state, a[None],
-                                                                      self._step_mode)
-        obs, info = self._finish(obs, truth, True)
-        if not_finite:
-            info["state_finite"] = False
-        if ended:
-            info["is_success"] = bool(flags[2, 0])
-            self._ended = True
-            return obs, float(reward[0]), bool(flags[0, 0]), bool(flags[1, 0]), info
-        return obs, float(reward[0]), False, False, info
+        return gym_step(self, maneuver_step, action)
 
     @property
     def time(self) -> float:
