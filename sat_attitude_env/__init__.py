@@ -1,7 +1,7 @@
 """sat-attitude-env: Earth-pointing bias-momentum satellite attitude control
 without a yaw sensor, as a Gymnasium environment.
 
-Importing the package registers two environment ids (Gymnasium 1.x has no
+Importing the package registers three environment ids (Gymnasium 1.x has no
 entry-point plugins):
 
 * ``sat_attitude_env/EarthPointing-v0``: roll/pitch earth sensor, wheel
