@@ -219,28 +219,48 @@ def _synthetic_observations(n=4, steps=300, seed=11):
     return obs
 
 
-def test_results_are_bit_identical_with_or_without_being_told_its_own_action():
-    """LQGBaseline's actions and estimates (digest recorded with the code
-    before set_executed_wheel_action existed), and telling it the action it
-    returned changes none of their bits."""
-    import hashlib
+LQG_REFERENCE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "lqg_reference.npz")
 
+
+def _replay_lqg(obs, tell):
+    policy = LQGBaseline()
+    policy.reset(num_envs=obs.shape[1])
+    actions, diagnostics = [], {}
+    for o in obs:
+        action = policy.act(o)
+        if tell:
+            policy.set_executed_wheel_action(action[:, :3])
+            policy.set_executed_wheel_action(action[:, :3])  # twice: still nothing
+        actions.append(action)
+        for key, value in policy.diagnostics().items():
+            diagnostics.setdefault(key, []).append(np.array(value))
+    return np.array(actions), {k: np.array(v) for k, v in diagnostics.items()}
+
+
+def test_results_are_bit_identical_with_or_without_being_told_its_own_action():
+    """Telling LQGBaseline the action it returned changes none of the bits of
+    its actions and estimates (one code path: exact), and both match the
+    recording in ``tests/data/lqg_reference.npz``.
+
+    The recording was made with the code before ``set_executed_wheel_action``
+    existed (checked on the machine that re-recorded it: the same SHA-256 of
+    actions and estimates before and after).  Against it the comparison has a
+    tolerance, because the design's Riccati solutions come from LAPACK, whose
+    kernels differ in the last bits between CPUs (Intel and AMD x86-64 give
+    different digests); 1e-9 of each quantity's scale is ~1e6 times that
+    difference and far below any change of the controller's law."""
     obs = _synthetic_observations()
-    digests = []
-    for tell in (False, True):
-        policy = LQGBaseline()
-        policy.reset(num_envs=obs.shape[1])
-        h = hashlib.sha256()
-        for o in obs:
-            action = policy.act(o)
-            if tell:
-                policy.set_executed_wheel_action(action[:, :3])
-                policy.set_executed_wheel_action(action[:, :3])  # twice: still nothing
-            h.update(action.tobytes())
-            for v in policy.diagnostics().values():
-                h.update(v.tobytes())
-        digests.append(h.hexdigest())
-    assert digests == ["bacce6ad0a1de0352f16ab6215ba37ff04f98b466352c724ff8e421f69dcdcaa"] * 2
+    actions, diagnostics = _replay_lqg(obs, tell=False)
+    told_actions, told_diagnostics = _replay_lqg(obs, tell=True)
+    assert np.array_equal(actions, told_actions)
+    assert diagnostics.keys() == told_diagnostics.keys()
+    for key in diagnostics:
+        assert np.array_equal(diagnostics[key], told_diagnostics[key]), key
+    ref = np.load(LQG_REFERENCE, allow_pickle=False)
+    assert set(ref.files) == {"actions"} | {f"diag_{k}" for k in diagnostics}
+    for key, value in [("actions", actions)] + [(f"diag_{k}", v) for k, v in diagnostics.items()]:
+        scale = max(float(np.max(np.abs(ref[key]))), 1e-300)
+        np.testing.assert_allclose(value, ref[key], rtol=1e-9, atol=1e-9 * scale, err_msg=key)
 
 
 def test_told_the_executed_wheel_action_the_filter_does_not_take_it_for_a_disturbance():
