@@ -13,7 +13,7 @@ import shlex
 import sys
 
 from sat_attitude_env import ENV_ID
-from sat_attitude_env.parallel import run_grid
+from .parallel import run_grid
 from sat_attitude_env.validation import (non_negative_float, non_negative_int, positive_float,
                                          positive_int)
 

@@ -21,13 +21,15 @@ import importlib.util
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
+from agents.parallel import progress_sink, run_grid
+from agents.policy import pretrained_names
 from baselines.registry import CONTROLLERS, controllers_for, flies_on
 from sat_attitude_env.evaluation import evaluate_many, summarize
-from sat_attitude_env.parallel import run_grid
 from sat_attitude_env.scenarios import SCENARIOS, get_scenario
 from sat_attitude_env.validation import check_choice, check_window
 
 from .policies import agents_extra_missing, check_agent_names, load_agents, row_metadata
+from .progress import grid_progress, progress_bar
 
 __all__ = ["BENCHMARK_SCENARIOS", "BenchmarkJob", "benchmark", "run_scenario"]
 
@@ -54,7 +56,6 @@ class BenchmarkJob:
         train_dir: where retraining writes its runs.
         record_every: trace seed 0 every this many steps (0: no trace).
         transient_orbits: the window the angle metrics skip.
-        progress: progress bar on stderr (None: when it is a terminal).
     """
 
     scenario: str
@@ -66,7 +67,6 @@ class BenchmarkJob:
     train_dir: Optional[str] = None
     record_every: int = 30
     transient_orbits: float = 1.0
-    progress: Optional[bool] = False
 
 
 def run_scenario(job: BenchmarkJob) -> list:
@@ -79,12 +79,15 @@ def run_scenario(job: BenchmarkJob) -> list:
     agents = [a for a in load_agents(job.agents, job.train_timesteps, job.train_dir)
               if flies_on(a.env_id, sc)]
     policies = controllers_for(sc, names) + agents
+    report = progress_sink()
+    if report is not None:  # the satellite-steps this job simulates
+        report(total=len(policies) * len(job.seeds) * sc.config(job.orbits).episode_steps)
     if not policies:
         return []
     registered = names + [None] * len(agents)
     results = evaluate_many(policies, sc, seeds=job.seeds, orbits=job.orbits, full_state=sc.env_id is None,
                             record_every=job.record_every, transient_orbits=job.transient_orbits,
-                            progress=job.progress)
+                            progress=report)
     rows = []
     for policy, name, res in zip(policies, registered, results):
         row = summarize(res, **row_metadata(policy, name))
@@ -105,7 +108,8 @@ def benchmark(scenarios: Sequence[str] = BENCHMARK_SCENARIOS, seeds: Sequence[in
     Scenarios are independent jobs: local processes (``workers``, default
     one per scenario up to the CPU count) or Ray tasks (``ray_address``).
     Names are checked and every episode must outlast the transient window
-    before anything runs."""
+    before anything runs.  ``progress``: one bar over the satellite-steps
+    of all jobs on stderr (None: when stderr is a terminal)."""
     scenarios = list(scenarios)
     if not scenarios:
         raise ValueError("scenarios is empty: name at least one")
@@ -129,9 +133,20 @@ def benchmark(scenarios: Sequence[str] = BENCHMARK_SCENARIOS, seeds: Sequence[in
     parts = [part for part in ((names, ()), ((), agents)) if part != ((), ())] if not in_process else [
         (names, agents)]
     jobs = [BenchmarkJob(s, tuple(int(x) for x in seeds), orbits, part_agents, part_controllers,
-                         train_timesteps, train_dir, record_every, transient_orbits,
-                         progress if in_process else False)
+                         train_timesteps, train_dir, record_every, transient_orbits)
             for s in scenarios for part_controllers, part_agents in parts]
-    grid = run_grid(run_scenario, jobs, workers, ray_address, progress=False if in_process else progress,
-                    desc="scenario jobs")
+    estimates = [_estimated_steps(job) for job in jobs]
+    with progress_bar(sum(estimates), "benchmark", "sat-step", progress) as bar:
+        grid = run_grid(run_scenario, jobs, workers, ray_address, progress=grid_progress(bar),
+                        estimates=estimates)
     return [row for rows in grid for row in rows]
+
+
+def _estimated_steps(job: BenchmarkJob) -> int:
+    """The satellite-steps of ``job`` if every agent flies its scenario (the
+    job announces the exact count once its agents are loaded)."""
+    sc = get_scenario(job.scenario)
+    names = list(CONTROLLERS) if job.controllers is None else job.controllers
+    rows = sum(flies_on(CONTROLLERS[n].env_id, sc) for n in names)
+    rows += len(pretrained_names() if job.agents is None else job.agents)
+    return rows * len(job.seeds) * sc.config(job.orbits).episode_steps

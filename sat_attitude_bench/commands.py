@@ -9,7 +9,6 @@ import time
 
 import gymnasium as gym
 import numpy as np
-from sat_attitude_env.progress import progress_bar
 
 from agents.policy import pretrained_names
 from baselines.registry import CONTROLLERS, make_controller
@@ -22,6 +21,7 @@ from sat_attitude_env.validation import (comma_list, non_negative_float, non_neg
 from .benchmark import BENCHMARK_SCENARIOS, benchmark
 from .figures import require_matplotlib, save_history_figure, save_maneuver_figure, save_stage_figures
 from .policies import AGENTS_EXTRA_HINT, agents_extra_missing, resolve_policy, row_metadata
+from .progress import progress_bar
 from .report import json_rows, markdown_table, to_json
 from .reproduce import reproduce
 
@@ -131,8 +131,10 @@ def _evaluate(args) -> int:
     sc = get_scenario(args.scenario)
     policy = resolve_policy(args.policy, sc)
     start = time.perf_counter()
-    rows = evaluate(policy, sc, seeds=range(args.seeds), orbits=args.orbits,
-                    transient_orbits=args.transient_orbits, progress=None)
+    with progress_bar(args.seeds * sc.config(args.orbits).episode_steps, f"{args.policy} on {sc.name}",
+                      "sat-step") as bar:
+        rows = evaluate(policy, sc, seeds=range(args.seeds), orbits=args.orbits,
+                        transient_orbits=args.transient_orbits, progress=bar.update)
     summary = summarize(rows, **row_metadata(policy, args.policy if args.policy in CONTROLLERS else None))
     print(markdown_table([summary]))
     print(f"({time.perf_counter() - start:.0f} s wall)", file=sys.stderr)

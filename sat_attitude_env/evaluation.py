@@ -27,11 +27,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 from numba import njit
-from .progress import progress_bar
 
 from . import ENV_ID, FULL_STATE_ENV_ID
 from .config import SatelliteConfig
@@ -235,7 +234,7 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
                   orbits: Optional[float] = None, *, transient_orbits: float = 1.0,
                   full_state: Optional[bool] = None, record_every: int = 0,
                   record_orbits: Optional[float] = None, overrides: Optional[dict] = None,
-                  progress: bool = False) -> list:
+                  progress: Optional[Callable[[int], None]] = None) -> list:
     """Run several policies side by side in one batched simulation.
 
     Args:
@@ -262,7 +261,11 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
             end.
         record_orbits: stop recording after this many orbits (default: all).
         overrides: SatelliteConfig fields replacing the scenario's.
-        progress: a progress bar on stderr.
+        progress: called after every step with the satellite-steps it
+            simulated (the batch size), and at an early end (every episode
+            terminated) with the ones left undone, so the calls sum to
+            ``len(policies) * len(seeds) * episode_steps``; e.g. a
+            progress bar's ``update``.
 
     Returns: one list of :class:`EpisodeResult` per policy, in seed order.
     """
@@ -326,8 +329,6 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
               for _ in policies] if record_every else None
     action = np.zeros((n, 6), dtype=np.float32)
     yaw_estimates = [_yaw_estimate_reader(p) for p in policies]
-    bar = progress_bar(steps, f"{sc.name} ({k} controllers x {s} seeds)", "step",
-                       disable=not progress)
     for step in range(steps):
         # A trace stops with its episode (the simulator autoresets after it).
         record = ([step % record_every == 0 and step < rec_until and bool(active[sl.start]) for sl in slices]
@@ -365,10 +366,12 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
             for i, sl in enumerate(slices):
                 if record[i]:
                     traces[i]["dipole"].append(info["dipole"][sl.start].copy())
-        bar.update()
+        if progress is not None:
+            progress(n)
         if not running:
+            if progress is not None:
+                progress(n * (steps - step - 1))
             break
-    bar.close()
     env.close()
 
     # A terminated episode scores attitude_limit on every axis from its

@@ -7,8 +7,8 @@ import pytest
 
 import sat_attitude_env
 from sat_attitude_bench.benchmark import BenchmarkJob, run_scenario
-from sat_attitude_env.parallel import run_grid
-from sat_attitude_env.rllib import make_rllib_env
+from agents.parallel import run_grid
+from agents.rllib import make_rllib_env
 
 
 def _job(scenario):
@@ -55,7 +55,7 @@ def test_ray_grid_on_a_local_cluster_matches_local(ray_local):
 
 
 def test_rllib_env_through_rays_registry_inside_a_task(ray_local):
-    from sat_attitude_env.rllib import register_rllib_env
+    from agents.rllib import register_rllib_env
 
     ids = register_rllib_env()
     assert ids == (sat_attitude_env.ENV_ID, sat_attitude_env.FULL_STATE_ENV_ID)

@@ -20,7 +20,7 @@ LAYERS = ("sat_attitude_env", "baselines", "agents", "sat_attitude_bench")
 #: in the modules listed in LATE_IMPORTS_CHECKED.
 HEAVY = ("torch", "stable_baselines3", "sb3_contrib", "matplotlib", "ray")
 LATE_IMPORTS_CHECKED = ("sat_attitude_bench", "sat_attitude_env/evaluation.py", "sat_attitude_env/scenarios.py",
-                        "sat_attitude_env/parallel.py", "sat_attitude_env/validation.py",
+                        "agents/parallel.py", "sat_attitude_env/validation.py",
                         "sat_attitude_env/policy.py", "baselines/registry.py", "baselines/__init__.py")
 
 _IMPORT_ALL = """

@@ -1,7 +1,7 @@
 """RLlib entry point.  Ray's workers do not see the Gymnasium registry, so
 RLlib builds environments through its own registry::
 
-    from sat_attitude_env.rllib import register_rllib_env
+    from agents.rllib import register_rllib_env
     register_rllib_env()   # ray.tune.registry.register_env under the Gymnasium ids
     config = PPOConfig().environment("sat_attitude_env/EarthPointing-v0",
                                      env_config={"episode_orbits": 0.5})
@@ -15,8 +15,8 @@ from typing import Mapping, Optional
 
 import gymnasium as gym
 
-# Importing the package (which this module's import does) registers the ids in every worker.
-from . import ENV_ID, FULL_STATE_ENV_ID
+# Importing sat_attitude_env registers the ids, in every worker that imports this module.
+from sat_attitude_env import ENV_ID, FULL_STATE_ENV_ID
 
 __all__ = ["make_rllib_env", "register_rllib_env"]
 
