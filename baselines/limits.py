@@ -1,113 +1,12 @@
 """What a controller can achieve against the configured disturbance: floors
-from the linear model of docs/physics.md §4.
-
-Three results, for any :class:`~sat_attitude_env.config.SatelliteConfig`:
-
-* :func:`perfect_yaw_floor`: the exact steady-state max ``|angle|`` of the
-  paper's closed loop (one-way decoupling, eq. 20, with the PD/PID gains of
-  a :class:`~baselines.gains.Gains`) when every angle and rate is measured
-  perfectly.  It is what the gains themselves allow; any estimator can only
-  add to it.
-* :func:`unobservable_modes`: a PBH eigenvector test of every disturbance
-  mode (a constant and an orbit-rate oscillator, two phases, of torque on
-  each axis) from the sensors a yaw-blind satellite has: roll, pitch and the
-  wheel momenta.
-* :func:`yaw_blind_floor`: the smallest max ``|angle|`` per axis that any
-  linear time-invariant (LTI) controller fed only those sensors can
-  guarantee against the configured disturbance (the argument is below).
-
-The model
----------
-State (18): the attitude errors and rates ``x = (psi1, psi2, psi3,
-psi1_dot, psi2_dot, psi3_dot)`` (rad, rad/s; :func:`~sat_attitude_env.
-linear.linear_model` at the nominal wheel momenta ``(0, 0, H)``), the wheel
-momentum deviations ``dh`` (N m s; they enter to first order only through
-the gyroscopic terms ``-Omega dh2`` on yaw and ``+Omega dh1`` on roll,
-``dh_dot`` = wheel torque), and the disturbance torque, body axes, per
-axis ``i``: a constant ``k_i`` and an oscillator ``(p_i, q_i)`` with
-``p_dot = Omega q``, ``q_dot = -Omega p``, so that the torque
-``k_i + p_i(t) = a0_i + a1_i cos(Omega t) + a2_i sin(Omega t)`` for the
-initial state ``(k, p, q) = (a0, a1, a2)``.  Outputs (5): ``psi2, psi3,
-dh1, dh2, dh3``.  The known inputs (wheel and coil torques) do not affect
-observability and are left out.
-
-The floor and its argument
---------------------------
-Let ``U`` be the unobservable subspace of this model: the states ``z0`` whose
-free motion ``z(t) = exp(M t) z0`` keeps every output at zero.  The PBH test
-at the disturbance eigenvalues ``lambda = 0, +-j Omega`` (``M v = lambda v``
-with ``C v = 0``) finds the part of it that a disturbance can excite.  For the
-linear model it always holds the constant yaw torque and the two phases of
-an orbit-rate yaw/roll torque pair, because ``b1 - A Omega^2 = -a2 Omega``
-identically: under ``T = e (-a2 Omega) (cos, sin, 0)`` (and the phase
-shifted pair) the motion ``psi1 = e cos(Omega t)``, ``psi2 = psi3 = 0``
-solves the equations: roll's ``a2 psi1_dot`` balances the roll torque.
-
-1. A trajectory in ``U`` produces zero measurements.  An LTI controller
-   started at rest and fed zero measurements commands zero torque, so the
-   open-loop motion in ``U`` *is* a closed-loop trajectory, whatever the
-   controller.  If the closed loop is stable its steady-state response to
-   a disturbance is unique, so the steady-state response to a disturbance
-   ``d_u`` in (the disturbance part of) ``U`` is the open-loop motion
-   ``x_u(t)``: no yaw-blind LTI controller changes it.
-2. Split the configured disturbance ``d = d_u + d_o``, ``d_u`` the
-   orthogonal projection of the coefficient vector ``(a0, a1, a2)`` (N m)
-   onto ``U``'s disturbance part.  By linearity, with any controller ``K``
-   the steady state is ``x_u(t) + z_K(t)``, where ``z_K`` answers ``d_o``.
-   The disturbance ``d' = d_o - d_u`` gives the same measurements (they
-   differ by ``2 d_u``, which the sensors cannot see), hence the same
-   controller action, and the attitude ``-x_u(t) + z_K(t)``.  At every
-   instant ``max(|x_u + z_K|, |-x_u + z_K|) >= |x_u|``, so for every axis
-   ``max(J_K(d), J_K(d')) >= max_t |x_u(t)|``, ``J`` the max ``|angle|``:
-   no yaw-blind LTI controller can do better than ``max_t |x_u(t)|`` on
-   both of two disturbances its sensors cannot tell apart.
-3. The bound is reached: a controller whose steady state rejects ``d_o``
-   exactly (``z_K = 0``: every mode of ``d_o`` is observable and every axis
-   has a wheel, so an estimator whose disturbance model spans ``d_o``'s
-   directions, with the estimate fed forward, does it) flies ``x_u`` on
-   both.  So ``max_t |x_u(t)|`` per axis is the yaw-blind floor.  ``x_u``
-   leaves roll and pitch at rest (they are measured), so their floor is 0;
-   yaw's is about ``1 / (Omega H)`` times the torque.
-4. The split depends on the complement of ``U`` the controller's
-   disturbance model spans.  A model of roll and pitch torque only (as
-   :class:`baselines.lqg.LQGBaseline` by default; its
-   ``disturbance_model="orthogonal"`` spans the orthogonal complement
-   instead) splits ``d`` along those: it leaves
-   the yaw torque's response with roll held at rest,
-   ``|a0_yaw| / b1 + |a1_yaw - j a2_yaw| / |a2 Omega|``
-   (``yaw_blind_floor(split="roll_pitch")``, with ``a2 = (A + B - C)
-   Omega - H``).  The orthogonal split is the
-   one whose mirror ``d'`` has the size of ``d``.  Both agree when the yaw
-   torque of ``d`` lies in ``U``.  A single disturbance can be flown below
-   the floor by a controller whose response to ``d_o`` happens to cancel
-   part of ``x_u`` -- and then flies its mirror above it.
-
-The argument uses only superposition and "zero measurements, zero action",
-so it holds, with responses from rest in place of steady states, for linear
-time-varying controllers too; it fails for any term that does not depend on
-the measurements.  Going below the floor on both a disturbance and its
-mirror needs what a linear yaw-blind controller lacks: prior knowledge of
-which of the two it faces (a feed-forward on the orbit phase, which then
-fails on the other) or a yaw measurement.  For the
-paper's disturbance the yaw constant and the yaw/roll orbit-rate terms lie
-exactly in ``U`` (any choice of complement gives the same split), so ``d'``
-is the paper's disturbance with those terms negated, and the two splits
-of point 4 agree.
-
-The perfect-measurement floor
------------------------------
-The stage-1 closed loop on the linear model: the decoupling (§5.1) removes,
-in each axis's equation, every term in the *other* measured axes (roll and
-pitch angles and rates; the wheel-momentum terms vanish at the nominal
-momenta), leaving eq. 20; the yaw PD and the roll/pitch PIDs (eqs. 21, 31)
-act on the true states.  Roll and pitch still see yaw (``a2 psi1_dot``,
-``a3 psi1_dot + b3 psi1``).  The steady state against ``a0 + a1 cos +
-a2 sin`` is a constant plus one sinusoid per axis, whose max ``|.|`` is
-exactly ``|constant| + amplitude``.  :func:`decoupled_loop_floor` gives
-each loop against its own axis's torque only, the yaw terms left out (the
-bounded-disturbance view of the paper's eq. 22).
-
-``sat-attitude limits`` prints :func:`limits` (:func:`add_parser`).
+from the linear model of docs/physics.md §4, augmented with constant and
+orbit-rate disturbance states, for any
+:class:`~sat_attitude_env.config.SatelliteConfig`: :func:`perfect_yaw_floor`
+(the paper's loop, every state measured), :func:`unobservable_modes` (what
+roll, pitch and the wheel momenta cannot see) and :func:`yaw_blind_floor`
+(the best any yaw-blind LTI controller can guarantee).  The model and the
+argument are in docs/limits.md.  ``sat-attitude limits`` prints
+:func:`limits` (:func:`add_parser`).
 """
 
 from __future__ import annotations
