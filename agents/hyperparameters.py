@@ -14,6 +14,12 @@ Finding a file (:func:`resolve_hyperparams_file`), from any working directory:
   ``agents/hyperparams/<file>`` (as the manifests record it) names the
   file in this package's ``hyperparams/`` directory.
 
+A file may inherit from another, as RL Zoo users do with YAML anchors: a
+top-level ``base: <file>.yml`` names a file in the same directory, whose
+entries it starts from (:func:`read_hyperparams_table`); the file's own
+values win, mappings merge key by key, and lists and every other value are
+replaced whole.  Chains are followed; a cycle is refused.
+
 The files are data, never code: YAML is read with ``yaml.safe_load``, and
 the two string-valued Python expressions RL Zoo files carry
 (``normalize: "{'norm_obs': True}"`` and ``policy_kwargs: "dict(...)"``)
@@ -28,6 +34,7 @@ from __future__ import annotations
 
 import ast
 import importlib
+import math
 from pathlib import Path
 from typing import Optional
 
@@ -35,7 +42,7 @@ from .algorithms import get_algorithm
 from .errors import HyperparamsError
 
 __all__ = ["HYPERPARAMS_DIR", "HyperparamsError", "resolve_hyperparams_file", "packaged_hyperparams",
-           "manifest_path", "parse_policy_kwargs", "load_hyperparams"]
+           "manifest_path", "parse_policy_kwargs", "read_hyperparams_table", "load_hyperparams"]
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 #: The directory the ``agents`` package sits in: manifests record packaged
@@ -202,12 +209,134 @@ def _normalize(value, where: str):
     return dict(value)
 
 
+#: Arguments agents.train gives the algorithm itself (a file must not).
+_RESERVED = ("tensorboard_log", "seed", "verbose", "device", "env", "_init_setup_model")
+#: Numeric ranges of common algorithm arguments: (low, high, low inclusive).
+_RANGES = {"gamma": (0.0, 1.0, True), "gae_lambda": (0.0, 1.0, True), "tau": (0.0, 1.0, False),
+           "ent_coef": (0.0, None, True), "vf_coef": (0.0, None, True), "max_grad_norm": (0.0, None, False),
+           "target_kl": (0.0, None, False)}
+_COUNTS = ("n_steps", "batch_size", "n_epochs", "buffer_size", "gradient_steps", "learning_starts")
+
+
+def _check_algo_kwargs(kwargs: dict, where: str) -> None:
+    """``HyperparamsError`` naming the key and value for an argument that
+    is set by the trainer or out of its range; counts given as whole floats
+    become ints in place."""
+    for key in _RESERVED:
+        if key in kwargs:
+            raise HyperparamsError(f"{where}: {key}={kwargs[key]!r}: agents.train sets {key} itself "
+                                   "(the run's tb/, --seed, --verbose, --device); remove it from the file")
+    for key, (low, high, inclusive) in _RANGES.items():
+        if key not in kwargs or (key == "target_kl" and kwargs[key] is None) or (
+                key == "ent_coef" and isinstance(kwargs[key], str) and kwargs[key].startswith("auto")):
+            continue
+        value = kwargs[key]
+        ok = (not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+              and (value >= low if inclusive else value > low) and (high is None or value <= high))
+        if not ok:
+            bounds = f"{'[' if inclusive else '('}{low:g}, {'inf)' if high is None else f'{high:g}]'}"
+            raise HyperparamsError(f"{where}: {key}={value!r}: must be a number in {bounds}")
+    for key in _COUNTS:
+        if key not in kwargs:
+            continue
+        value, low = kwargs[key], 0 if key == "learning_starts" else 1
+        whole = (not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+                 and value == int(value))
+        if not whole or value < low:
+            raise HyperparamsError(f"{where}: {key}={value!r}: must be an integer >= {low}")
+        kwargs[key] = int(value)  # RL Zoo files write large counts as !!float 1e6
+    rate = kwargs.get("learning_rate")
+    if "learning_rate" in kwargs and not (
+            (isinstance(rate, str) and rate.startswith("lin_") and _positive_number(rate[4:]))
+            or (not isinstance(rate, bool) and isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0)):
+        raise HyperparamsError(f"{where}: learning_rate={rate!r}: must be a number > 0 or 'lin_<number>'")
+
+
+def _positive_number(text: str) -> bool:
+    try:
+        value = float(text)
+    except ValueError:
+        return False
+    return math.isfinite(value) and value > 0
+
+
+def _policy_kwargs_mapping(value: dict, where: str) -> dict:
+    """A ``policy_kwargs`` written as a YAML mapping: the same data as the
+    string form, its class names (``activation_fn: nn.Tanh``) looked up in
+    the same allow-list (:func:`parse_policy_kwargs`)."""
+    out = {}
+    for key, item in value.items():
+        if not isinstance(key, str):
+            raise HyperparamsError(f"{where}: key {key!r} must be a name")
+        if key in ("activation_fn", "optimizer_class"):
+            if not isinstance(item, str) or _torch_name(item) is None:
+                raise HyperparamsError(f"{where}: {key}={item!r} is not one of {_allowed_names()}")
+            item = _torch_name(item)
+        out[key] = item
+    return out
+
+
 def _schedule(value):
     """RL Zoo's ``lin_<x>``: linear decay from ``x`` to 0."""
     if isinstance(value, str) and value.startswith("lin_"):
         start = float(value[4:])
         return lambda progress_remaining: progress_remaining * start
     return value
+
+
+#: The top-level key naming the file a hyperparameter file inherits from.
+BASE_KEY = "base"
+
+
+def _merge(base: dict, over: dict) -> dict:
+    """``over`` on top of ``base``: mappings merged key by key, anything else replaced."""
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
+
+
+def read_hyperparams_table(file) -> dict:
+    """The table (environment id -> entry) of the hyperparameter file
+    ``file``, its ``base:`` chain resolved (see the module docstring).
+    ``HyperparamsError`` naming the file for unreadable YAML, a base that is
+    not a file of the same directory, or a cycle."""
+    import yaml
+
+    files, tables = [], []
+    file = Path(file)
+    while True:
+        if file.resolve() in (f.resolve() for f in files):
+            raise HyperparamsError(f"{files[0]}: base: files inherit in a cycle "
+                                   f"({' -> '.join(f.name for f in files + [file])})")
+        try:
+            with open(file) as f:
+                table = yaml.safe_load(f)
+        except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
+            raise HyperparamsError(f"{file} cannot be read as YAML: {e}") from None
+        if not isinstance(table, dict):
+            raise HyperparamsError(f"{file} must map environment ids to entries, got {type(table).__name__}")
+        files.append(file)
+        tables.append(table)
+        base = table.get(BASE_KEY)
+        if base is None:
+            break
+        if not isinstance(base, str) or Path(base).name != base or base in (".", ".."):
+            raise HyperparamsError(f"{file}: base={base!r} must name a file in the same directory "
+                                   "(e.g. base: ppo_lqg.yml)")
+        if not (file.parent / base).is_file():
+            raise HyperparamsError(f"{file}: base={base!r}: no such file in {file.parent}")
+        file = file.parent / base
+    merged: dict = {}
+    for table in reversed(tables):
+        for env_id, entry in table.items():
+            if env_id == BASE_KEY:
+                continue
+            if isinstance(entry, dict) and isinstance(merged.get(env_id), dict):
+                merged[env_id] = _merge(merged[env_id], entry)
+            else:
+                merged[env_id] = entry
+    return merged
 
 
 def load_hyperparams(algo: str, env_id: str, path=None) -> dict:
@@ -217,17 +346,9 @@ def load_hyperparams(algo: str, env_id: str, path=None) -> dict:
     "agent", "env_kwargs", "raw", "path"}``.  ``HyperparamsError`` (a
     ``ValueError``) when the file is missing, unreadable, or the entry is
     missing or malformed."""
-    import yaml
-
     algorithm = get_algorithm(algo)
     file = resolve_hyperparams_file(path, algo)
-    try:
-        with open(file) as f:
-            table = yaml.safe_load(f)
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
-        raise HyperparamsError(f"{file} cannot be read as YAML: {e}") from None
-    if not isinstance(table, dict):
-        raise HyperparamsError(f"{file} must map environment ids to entries, got {type(table).__name__}")
+    table = read_hyperparams_table(file)
     if env_id not in table:
         raise HyperparamsError(f"{file} has no entry for {env_id!r} (entries: {sorted(map(str, table))})")
     if not isinstance(table[env_id], dict):
@@ -248,14 +369,18 @@ def load_hyperparams(algo: str, env_id: str, path=None) -> dict:
                                    "(only agents.wrappers.AgentWrapper)")
         agent = dict((kwargs or {}).get("spec", {}))
     algo_kwargs = {k: v for k, v in raw.items() if k not in _ZOO_KEYS}
+    _check_algo_kwargs(algo_kwargs, where)
     for key in ("learning_rate", "clip_range"):
         if key in algo_kwargs:
             algo_kwargs[key] = _schedule(algo_kwargs[key])
     policy_kwargs = raw.get("policy_kwargs")
     if policy_kwargs is None or isinstance(policy_kwargs, dict):
-        algo_kwargs["policy_kwargs"] = dict(policy_kwargs or {})
+        algo_kwargs["policy_kwargs"] = _policy_kwargs_mapping(policy_kwargs or {}, f"{where} policy_kwargs")
     else:
         algo_kwargs["policy_kwargs"] = parse_policy_kwargs(policy_kwargs, f"{where} policy_kwargs")
+    env_kwargs = raw.get("env_kwargs")
+    if env_kwargs is not None and not isinstance(env_kwargs, dict):
+        raise HyperparamsError(f"{where} env_kwargs={env_kwargs!r}: must be a mapping of environment arguments")
     if isinstance(algo_kwargs.get("train_freq"), list):
         algo_kwargs["train_freq"] = tuple(algo_kwargs["train_freq"])
     try:

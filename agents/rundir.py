@@ -17,8 +17,11 @@ A run directory holds::
 
 ``--overwrite`` deletes a directory only when it holds a run of ours: its
 ``run.json`` is a manifest written by :mod:`agents.train` and every entry
-at its top level is one of the names above.  Anything else (a working
-directory, a home directory, a run with files added by hand) is refused.
+below it, at any depth, is one the trainer makes (the tree above; an agent
+directory's files are the ones it makes or lists in its ``SHA256SUMS``;
+TensorBoard's ``tb/<name>_<i>/events.out.tfevents.*``), with no symbolic
+link.  Anything else (a working directory, a home directory, a run with
+files added by hand) is refused, naming the first entry that is not ours.
 
 A checkpoint is written as ``step_<N>.tmp`` and renamed, then
 ``latest.txt`` is replaced, so a kill at any instant leaves the previous
@@ -42,10 +45,11 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from .artifacts import normalization_of, warn_trusting_pickles, write_safe_agent
 from .checksums import verify_checksums, write_checksums
 from .errors import ChecksumError, RunDirError
 
-__all__ = ["RunDirError", "PRODUCER", "RUN_ENTRIES", "holds_our_run", "prepare_run_dir", "write_json",
+__all__ = ["RunDirError", "PRODUCER", "RUN_ENTRIES", "holds_our_run", "check_run_dir", "prepare_run_dir", "write_json",
            "save_agent_files", "find_layer", "save_checkpoint", "checkpoint_candidates", "load_checkpoint"]
 
 #: The manifest's ``producer``: marks a directory as a run of ours.
@@ -81,18 +85,79 @@ def holds_our_run(directory: Path) -> tuple:
     if foreign:
         shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
         return False, f"it holds entries a run does not make ({shown})"
+    stray = _first_foreign(directory)
+    if stray is not None:
+        return False, f"it holds {stray}, which a run does not make"
     return True, manifest
 
 
-def prepare_run_dir(directory: Path, resume: bool, overwrite: bool) -> Optional[dict]:
-    """Create ``directory`` for a new run, or check it for ``resume``.
+#: Files the trainer writes in an agent directory (``best/``, ``final/``,
+#: ``checkpoints/step_<N>[.tmp|.unusable]/``) besides those its ``SHA256SUMS`` lists.
+_AGENT_FILES = frozenset({"model.zip", "vecnormalize.pkl", "state.pkl", "replay_buffer.pkl", "SHA256SUMS"})
+_CHECKPOINT_DIR = re.compile(r"step_\d{12}(\.tmp|\.unusable)?")
+_TB_RUN = re.compile(r"[A-Za-z0-9_.-]+_\d+")
+_TB_EVENTS = re.compile(r"events\.out\.tfevents\..+")
 
-    Returns the existing manifest when resuming, else ``None``.
-    :class:`RunDirError` when the path is a file, when resuming a directory
-    that holds no run of ours, when a new run would land in a non-empty
-    directory without ``overwrite``, and when ``overwrite`` is asked of a
-    directory that does not hold a run of ours (nothing is deleted then).
-    """
+
+def _listed(directory: Path) -> set:
+    try:
+        text = (directory / "SHA256SUMS").read_text()
+    except (OSError, UnicodeDecodeError):
+        return set()
+    return {line.partition("  ")[2].strip() for line in text.splitlines() if "  " in line}
+
+
+def _first_foreign(directory: Path) -> Optional[str]:
+    """The first path below run directory ``directory`` that the trainer
+    does not make (a symbolic link, a file of the wrong kind, a name of
+    no run's), relative to ``directory``; ``None`` when all are ours."""
+    def files_only(folder: Path, allowed) -> Optional[Path]:
+        for p in sorted(folder.iterdir()):
+            if p.is_symlink() or not p.is_file() or not allowed(p.name):
+                return p
+        return None
+
+    def agent_dir(folder: Path) -> Optional[Path]:
+        listed = _listed(folder)
+        return files_only(folder, lambda n: n in _AGENT_FILES or n in listed or n == "SHA256SUMS.tmp")
+
+    for entry in sorted(directory.iterdir()):
+        name = entry.name
+        if entry.is_symlink():
+            return name
+        if name in ("run.json", "run.json.tmp", "eval.jsonl"):
+            stray = None if entry.is_file() else entry
+        elif not entry.is_dir():
+            stray = entry
+        elif name in ("best", "final"):
+            stray = agent_dir(entry)
+        elif name == "tb":
+            stray = next((p for p in sorted(entry.iterdir())
+                          if p.is_symlink() or not p.is_dir() or not _TB_RUN.fullmatch(p.name)), None)
+            for run in sorted(entry.iterdir()) if stray is None else ():
+                stray = files_only(run, _TB_EVENTS.fullmatch)
+                if stray is not None:
+                    break
+        else:  # checkpoints
+            stray = None
+            for p in sorted(entry.iterdir()):
+                if p.is_symlink():
+                    stray = p
+                elif p.is_dir() and _CHECKPOINT_DIR.fullmatch(p.name):
+                    stray = agent_dir(p)
+                elif not (p.is_file() and p.name in ("latest.txt", "latest.txt.tmp")):
+                    stray = p
+                if stray is not None:
+                    break
+        if stray is not None:
+            return Path(stray).relative_to(directory).as_posix()
+    return None
+
+
+def check_run_dir(directory: Path, resume: bool, overwrite: bool) -> Optional[dict]:
+    """What :func:`prepare_run_dir` would do, without touching the disk:
+    the existing manifest when resuming, else ``None``; the same
+    :class:`RunDirError` it would raise."""
     d = Path(directory)
     if d.exists() and not d.is_dir():
         raise RunDirError(f"{d} is not a directory")
@@ -112,6 +177,24 @@ def prepare_run_dir(directory: Path, resume: bool, overwrite: bool) -> Optional[
                               "only a run directory is ever deleted: remove it yourself or choose another --out")
         if d.is_symlink():
             raise RunDirError(f"--overwrite refused: {d} is a symbolic link")
+    return None
+
+
+def prepare_run_dir(directory: Path, resume: bool, overwrite: bool) -> Optional[dict]:
+    """Create ``directory`` for a new run, or check it for ``resume``.
+
+    Returns the existing manifest when resuming, else ``None``.
+    :class:`RunDirError` when the path is a file, when resuming a directory
+    that holds no run of ours, when a new run would land in a non-empty
+    directory without ``overwrite``, and when ``overwrite`` is asked of a
+    directory that does not hold a run of ours, at any depth (nothing is
+    deleted then).
+    """
+    d = Path(directory)
+    old = check_run_dir(d, resume, overwrite)
+    if resume:
+        return old
+    if d.is_dir() and any(d.iterdir()):
         shutil.rmtree(d)
     try:
         d.mkdir(parents=True, exist_ok=True)
@@ -137,9 +220,22 @@ def find_layer(venv, cls):
     return None
 
 
+def _algorithm_of(model) -> str:
+    """The registered algorithm name of ``model``'s class."""
+    from .algorithms import ALGORITHMS
+
+    for name, algorithm in ALGORITHMS.items():
+        if type(model) is algorithm.load_class():
+            return name
+    raise ValueError(f"{type(model).__name__} is not a registered algorithm")
+
+
 def save_agent_files(model, venv, directory: Path, extra=()) -> list:
-    """Save ``model.zip`` and ``vecnormalize.pkl`` (when ``venv`` normalises)
-    in ``directory`` and checksum them with ``extra`` (names of files
+    """Save the agent in ``directory``: the pickle-free files
+    (:func:`agents.artifacts.write_safe_agent`: what :func:`agents.load_policy`
+    reads without ``trust_pickles``), and Stable-Baselines3's ``model.zip``
+    and ``vecnormalize.pkl`` (when ``venv`` normalises; what resuming and
+    ``PPO.load`` read); checksum them with ``extra`` (names of files
     already there); returns the checksummed names."""
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -151,6 +247,7 @@ def save_agent_files(model, venv, directory: Path, extra=()) -> list:
     if norm is not None:
         norm.save(str(directory / "vecnormalize.pkl"))
         names.append("vecnormalize.pkl")
+    names += write_safe_agent(model.policy, _algorithm_of(model), normalization_of(norm), directory)
     names += list(extra)
     write_checksums(directory, names)
     return names
@@ -262,16 +359,26 @@ def _load_one(checkpoint: Path, model_cls, venv, device: str, tensorboard_log: s
 
 
 def load_checkpoint(run_dir: Path, model_cls, venv, device: str = "cpu",
-                    warn: Callable[[str], None] = None) -> tuple:
+                    warn: Callable[[str], None] = None, trust_pickles: bool = False) -> tuple:
     """Restore the newest usable checkpoint of ``run_dir`` into ``venv``:
     ``(model, state, checkpoint_path)``.  A checkpoint that fails is
     renamed ``<name>.unusable`` after a warning line (``warn``, default
     stderr) and the next older one is tried; :class:`RunDirError` when none
-    is usable or there is none."""
+    is usable or there is none.
+
+    A checkpoint is Stable-Baselines3's pickles (model, optimiser, replay
+    buffer) and ``state.pkl``: unpickling runs any code their author put
+    in them, so this refuses (:class:`RunDirError`) unless
+    ``trust_pickles`` (``--trust-pickles``), and then warns once."""
     warn = warn or (lambda line: print(line, file=sys.stderr))
     candidates = checkpoint_candidates(run_dir)
     if not candidates:
         raise RunDirError(f"--resume: {run_dir} has no checkpoint yet")
+    if not trust_pickles:
+        raise RunDirError(f"--resume unpickles {Path(run_dir) / 'checkpoints'} (model.zip, state.pkl, ...), which "
+                          "runs any code their author put in them; pass --trust-pickles (trust_pickles=True) if you "
+                          "trust everyone who could write to that directory (see docs/agent-files.md)")
+    warn_trusting_pickles(Path(run_dir) / "checkpoints", ["its checkpoints"])
     failures = []
     for i, checkpoint in enumerate(candidates):
         try:

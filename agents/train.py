@@ -45,12 +45,14 @@ from typing import Optional
 import numpy as np
 
 from sat_attitude_env import ENV_ID, SatelliteConfig
+from sat_attitude_env.scenarios import SCENARIOS
+from sat_attitude_env.validation import check_choice, check_finite_non_negative, check_finite_positive
 
 from .algorithms import get_algorithm
 from .callbacks import make_callback
 from .errors import ChecksumError, HyperparamsError, RunDirError, TrainingInterrupted
 from .hyperparameters import load_hyperparams, manifest_path
-from .rundir import PRODUCER, load_checkpoint, prepare_run_dir, save_agent_files, save_checkpoint, write_json
+from .rundir import PRODUCER, check_run_dir, load_checkpoint, prepare_run_dir, save_agent_files, save_checkpoint, write_json
 from .spec import AgentSpec
 
 __all__ = ["TrainArgs", "Run", "train", "TrainingInterrupted", "RunDirError", "ChecksumError",
@@ -119,6 +121,39 @@ class TrainArgs:
     command: Optional[str] = field(default=None, repr=False)
     """The command line, recorded in the manifest."""
 
+    def __post_init__(self):
+        # Checked here, before a directory is made or a model built.
+        def count(name, low, optional=False):
+            value = getattr(self, name)
+            if optional and value is None:
+                return
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+                raise ValueError(f"TrainArgs.{name}={value!r}: must be an integer >= {low}"
+                                 + (" or None" if optional else ""))
+
+        get_algorithm(self.algo)
+        if not isinstance(self.env, str):
+            raise ValueError(f"TrainArgs.env={self.env!r}: must be an environment id such as {ENV_ID!r}")
+        for name, low, optional in (("timesteps", 0, True), ("seed", 0, False), ("n_envs", 1, True),
+                                    ("checkpoint_freq", 1, False), ("keep_checkpoints", 1, False),
+                                    ("eval_freq", 0, False), ("eval_episodes", 1, False), ("eval_seed", 0, False),
+                                    ("torch_threads", 1, False), ("stop_after", 0, True)):
+            count(name, low, optional)
+        if self.verbose not in (0, 1, 2) or isinstance(self.verbose, bool):
+            raise ValueError(f"TrainArgs.verbose={self.verbose!r}: must be 0, 1 or 2")
+        check_finite_positive("TrainArgs.eval_orbits", self.eval_orbits)
+        if self.eval_transient_orbits is not None:
+            check_finite_non_negative("TrainArgs.eval_transient_orbits", self.eval_transient_orbits)
+        if not isinstance(self.out, (str, Path)) or not str(self.out).strip():
+            raise ValueError(f"TrainArgs.out={self.out!r}: must name a run directory")
+        if isinstance(self.eval_scenarios, str) or not isinstance(self.eval_scenarios, (tuple, list)):
+            raise ValueError(f"TrainArgs.eval_scenarios={self.eval_scenarios!r}: must be a sequence of names")
+        self.eval_scenarios = tuple(self.eval_scenarios)
+        for name in self.eval_scenarios:
+            check_choice("TrainArgs.eval_scenarios entry", name, SCENARIOS)
+        if len(set(self.eval_scenarios)) != len(self.eval_scenarios):
+            raise ValueError(f"TrainArgs.eval_scenarios={list(self.eval_scenarios)}: a scenario is named twice")
+
 
 class Run:
     """One run directory: manifest, checkpoints, saved models."""
@@ -158,6 +193,7 @@ class Run:
                                  "(e.g. --eval-scenarios maneuver for sat_attitude_env/Maneuver-v0)")
         self.progress = {"last_eval": 0, "last_checkpoint": 0, "best_score": None, "wall_clock_s": 0.0}
         self.stop_requested = False
+        self.model = None
         self._t0 = time.perf_counter()
 
     # Manifest
@@ -208,11 +244,17 @@ class Run:
     def write_manifest(self, status: str, model=None) -> None:
         write_json(self.dir / "run.json", self.manifest(status, model))
 
+    def check(self) -> bool:
+        """Check the run directory without touching it; ``True`` when resuming."""
+        old = check_run_dir(self.dir, self.args.resume, self.args.overwrite)
+        return old is not None and self._check_resume(old)
+
     def prepare(self) -> bool:
         """Create or check the run directory; ``True`` when resuming."""
         old = prepare_run_dir(self.dir, self.args.resume, self.args.overwrite)
-        if old is None:
-            return False
+        return old is not None and self._check_resume(old)
+
+    def _check_resume(self, old: dict) -> bool:
         mine = self.identity()
         diff = sorted(k for k in mine if json.dumps(old.get(k), sort_keys=True, default=str)
                       != json.dumps(mine[k], sort_keys=True, default=str))
@@ -307,74 +349,111 @@ def train(args: TrainArgs):
     """
     import torch
 
+    if not isinstance(args, TrainArgs):
+        raise TypeError(f"train(args): args must be a TrainArgs, got {type(args).__name__} {args!r} "
+                        "(e.g. train(TrainArgs(algo='ppo', out='runs/ppo')))")
     torch.set_num_threads(max(1, int(args.torch_threads)))
     run = Run(args)
-    resuming = run.prepare()
-    run._t0 = time.perf_counter()
+    # Everything that can refuse the run is checked before the directory is touched.
+    resuming = run.check()
     model_cls = run.algorithm.load_class()
     from .vec_env import make_training_env
 
-    venv = make_training_env(args.env, run.n_envs, run.hp["env_kwargs"], run.hp["agent"],
-                             run.hp["normalize"], run.gamma)
     try:
-        if resuming:
-            model, state, _ = load_checkpoint(run.dir, model_cls, venv, args.device)
-            run.progress = dict(state["progress"])
-        else:
+        venv = make_training_env(args.env, run.n_envs, run.hp["env_kwargs"], run.hp["agent"],
+                                 run.hp["normalize"], run.gamma)
+    except TypeError as e:
+        raise HyperparamsError(f"{run.hp['path']}: env_kwargs={run.hp['env_kwargs']!r} do not fit {args.env}: "
+                               f"{e}") from None
+    model = None
+    try:
+        if not resuming:
             policy, algo_kwargs = _policy_and_kwargs(run, venv)
-            model = model_cls(policy, venv, seed=args.seed, verbose=args.verbose,
-                              tensorboard_log=str(run.dir / "tb"), device=args.device, **algo_kwargs)
-            if run.warm_start is not None:
-                from .callbacks import record_evaluation
-                from .imitation import warm_start
-
-                def evaluate_round(decisions: int, k: int) -> None:
-                    # The imitation's learning curve: one evaluation per round.
-                    if args.eval_freq:
-                        record_evaluation(run, model, phase="imitation", imitation_round=k,
-                                          imitation_decisions=decisions)
-
-                try:
-                    # No checkpoint inside the warm start: a stop signal stops at once.
-                    with _stop_on_signals(None):
-                        run.progress["warm_start"] = warm_start(
-                            model, venv, run.spec, args.env, run.hp["env_kwargs"], run.warm_start, args.seed,
-                            on_round=evaluate_round)
-                except KeyboardInterrupt:
-                    run.progress["wall_clock_s"] = run.elapsed()
-                    run.write_manifest("interrupted", model)
-                    raise TrainingInterrupted(f"interrupted during the {run.warm_start.expert} warm start: "
-                                              "nothing to resume (start again with --overwrite)") from None
-        run.write_manifest("running", model)
-        remaining = run.timesteps - model.num_timesteps
-        if remaining > 0:
             try:
-                with _stop_on_signals(run):
-                    model.learn(remaining, callback=make_callback(run), reset_num_timesteps=not resuming,
-                                tb_log_name=args.algo, progress_bar=args.progress_bar)
-            except KeyboardInterrupt:
-                run.progress["wall_clock_s"] = run.elapsed()
-                run.write_manifest("interrupted", model)
-                last = run.progress.get("checkpoint_timesteps")
-                if last is None:
-                    raise TrainingInterrupted(f"interrupted at {model.num_timesteps} timesteps, before the first "
-                                              "checkpoint: nothing to resume (start again with --overwrite)") from None
-                raise TrainingInterrupted(f"interrupted at {model.num_timesteps} timesteps; resumes from the "
-                                          f"checkpoint at {last} timesteps: {run.resume_command()}") from None
-        run.progress["wall_clock_s"] = run.elapsed()
-        run._t0 = time.perf_counter()
-        # A stop asked for after the last rollout has nothing left to stop.
-        if model.num_timesteps < run.timesteps and (run.stop_requested or args.stop_after is not None):
-            run.write_manifest("interrupted", model)
-            if run.stop_requested:
-                raise TrainingInterrupted(f"interrupted; checkpoint at {run.progress['checkpoint_timesteps']} "
-                                          f"timesteps in {run.dir / 'checkpoints'}; resume: {run.resume_command()}")
-            return model
-        run.save_model(model, "final")
-        run.write_manifest("finished", model)
-        return model
+                model = model_cls(policy, venv, seed=args.seed, verbose=args.verbose,
+                                  tensorboard_log=str(run.dir / "tb"), device=args.device, **algo_kwargs)
+            except (TypeError, ValueError, AssertionError) as e:
+                raise HyperparamsError(f"{run.hp['path']}: {args.algo} refuses the hyperparameters "
+                                       f"({type(e).__name__}: {e})") from None
+        made = not run.dir.exists()
+        run.prepare()
+    except BaseException:
+        venv.close()
+        raise
+    run._t0 = time.perf_counter()
+    try:
+        return _learn(run, model, model_cls, venv, resuming)
+    except (KeyboardInterrupt, RunDirError):
+        raise
+    except BaseException as e:
+        if (run.dir / "run.json").is_file():
+            run.progress["error"] = f"{type(e).__name__}: {e}"
+            run.write_manifest("failed", run.model)
+        elif made and run.dir.is_dir() and not any(run.dir.iterdir()):
+            run.dir.rmdir()  # nothing of the run was written: leave no empty directory
+        raise
     finally:
         venv.close()
+
+
+def _learn(run: Run, model, model_cls, venv, resuming: bool):
+    """The training loop of :func:`train`, once the run directory is ready
+    (``model`` is ``None`` when resuming: it is the checkpoint's)."""
+    args = run.args
+    if resuming:
+        model, state, _ = load_checkpoint(run.dir, model_cls, venv, args.device)
+        run.progress = dict(state["progress"])
+    run.model = model
+    run.write_manifest("running", model)
+    if not resuming and run.warm_start is not None:
+        from .callbacks import record_evaluation
+        from .imitation import warm_start
+
+        def evaluate_round(decisions: int, k: int) -> None:
+            # The imitation's learning curve: one evaluation per round.
+            if args.eval_freq:
+                record_evaluation(run, model, phase="imitation", imitation_round=k,
+                                  imitation_decisions=decisions)
+
+        try:
+            # No checkpoint inside the warm start: a stop signal stops at once.
+            with _stop_on_signals(None):
+                run.progress["warm_start"] = warm_start(
+                    model, venv, run.spec, args.env, run.hp["env_kwargs"], run.warm_start, args.seed,
+                    on_round=evaluate_round)
+        except KeyboardInterrupt:
+            run.progress["wall_clock_s"] = run.elapsed()
+            run.write_manifest("interrupted", model)
+            raise TrainingInterrupted(f"interrupted during the {run.warm_start.expert} warm start: "
+                                      "nothing to resume (start again with --overwrite)") from None
+    run.write_manifest("running", model)
+    remaining = run.timesteps - model.num_timesteps
+    if remaining > 0:
+        try:
+            with _stop_on_signals(run):
+                model.learn(remaining, callback=make_callback(run), reset_num_timesteps=not resuming,
+                            tb_log_name=args.algo, progress_bar=args.progress_bar)
+        except KeyboardInterrupt:
+            run.progress["wall_clock_s"] = run.elapsed()
+            run.write_manifest("interrupted", model)
+            last = run.progress.get("checkpoint_timesteps")
+            if last is None:
+                raise TrainingInterrupted(f"interrupted at {model.num_timesteps} timesteps, before the first "
+                                          "checkpoint: nothing to resume (start again with --overwrite)") from None
+            raise TrainingInterrupted(f"interrupted at {model.num_timesteps} timesteps; resumes from the "
+                                      f"checkpoint at {last} timesteps: {run.resume_command()}") from None
+    run.progress["wall_clock_s"] = run.elapsed()
+    run._t0 = time.perf_counter()
+    # A stop asked for after the last rollout has nothing left to stop.
+    if model.num_timesteps < run.timesteps and (run.stop_requested or args.stop_after is not None):
+        run.write_manifest("interrupted", model)
+        if run.stop_requested:
+            raise TrainingInterrupted(f"interrupted; checkpoint at {run.progress['checkpoint_timesteps']} "
+                                      f"timesteps in {run.dir / 'checkpoints'}; resume: {run.resume_command()}")
+        return model
+    run.save_model(model, "final")
+    run.write_manifest("finished", model)
+    return model
 
 
 #: Policy names of the hyperparameter files that are this package's classes.

@@ -4,12 +4,11 @@
 # (agents.train's own key `warm_start`, not an RL Zoo file):
 #   sat-attitude train --algo ppo --env sat_attitude_env/Maneuver-v0 --hyperparams ppo_maneuver_bc \
 #       --timesteps 0 --seed 1000 --eval-scenarios maneuver --eval-orbits 2 --out runs/maneuver_bc
-# Timesteps are agent decisions of 10 simulated seconds.  See agents/README.md.
+# Everything not stated here is inherited from ppo_maneuver.yml.  Timesteps are agent
+# decisions of 10 simulated seconds.  See agents/README.md.
+base: ppo_maneuver.yml
 sat_attitude_env/Maneuver-v0:
-  n_envs: 16
   n_timesteps: 0
-  policy: AsymmetricMlpPolicy
-  normalize: "{'norm_obs': True, 'norm_reward': True, 'clip_obs': 10.0}"
   env_wrapper:
     - agents.wrappers.AgentWrapper:
         # 32 decisions = 320 s of observations (nadir angles, sensor flag, wheel
@@ -41,16 +40,8 @@ sat_attitude_env/Maneuver-v0:
   warm_start: {expert: paper-maneuver, n_envs: 24, orbits: 12.415576950711309, epochs: 30, batch_size: 512,
                learning_rate: 1.0e-3, log_std: -3.5, noise: 0.02,
                dagger_iterations: 3, dagger_epochs: 10, fit: linear}
-  n_steps: 256
-  batch_size: 512
-  n_epochs: 10
-  gamma: 0.995
-  gae_lambda: 0.95
   learning_rate: !!float 3e-5
   clip_range: 0.1
-  ent_coef: 0.0
-  vf_coef: 0.5
-  max_grad_norm: 0.5
   # actor_skip: the actor's mean is a linear map of its (normalised) observation
   # plus the MLP's output; the linear fit sets the MLP's share to zero (the
   # small pi tower is there for the skip path's form only).

@@ -1,0 +1,187 @@
+"""Training and its command line refuse bad input before touching anything,
+and delete nothing the project did not make (issue 16); hyperparameter
+files inherit with ``base:`` (issue 17)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("torch")
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("yaml")
+
+import yaml  # noqa: E402
+
+from agents.errors import HyperparamsError, RunDirError  # noqa: E402
+from agents.hyperparameters import HYPERPARAMS_DIR, load_hyperparams, read_hyperparams_table  # noqa: E402
+from agents.rundir import PRODUCER, holds_our_run, prepare_run_dir  # noqa: E402
+from agents.train import TrainArgs, train  # noqa: E402
+from sat_attitude_env import ENV_ID  # noqa: E402
+
+DATA = Path(__file__).resolve().parent / "data"
+
+
+def fake_run(root: Path) -> Path:
+    """A run directory laid out as agents.train leaves one (files empty)."""
+    run = root / "run"
+    for name in ("final", "best", "checkpoints/step_000000000128", "checkpoints/step_000000000256.tmp",
+                 "tb/ppo_1"):
+        (run / name).mkdir(parents=True)
+    (run / "run.json").write_text(json.dumps({"format": 2, "producer": PRODUCER, "status": "finished"}))
+    (run / "eval.jsonl").write_text("")
+    (run / "checkpoints" / "latest.txt").write_text("step_000000000128\n")
+    for agent in ("final", "best", "checkpoints/step_000000000128"):
+        for name in ("model.zip", "vecnormalize.pkl", "SHA256SUMS"):
+            (run / agent / name).write_text("")
+    (run / "checkpoints/step_000000000128/state.pkl").write_text("")
+    (run / "checkpoints/step_000000000256.tmp/model.zip").write_text("")
+    (run / "tb/ppo_1/events.out.tfevents.1797781000.vm.7776.0").write_text("")
+    return run
+
+
+def test_a_run_as_the_trainer_leaves_it_is_ours(tmp_path):
+    run = fake_run(tmp_path)
+    ours, _ = holds_our_run(run)
+    assert ours
+    prepare_run_dir(run, resume=False, overwrite=True)
+    assert run.is_dir() and not any(run.iterdir())
+
+
+@pytest.mark.parametrize("stray", ["checkpoints/notes.txt", "checkpoints/step_000000000128/data.csv",
+                                   "final/mine.npz", "tb/ppo_1/keep.txt", "tb/other", "best/sub/model.zip",
+                                   "checkpoints/step_000000000256.tmp/thesis.tex"])
+def test_overwrite_refuses_a_user_file_at_any_depth_naming_it(tmp_path, stray):
+    run = fake_run(tmp_path)
+    path = run / stray
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("keep")
+    # Named down to the first entry that is not ours (best/sub for best/sub/model.zip).
+    named = "best/sub" if stray.startswith("best/sub") else stray
+    with pytest.raises(RunDirError, match=f"--overwrite refused.*holds {named}, which a run does not make"):
+        prepare_run_dir(run, resume=False, overwrite=True)
+    assert path.read_text() == "keep" and (run / "run.json").is_file()
+
+
+def test_overwrite_refuses_a_symbolic_link_inside_the_run(tmp_path):
+    run = fake_run(tmp_path)
+    outside = tmp_path / "precious"
+    outside.mkdir()
+    (outside / "data").write_text("keep")
+    (run / "checkpoints" / "step_000000000512").symlink_to(outside)
+    with pytest.raises(RunDirError, match="step_000000000512"):
+        prepare_run_dir(run, resume=False, overwrite=True)
+    assert (outside / "data").read_text() == "keep"
+
+
+def test_a_file_listed_in_an_agent_directorys_checksums_is_ours(tmp_path):
+    run = fake_run(tmp_path)
+    (run / "final" / "policy.safetensors").write_text("")
+    assert not holds_our_run(run)[0]
+    (run / "final" / "SHA256SUMS").write_text(f"{'0' * 64}  policy.safetensors\n")
+    assert holds_our_run(run)[0]
+
+
+# Bad arguments: refused naming them, before a directory or model exists.
+
+@pytest.mark.parametrize("field, value", [("timesteps", -5), ("seed", -1), ("n_envs", 0), ("checkpoint_freq", 0),
+                                          ("eval_orbits", float("nan")), ("eval_episodes", 0), ("timesteps", 1.5),
+                                          ("verbose", 7), ("eval_scenarios", ("nowhere",)),
+                                          ("eval_scenarios", "paper"), ("algo", "a2c")])
+def test_train_args_refuse_bad_values_naming_them(tmp_path, field, value):
+    with pytest.raises(ValueError, match=field if field != "algo" else "algo='a2c'"):
+        TrainArgs(out=str(tmp_path / "run"), **{field: value})
+    assert not (tmp_path / "run").exists()
+
+
+def test_train_refuses_what_is_not_train_args():
+    with pytest.raises(TypeError, match="args must be a TrainArgs, got str 'ppo'"):
+        train("ppo")
+
+
+def _entry(**changes):
+    entry = {"n_envs": 2, "n_timesteps": 64, "policy": "MlpPolicy",
+             "env_wrapper": [{"agents.wrappers.AgentWrapper": {"spec": {"history": 2, "decision_period": 5}}}],
+             "env_kwargs": {"episode_orbits": 0.02}, "n_steps": 32, "batch_size": 32, "n_epochs": 1,
+             "policy_kwargs": {"net_arch": [8]}}
+    return entry | changes
+
+
+@pytest.mark.parametrize("changes, message", [
+    ({"gamma": 5}, r"gamma=5: must be a number in \[0, 1\]"),
+    ({"tensorboard_log": None}, "tensorboard_log=None: agents.train sets tensorboard_log itself"),
+    ({"env_kwargs": {"foo": 1}}, r"env_kwargs=\{'foo': 1\}.*foo"),
+    ({"env_kwargs": [1]}, r"env_kwargs=\[1\]: must be a mapping"),
+    ({"learning_rate": -1}, "learning_rate=-1"),
+    ({"n_steps": 0}, "n_steps=0: must be an integer >= 1"),
+    ({"policy_kwargs": {"activation_fn": "os.system"}}, "activation_fn='os.system' is not one of"),
+    ({"policy_kwargs": {"net_arch": [8], "no_such_argument": 1}}, "refuses the hyperparameters.*no_such_argument"),
+])
+def test_bad_hyperparameters_are_refused_before_a_run_directory_exists(tmp_path, changes, message):
+    path = tmp_path / "hp.yml"
+    path.write_text(yaml.safe_dump({ENV_ID: _entry(**changes)}))
+    out = tmp_path / "run"
+    with pytest.raises(HyperparamsError, match=message):
+        train(TrainArgs(out=str(out), hyperparams=str(path), eval_freq=0, progress_bar=False))
+    assert not out.exists()
+
+
+def test_policy_kwargs_as_a_yaml_mapping_train(tmp_path):
+    path = tmp_path / "hp.yml"
+    path.write_text(yaml.safe_dump({ENV_ID: _entry(policy_kwargs={"net_arch": [8], "activation_fn": "nn.Tanh"})}))
+    model = train(TrainArgs(out=str(tmp_path / "run"), hyperparams=str(path), timesteps=64, eval_freq=0,
+                            progress_bar=False))
+    import torch
+
+    assert model.policy.activation_fn is torch.nn.Tanh
+    assert json.loads((tmp_path / "run" / "run.json").read_text())["status"] == "finished"
+
+
+def test_a_failure_mid_run_marks_the_run_failed(tmp_path, monkeypatch):
+    from stable_baselines3 import PPO
+
+    def broken(self, *args, **kwargs):
+        raise FloatingPointError("the loss is NaN")
+
+    monkeypatch.setattr(PPO, "learn", broken)
+    path = tmp_path / "hp.yml"
+    path.write_text(yaml.safe_dump({ENV_ID: _entry()}))
+    with pytest.raises(FloatingPointError):
+        train(TrainArgs(out=str(tmp_path / "run"), hyperparams=str(path), timesteps=64, eval_freq=0,
+                        progress_bar=False))
+    manifest = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert manifest["status"] == "failed" and "the loss is NaN" in manifest["progress"]["error"]
+    # A failed run is ours: --overwrite may replace it.
+    assert holds_our_run(tmp_path / "run")[0]
+
+
+# Hyperparameter files inherit with base:
+
+def test_variants_resolve_to_exactly_what_their_full_files_held():
+    # tests/data/hyperparams_before_base.json: the variants' tables as
+    # yaml.safe_load read them before they inherited (git show 22617ae:agents/hyperparams/X.yml).
+    before = json.loads((DATA / "hyperparams_before_base.json").read_text())
+    assert before
+    for name, table in before.items():
+        text = (HYPERPARAMS_DIR / name).read_text()
+        assert "base:" in text, name
+        assert read_hyperparams_table(HYPERPARAMS_DIR / name) == table, name
+        for env_id in table:
+            assert load_hyperparams("ppo", env_id, name)["raw"] == table[env_id]
+
+
+def test_base_merges_mappings_replaces_the_rest_and_refuses_cycles(tmp_path):
+    (tmp_path / "a.yml").write_text(yaml.safe_dump({ENV_ID: {"n_envs": 2, "env_kwargs": {"x": 1, "y": 2},
+                                                             "net": [1, 2]}}))
+    (tmp_path / "b.yml").write_text(yaml.safe_dump({"base": "a.yml", ENV_ID: {"env_kwargs": {"y": 3}, "net": [4]}}))
+    assert read_hyperparams_table(tmp_path / "b.yml") == {ENV_ID: {"n_envs": 2, "env_kwargs": {"x": 1, "y": 3},
+                                                                   "net": [4]}}
+    (tmp_path / "a.yml").write_text(yaml.safe_dump({"base": "b.yml", ENV_ID: {}}))
+    with pytest.raises(HyperparamsError, match="cycle.*b.yml -> a.yml -> b.yml"):
+        read_hyperparams_table(tmp_path / "b.yml")
+    for base, message in (("../a.yml", "same directory"), ("nope.yml", "no such file"), (3, "same directory")):
+        (tmp_path / "c.yml").write_text(yaml.safe_dump({"base": base, ENV_ID: {}}))
+        with pytest.raises(HyperparamsError, match=message):
+            read_hyperparams_table(tmp_path / "c.yml")
