@@ -116,6 +116,16 @@ class DomainRandomization:
             the configured coefficients giving the scale.  A disturbance
             that differs every episode cannot be memorised against the
             orbit phase.  ``disturbance_scale`` still multiplies the draw.
+        field_tilt_deg: ``(lo, hi)`` degrees, or ``None`` (off).  When given,
+            each episode's true field is a tilted dipole turning with the
+            Earth instead of the configured non-tilted one: its axis tilted
+            from the spin axis by an angle uniform in ``[lo, hi]``, at a
+            right ascension at ``t = 0`` uniform in ``[0, 360)`` degrees.
+            The controllers keep their onboard non-tilted dipole, so this is
+            an onboard field-model error (needs ``magnetic_field="dipole"``).
+        field_strength: relative half-range ``r`` of the true dipole's
+            strength with ``field_tilt_deg``: a factor uniform in
+            ``[1 - r, 1 + r]`` of ``earth_magnetic_moment``.
     """
 
     inertia: float = 0.0
@@ -123,6 +133,8 @@ class DomainRandomization:
     disturbance_scale: tuple = (1.0, 1.0)
     sensor_noise_scale: tuple = (1.0, 1.0)
     disturbance_coefficients: float = 0.0
+    field_tilt_deg: Optional[tuple] = None
+    field_strength: float = 0.0
 
     def __post_init__(self):
         factor = _non_negative("randomization.disturbance_coefficients", self.disturbance_coefficients)
@@ -146,6 +158,25 @@ class DomainRandomization:
             if hi < lo:
                 raise _bad(f"randomization.{name}", value, "needs lo <= hi")
             object.__setattr__(self, name, (lo, hi))
+        strength = _non_negative("randomization.field_strength", self.field_strength)
+        if strength >= 1.0:
+            raise _bad("randomization.field_strength", strength, "must be < 1")
+        object.__setattr__(self, "field_strength", strength)
+        if self.field_tilt_deg is None:
+            if strength > 0.0:
+                raise _bad("randomization.field_strength", strength,
+                           "draws the true dipole's strength only with field_tilt_deg (lo, hi) given")
+            return
+        try:
+            lo, hi = self.field_tilt_deg
+        except (TypeError, ValueError):
+            raise _bad("randomization.field_tilt_deg", self.field_tilt_deg,
+                       "must be a pair (lo, hi) of degrees or None") from None
+        lo = _non_negative("randomization.field_tilt_deg[0]", lo)
+        hi = _non_negative("randomization.field_tilt_deg[1]", hi)
+        if not lo <= hi <= 90.0:
+            raise _bad("randomization.field_tilt_deg", self.field_tilt_deg, "needs 0 <= lo <= hi <= 90 degrees")
+        object.__setattr__(self, "field_tilt_deg", (lo, hi))
 
     @classmethod
     def robustness_scenario(cls) -> "DomainRandomization":
@@ -154,11 +185,17 @@ class DomainRandomization:
         return cls(inertia=0.1, disturbance_scale=(3.0, 3.0), sensor_noise_scale=(2.0, 2.0))
 
     @classmethod
-    def generalization_scenario(cls) -> "DomainRandomization":
+    def generalization_scenario(cls, field_error: bool = True) -> "DomainRandomization":
         """The benchmark's generalisation scenario: every episode's disturbance
         coefficients drawn with amplitudes up to 3x the paper's, random
-        phases and signs (``disturbance_coefficients=3``)."""
-        return cls(disturbance_coefficients=3.0)
+        phases and signs (``disturbance_coefficients=3``), and, with
+        ``field_error``, a true field that is not the onboard model: a
+        dipole tilted by 10-15 degrees at a random right ascension, its
+        strength within +-10 % (the onboard non-tilted dipole is then off by
+        a flight-like amount, as IGRF is: docs/physics.md)."""
+        if not field_error:
+            return cls(disturbance_coefficients=3.0)
+        return cls(disturbance_coefficients=3.0, field_tilt_deg=(10.0, 15.0), field_strength=0.1)
 
 
 @dataclass(frozen=True)

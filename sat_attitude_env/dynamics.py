@@ -35,7 +35,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .field import field_orbit
+from .field import true_field
 from .frames import dcm_components
 from .params import (P_CONTROL_PERIOD, P_DISTURBANCE, P_FIELD_MODEL, P_GRAVITY_GRADIENT,
                      P_MAX_DIPOLE, P_MAX_WHEEL_MOMENTUM, P_MAX_WHEEL_TORQUE, P_ORBIT_RATE,
@@ -91,7 +91,7 @@ def _environment(t, sat, i, phys, igrf):
     """Orbit-frame field (T) and body disturbance torque (N m) at ``t`` (s)."""
     u = phys[P_ORBIT_RATE] * t
     cos_u, sin_u = math.cos(u), math.sin(u)
-    bo1, bo2, bo3 = field_orbit(t, cos_u, sin_u, phys, igrf)
+    bo1, bo2, bo3 = true_field(t, cos_u, sin_u, sat, i, phys, igrf)
     if phys[P_DISTURBANCE] != 0.0:
         d1, d2, d3 = disturbance_torque(sat, i, cos_u, sin_u)
     else:

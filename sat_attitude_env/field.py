@@ -1,7 +1,11 @@
 """Geomagnetic field models along the circular orbit (docs/physics.md §3).
 
 Compiled scalar functions (Numba).  ``phys`` is the shared physics array of
-:mod:`sat_attitude_env.params` (``P_*`` entries).
+:mod:`sat_attitude_env.params` (``P_*`` entries), ``sat`` the satellites'
+rows (``S_*``).  :func:`field_orbit` is the configured model (what an
+onboard model built from the config computes); :func:`true_field` is what a
+satellite flies through, which differs from it where domain randomisation
+drew a field-model error.
 """
 
 from __future__ import annotations
@@ -13,9 +17,10 @@ from numba import njit
 from .igrf import igrf_field_orbit
 from .params import (FIELD_DIPOLE, FIELD_IGRF, FIELD_TILTED_DIPOLE, P_COS_INC, P_COS_RAAN, P_COS_TILT,
                      P_EARTH_RATE, P_FIELD_MODEL, P_FIELD_STRENGTH, P_ORBIT_RADIUS, P_ORBIT_RATE,
-                     P_ROTATION_ANGLE, P_SIN_INC, P_SIN_RAAN, P_SIN_TILT)
+                     P_ROTATION_ANGLE, P_SIN_INC, P_SIN_RAAN, P_SIN_TILT, S_FIELD_COS_TILT, S_FIELD_ERROR,
+                     S_FIELD_RIGHT_ASCENSION, S_FIELD_SCALE, S_FIELD_SIN_TILT)
 
-__all__ = ["dipole_field", "field_orbit", "tilted_dipole_field"]
+__all__ = ["dipole_field", "field_orbit", "tilted_dipole_field", "true_field"]
 
 
 @njit(cache=True)
@@ -71,3 +76,18 @@ def field_orbit(t, cos_u, sin_u, phys, igrf):
     if model == FIELD_IGRF:
         return math.nan, math.nan, math.nan
     return 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def true_field(t, cos_u, sin_u, sat, i, phys, igrf):
+    """The field satellite ``i`` flies through, orbit frame, T: the drawn
+    tilted dipole of its ``sat`` row where it has one
+    (``DomainRandomization.field_tilt_deg``: strength ``S_FIELD_SCALE``
+    times ``M_e / a^3``, axis right ascension ``S_FIELD_RIGHT_ASCENSION``
+    at ``t = 0``, turning with the Earth), else :func:`field_orbit`
+    unchanged."""
+    if sat[i, S_FIELD_ERROR] == 0.0:
+        return field_orbit(t, cos_u, sin_u, phys, igrf)
+    return tilted_dipole_field(phys[P_FIELD_STRENGTH] * sat[i, S_FIELD_SCALE], phys[P_SIN_INC], phys[P_COS_INC],
+                               sat[i, S_FIELD_SIN_TILT], sat[i, S_FIELD_COS_TILT],
+                               sat[i, S_FIELD_RIGHT_ASCENSION] + phys[P_EARTH_RATE] * t, cos_u, sin_u)

@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from .config import SatelliteConfig
-from .field import field_orbit
+from .field import true_field
 from .frames import attitude_and_nadir_angles, dcm_components
 from .params import (P_DISTURBANCE, P_MAX_WHEEL_MOMENTUM, P_ORBIT_RATE, S_BIAS, S_SENSOR_SIGMA,
                      T_FIELD_RANGE, T_FULL_STATE, T_LAST_ACTION, T_MAGNETOMETER, T_MAGNETOMETER_SIGMA,
@@ -153,7 +153,7 @@ def measure(i, x, t, sat, phys, igrf, task, noise, p, last_action, obs, truth):
     omega = phys[P_ORBIT_RATE]
     u = omega * t
     cos_u, sin_u = math.cos(u), math.sin(u)
-    bo1, bo2, bo3 = field_orbit(t, cos_u, sin_u, phys, igrf)
+    bo1, bo2, bo3 = true_field(t, cos_u, sin_u, sat, i, phys, igrf)
     fb1 = c11 * bo1 + c12 * bo2 + c13 * bo3
     fb2 = c21 * bo1 + c22 * bo2 + c23 * bo3
     fb3 = c31 * bo1 + c32 * bo2 + c33 * bo3

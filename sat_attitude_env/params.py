@@ -4,7 +4,8 @@ Two arrays carry them into the kernels:
 
 * ``sat``, one row per satellite (``(N_SAT,)``, or ``(n, N_SAT)`` for a
   batch): the quantities domain randomisation may change (inertia, bias,
-  disturbance coefficients, earth-sensor noise), indexed by ``S_*``;
+  disturbance coefficients, earth-sensor noise, the true field's error
+  from the configured dipole), indexed by ``S_*``;
 * ``phys``, shared by every satellite of a batch (``(N_PHYS,)``): orbit,
   field model, actuator limits, integration step, indexed by ``P_*``.
 
@@ -36,7 +37,14 @@ S_GRAVITY_GRADIENT = 6  # 3 Omega^2 (C - B, A - C, B - A), N m
 S_BIAS = 9  # pitch-wheel bias, N m s
 S_DISTURBANCE = 10  # a0 (3), a1 (3), a2 (3), N m, already scaled
 S_SENSOR_SIGMA = 19  # earth-sensor 1-sigma noise, rad
-N_SAT = 20
+# The true field of this satellite, when it is not the configured dipole
+# (DomainRandomization.field_tilt_deg): a tilted dipole turning with the Earth.
+S_FIELD_ERROR = 20  # 1.0: the drawn tilted dipole below, 0.0: the configured field
+S_FIELD_SCALE = 21  # its strength over M_e / a^3
+S_FIELD_SIN_TILT = 22  # sine and cosine of its axis' tilt from the spin axis
+S_FIELD_COS_TILT = 23
+S_FIELD_RIGHT_ASCENSION = 24  # its axis' right ascension at t = 0, rad
+N_SAT = 25
 
 # Entries of the shared ``phys`` array.
 P_ORBIT_RATE = 0  # Omega, rad/s
@@ -91,13 +99,16 @@ def igrf_array(phys: np.ndarray):
 
 
 def satellite_row(config: SatelliteConfig, inertia=None, bias_momentum=None, disturbance_scale=None,
-                  disturbance=None, sensor_sigma=None) -> np.ndarray:
+                  disturbance=None, sensor_sigma=None, field_error=None) -> np.ndarray:
     """A satellite's ``sat`` row.
 
     ``inertia`` (kg m^2), ``bias_momentum`` (N m s), ``disturbance_scale``,
     ``disturbance`` (the unscaled coefficients ``(a0, a1, a2)``, each three
     N m) and ``sensor_sigma`` (rad) override the config's values, as domain
-    randomisation draws them.
+    randomisation draws them.  ``field_error`` ``(strength factor, tilt,
+    right ascension)`` (rad) makes the satellite's true field that tilted
+    dipole (:func:`sat_attitude_env.field.true_field`); ``None`` keeps the
+    configured field.
     """
     a, b, c = config.inertia if inertia is None else inertia
     bias = config.bias_momentum if bias_momentum is None else bias_momentum
@@ -115,16 +126,24 @@ def satellite_row(config: SatelliteConfig, inertia=None, bias_momentum=None, dis
     row[S_BIAS] = bias
     row[S_DISTURBANCE:S_DISTURBANCE + 9] = [v * scale for vector in coefficients for v in vector]
     row[S_SENSOR_SIGMA] = config.earth_sensor_sigma if sensor_sigma is None else sensor_sigma
+    if field_error is not None:
+        scale, tilt, right_ascension = field_error
+        row[S_FIELD_ERROR] = 1.0
+        row[S_FIELD_SCALE] = scale
+        row[S_FIELD_SIN_TILT], row[S_FIELD_COS_TILT] = math.sin(tilt), math.cos(tilt)
+        row[S_FIELD_RIGHT_ASCENSION] = right_ascension
     return row
 
 
 def describe_satellite(row: np.ndarray) -> dict:
     """A satellite's ``sat`` row as named values: ``inertia`` (kg m^2),
     ``bias_momentum`` (N m s), ``disturbance_a0``, ``disturbance_a1``,
-    ``disturbance_a2`` (N m, as applied: scaled, or drawn) and
-    ``earth_sensor_sigma`` (rad)."""
+    ``disturbance_a2`` (N m, as applied: scaled, or drawn),
+    ``earth_sensor_sigma`` (rad) and, when the true field is a drawn
+    tilted dipole, ``field_error``: its ``strength_factor``, ``tilt_deg``
+    and ``right_ascension_deg`` (degrees, for reports)."""
     k = S_DISTURBANCE
-    return {
+    out = {
         "inertia": tuple(row[S_INERTIA:S_INERTIA + 3].tolist()),
         "bias_momentum": float(row[S_BIAS]),
         "disturbance_a0": tuple(row[k:k + 3].tolist()),
@@ -132,10 +151,22 @@ def describe_satellite(row: np.ndarray) -> dict:
         "disturbance_a2": tuple(row[k + 6:k + 9].tolist()),
         "earth_sensor_sigma": float(row[S_SENSOR_SIGMA]),
     }
+    if row[S_FIELD_ERROR] != 0.0:
+        out["field_error"] = {
+            "strength_factor": float(row[S_FIELD_SCALE]),
+            "tilt_deg": math.degrees(math.atan2(row[S_FIELD_SIN_TILT], row[S_FIELD_COS_TILT])),
+            "right_ascension_deg": math.degrees(row[S_FIELD_RIGHT_ASCENSION]),
+        }
+    return out
 
 
 def shared_physics(config: SatelliteConfig) -> np.ndarray:
     """The ``phys`` array of ``config``."""
+    dr = config.randomization
+    if dr is not None and dr.field_tilt_deg is not None and config.magnetic_field != "dipole":
+        raise ValueError(f"randomization.field_tilt_deg={dr.field_tilt_deg!r} draws a tilted true dipole in "
+                         f"place of the configured non-tilted one: it needs magnetic_field='dipole', got "
+                         f"{config.magnetic_field!r}")
     inc = math.radians(config.inclination_deg)
     tilt = math.radians(config.dipole_tilt_deg)
     phys = np.zeros(N_PHYS)

@@ -156,9 +156,21 @@ register_scenario(Scenario(
 register_scenario(Scenario(
     "generalization", "DomainRandomization.generalization_scenario(): every episode draws each axis' "
                       "constant and orbit-rate disturbance with amplitudes up to 3x the paper's, random "
-                      f"phases and signs; evaluation seeds offset by {GENERALIZATION_SEED_OFFSET}, disjoint "
-                      "from training seeds; one day",
+                      "phases and signs, and a true field the onboard dipole gets wrong (a dipole tilted "
+                      "10-15 deg at a random right ascension, turning with the Earth, strength +-10 %); "
+                      f"evaluation seeds offset by {GENERALIZATION_SEED_OFFSET}, disjoint from training "
+                      "seeds; one day",
     dict(episode_orbits=ONE_DAY_ORBITS, randomization=DomainRandomization.generalization_scenario()),
+    seed_offset=GENERALIZATION_SEED_OFFSET))
+# The same draws of the disturbance with the true field equal to the onboard
+# model: a controller that uses its coils as a yaw sensor beats the
+# yaw-blind floor here, and only here (docs/physics.md, active sensing).
+register_scenario(Scenario(
+    "generalization_exact_field", "as generalization with the true field exactly the onboard non-tilted "
+                                  "dipole (the scenario before the field-model error; it lets active "
+                                  "magnetic sensing beat the yaw-blind floor); one day",
+    dict(episode_orbits=ONE_DAY_ORBITS,
+         randomization=DomainRandomization.generalization_scenario(field_error=False)),
     seed_offset=GENERALIZATION_SEED_OFFSET))
 register_scenario(Scenario(
     "yaw_observable", "yaw starts 0.5 deg off (roll, pitch 0), no disturbance torque (the paper's has "

@@ -112,12 +112,24 @@ def _draw_disturbance(rng, config: SatelliteConfig, factor: float) -> tuple:
             tuple((amplitude * np.sin(phase)).tolist()))
 
 
+def _draw_field_error(rng, dr) -> tuple:
+    """``(strength factor, tilt, right ascension)`` (rad) of the true dipole,
+    as :class:`~sat_attitude_env.config.DomainRandomization` documents."""
+    scale = float(rng.uniform(1.0 - dr.field_strength, 1.0 + dr.field_strength))
+    lo, hi = dr.field_tilt_deg
+    tilt = math.radians(float(rng.uniform(lo, hi)))
+    right_ascension = float(rng.uniform(0.0, 2.0 * math.pi))
+    return scale, tilt, right_ascension
+
+
 def draw_episode(rng: np.random.Generator, config: SatelliteConfig, options: dict) -> Episode:
     """Draw one episode's parameters and initial state from ``rng``.
 
     Order of draws (fixed, so seeds reproduce): domain randomisation (when
     configured: inertia, bias, disturbance scale, sensor noise, then the
-    disturbance coefficients when ``disturbance_coefficients > 0``), then
+    disturbance coefficients when ``disturbance_coefficients > 0``, then
+    the true field's strength factor, tilt and right ascension when
+    ``field_tilt_deg`` is given), then
     attitude, body rate and wheel momentum, each drawn even when an option
     overrides it, so an option never shifts the other draws.  ``options``
     must come from :func:`validate_options`.
@@ -125,7 +137,7 @@ def draw_episode(rng: np.random.Generator, config: SatelliteConfig, options: dic
     inertia, bias, dist_scale, sigma = (
         config.inertia, config.bias_momentum, config.disturbance_scale, config.earth_sensor_sigma
     )
-    disturbance = None
+    disturbance = field_error = None
     dr = config.randomization
     if dr is not None:
         while True:
@@ -139,6 +151,8 @@ def draw_episode(rng: np.random.Generator, config: SatelliteConfig, options: dic
         sigma = float(sigma * rng.uniform(*dr.sensor_noise_scale))
         if dr.disturbance_coefficients > 0.0:
             disturbance = _draw_disturbance(rng, config, dr.disturbance_coefficients)
+        if dr.field_tilt_deg is not None:
+            field_error = _draw_field_error(rng, dr)
 
     attitude = _uniform(rng, config.initial_attitude_range)
     rate_orbit = _uniform(rng, config.initial_rate_range)
@@ -156,7 +170,7 @@ def draw_episode(rng: np.random.Generator, config: SatelliteConfig, options: dic
     # Inertial body rate = rate relative to the orbit frame + orbit rate seen in body axes.
     rate = (rate_orbit[0] + omega * c[2], rate_orbit[1] + omega * c[5], rate_orbit[2] + omega * c[8])
     sat = satellite_row(config, inertia=inertia, bias_momentum=bias, disturbance_scale=dist_scale,
-                        disturbance=disturbance, sensor_sigma=sigma)
+                        disturbance=disturbance, sensor_sigma=sigma, field_error=field_error)
     return Episode(sat=sat, quaternion=q, body_rate=rate, wheel_momentum=tuple(wheel),
                    time=options.get("time", 0.0))
 
