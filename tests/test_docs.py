@@ -95,52 +95,65 @@ def section_refs(path: Path):
         yield text.count("\n", 0, match.start()) + 1, page, numbers
 
 
-def _rel(path: Path) -> str:
-    return path.relative_to(ROOT).as_posix()
+def _rel(path: Path, root: Path = ROOT) -> str:
+    return path.relative_to(root).as_posix()
+
+
+def link_problems(page: Path, root: Path = ROOT) -> list:
+    """Every link of ``page`` that leaves ``root``, names no file, or names
+    an anchor its target lacks."""
+    problems = []
+    for line, target in links(page):
+        where = f"{_rel(page, root)}:{line}: {target}"
+        if re.match(r"[a-z][a-z0-9+.-]*:", target, re.I) or target.startswith("//"):
+            problems.append(f"{where}: links outside the repository are not allowed")
+            continue
+        file_part, _, anchor = target.partition("#")
+        resolved = (page.parent / file_part).resolve() if file_part else page
+        if root != resolved and root not in resolved.parents:
+            problems.append(f"{where}: outside the repository")
+        elif not resolved.exists():
+            problems.append(f"{where}: no such file")
+        elif anchor and resolved.suffix != ".md":
+            problems.append(f"{where}: an anchor into a file that is not Markdown")
+        elif anchor and anchor not in anchors(resolved):
+            problems.append(f"{where}: no heading '#{anchor}' in {_rel(resolved, root)}")
+    return problems
+
+
+def section_problems(page: Path, root: Path = ROOT) -> list:
+    """Every "§N" of ``page`` that its page (named before it, or ``page``
+    itself when it has numbered sections) does not have."""
+    problems = []
+    for line, name, numbers in section_refs(page):
+        where = f"{_rel(page, root)}:{line}"
+        if name is None:
+            target = page
+            if not numbered_sections(page):
+                problems.append(f"{where}: '§{numbers[0]}' names no page, and this page has no "
+                                f"numbered sections: write e.g. 'physics.md §{numbers[0]}'")
+                continue
+        else:
+            candidates = [page.parent / name, root / name, root / "docs" / Path(name).name]
+            target = next((c.resolve() for c in candidates if c.exists()), None)
+            if target is None:
+                problems.append(f"{where}: {name}: no such page")
+                continue
+        sections = numbered_sections(target)
+        problems += [f"{where}: §{n}: {_rel(target, root)} has no section {n}"
+                     for n in numbers if n not in sections]
+    return problems
 
 
 @pytest.mark.parametrize("page", PAGES, ids=_rel)
 def test_relative_links_resolve(page):
-    problems = []
-    for line, target in links(page):
-        if re.match(r"[a-z][a-z0-9+.-]*:", target, re.I) or target.startswith("//"):
-            problems.append(f"{_rel(page)}:{line}: {target}: links outside the repository are not allowed")
-            continue
-        file_part, _, anchor = target.partition("#")
-        resolved = (page.parent / file_part).resolve() if file_part else page
-        if not resolved.exists():
-            problems.append(f"{_rel(page)}:{line}: {target}: no such file")
-            continue
-        if ROOT not in resolved.parents and resolved != ROOT:
-            problems.append(f"{_rel(page)}:{line}: {target}: outside the repository")
-            continue
-        if anchor:
-            if resolved.suffix != ".md":
-                problems.append(f"{_rel(page)}:{line}: {target}: an anchor into a file that is not Markdown")
-            elif anchor not in anchors(resolved):
-                problems.append(f"{_rel(page)}:{line}: {target}: no heading '#{anchor}' in {_rel(resolved)}")
+    problems = link_problems(page)
     assert not problems, "\n".join(problems)
 
 
 @pytest.mark.parametrize("page", PAGES, ids=_rel)
 def test_section_references_resolve(page):
-    problems = []
-    for line, name, numbers in section_refs(page):
-        if name is None:
-            target = page
-            if not numbered_sections(page):
-                problems.append(f"{_rel(page)}:{line}: '§{numbers[0]}' names no page, and this page has "
-                                f"no numbered sections: write e.g. 'physics.md §{numbers[0]}'")
-                continue
-        else:
-            candidates = [page.parent / name, ROOT / name, ROOT / "docs" / Path(name).name]
-            target = next((c.resolve() for c in candidates if c.exists()), None)
-            if target is None:
-                problems.append(f"{_rel(page)}:{line}: {name}: no such page")
-                continue
-        sections = numbered_sections(target)
-        problems += [f"{_rel(page)}:{line}: §{n}: {_rel(target)} has no section {n}"
-                     for n in numbers if n not in sections]
+    problems = section_problems(page)
     assert not problems, "\n".join(problems)
 
 
@@ -181,12 +194,23 @@ def test_the_checks_catch_what_they_should(tmp_path):
     assert github_slug("8. What a controller without a yaw sensor can achieve") == \
         "8-what-a-controller-without-a-yaw-sensor-can-achieve"
     assert github_slug("Large-angle maneuvers: `Maneuver-v0`") == "large-angle-maneuvers-maneuver-v0"
-    target = tmp_path / "target.md"
+    (tmp_path / "docs").mkdir()
+    target = tmp_path / "docs" / "target.md"
     target.write_text("# Title\n\n## 1. One\n\n1. item\n\n## Same\n\n## Same\n", encoding="utf-8")
     assert anchors(target) == {"title", "1-one", "same", "same-1"}
     assert numbered_sections(target) == {"1", "1.1"}
-    page = tmp_path / "page.md"
-    page.write_text("[a](target.md#same-1) [b](missing.md) `[c](not-a-link.md)`\n"
-                    "See target.md §1, §2 and [t](target.md) §1.1.\n", encoding="utf-8")
-    assert list(links(page)) == [(1, "target.md#same-1"), (1, "missing.md"), (2, "target.md")]
-    assert list(section_refs(page)) == [(2, "target.md", ["1", "2"]), (2, "target.md", ["1.1"])]
+    page = tmp_path / "docs" / "page.md"
+    page.write_text("[a](target.md#same-1) [b](missing.md) `[c](not-a-link.md)` [d](target.md#nope)\n"
+                    "See target.md §1, §2 and [t](target.md) §1.1.  [e](https://example.org)\n"
+                    "```\n[f](inside-a-fence.md) §9\n```\nA bare §3.\n", encoding="utf-8")
+    assert list(links(page)) == [(1, "target.md#same-1"), (1, "missing.md"), (1, "target.md#nope"),
+                                 (2, "target.md"), (2, "https://example.org")]
+    assert list(section_refs(page)) == [(2, "target.md", ["1", "2"]), (2, "target.md", ["1.1"]),
+                                        (6, None, ["3"])]
+    assert link_problems(page, tmp_path) == [
+        "docs/page.md:1: missing.md: no such file",
+        "docs/page.md:1: target.md#nope: no heading '#nope' in docs/target.md",
+        "docs/page.md:2: https://example.org: links outside the repository are not allowed"]
+    problems = section_problems(page, tmp_path)
+    assert problems[0] == "docs/page.md:2: §2: docs/target.md has no section 2"
+    assert problems[1].startswith("docs/page.md:6: '§3' names no page") and len(problems) == 2
