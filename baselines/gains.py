@@ -258,6 +258,16 @@ def paper_gains(config=None, pitch_damping: float = 0.7, integral_ratio: float =
         raise ValueError("the paper's gains do not stabilise roll/pitch of this satellite; "
                          "use design_gains(config)")
     w_roll, w_pitch = math.sqrt(s2 / b), math.sqrt(s3 / c)
+    slowest, fastest = min(w_yaw, w_roll, w_pitch), max(w_yaw, w_roll, w_pitch)
+    if rate_filter_ratio * fastest <= disturbance_bandwidth(config, slowest):
+        # What Gains would refuse as a filter-pole ordering, said in terms of the satellite.
+        raise ValueError(
+            f"the paper's fixed gains (K_P1={PAPER_K_P1}, K_P2={PAPER_K_P2}, K_P3={PAPER_K_P3}) on "
+            f"inertia={config.inertia} kg m^2 with bias_momentum={config.bias_momentum} N m s give "
+            f"attitude loops of {slowest:.3g} to {fastest:.3g} rad/s, too slow beside the orbit rate "
+            f"{config.orbit_rate:.3g} rad/s (orbit_period={config.orbit_period:g} s) for the rate filter "
+            "to tell the orbit-rate disturbance from the motion; the paper sized them for its ~850 kg m^2 "
+            "satellite: use a satellite near it, or gains from design_gains(config)")
     return Gains(
         k_p1=PAPER_K_P1, k_d1=PAPER_K_D1, k_p2=PAPER_K_P2, k_d2=PAPER_K_D2,
         k_i2=s2 * integral_ratio * w_roll,

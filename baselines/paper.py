@@ -299,12 +299,17 @@ def observation_columns(observation_names, needed, full_state: bool = False) -> 
 
 def validate_observation(observation, obs_dim: int) -> tuple:
     """``(array (n, obs_dim) float64, batched)``; ``ValueError`` on a wrong
-    shape or a non-finite entry."""
+    shape, a dtype that is not real (complex, bool, string, object) or a
+    non-finite entry."""
     try:
-        obs = np.asarray(observation, dtype=np.float64)
+        obs = np.asarray(observation)
     except (TypeError, ValueError):
+        obs = None
+    if obs is None or obs.dtype.kind not in "fiu":
+        kind = type(observation).__name__ if obs is None else f"dtype {obs.dtype}"
         raise ValueError(f"observation must be a real array of shape (n, {obs_dim}) or "
-                         f"({obs_dim},), got {type(observation).__name__}") from None
+                         f"({obs_dim},), got {kind}")
+    obs = obs.astype(np.float64, copy=False)
     batched = obs.ndim == 2
     if obs.ndim == 1:
         obs = obs[None, :]
@@ -323,7 +328,10 @@ def validate_wheel_action(wheel_action, n: int) -> np.ndarray:
     float64 ``(n, 3)`` array, for a controller's ``set_executed_wheel_action``;
     ``ValueError`` on another shape or a non-finite entry."""
     given = wheel_action
-    wheel_action = np.asarray(wheel_action, dtype=np.float64)
+    wheel_action = np.asarray(wheel_action)
+    if wheel_action.dtype.kind not in "fiu":
+        raise ValueError(f"wheel_action must be a real array of shape ({n}, 3), got dtype {wheel_action.dtype}")
+    wheel_action = wheel_action.astype(np.float64, copy=False)
     if wheel_action.shape == (3,):
         wheel_action = wheel_action[None]
     if wheel_action.shape != (n, 3):

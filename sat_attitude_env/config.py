@@ -407,6 +407,37 @@ class SatelliteConfig:
                        f"{self.initial_rate_range:g}); keep "
                        f"control_period / substeps <= {MAX_STEP_ANGLE / rate:.3g} s "
                        f"(substeps >= {need})")
+        self._check_torques(step)
+
+    def _check_torques(self, step: float) -> None:
+        """Refuse a torque that RK4 steps of ``step`` s cannot integrate: from
+        rest, each source alone at its largest (three axes together, the
+        smallest moment that randomisation can draw) must turn the satellite
+        by at most ``MAX_STEP_ANGLE`` rad in one step."""
+        dr = self.randomization
+        moment = min(self.inertia) * (1.0 - (dr.inertia if dr is not None else 0.0))
+        sources = [("max_wheel_torque", math.sqrt(3.0) * self.max_wheel_torque, "N m of wheel torque")]
+        if self.magnetic_field is not None:
+            # The magnetometer's bound of the field at this orbit, T.
+            field_max = 3.0 * self.earth_magnetic_moment / self.orbit_radius**3
+            sources.append(("max_dipole", math.sqrt(3.0) * self.max_dipole * field_max,
+                            f"N m of coil torque in a field of up to {field_max:.3g} T"))
+        if self.disturbance:
+            scale = self.disturbance_scale
+            if dr is not None:
+                scale *= dr.disturbance_scale[1] * max(1.0, dr.disturbance_coefficients)
+            peak = math.sqrt(sum((abs(a0) + math.hypot(a1, a2)) ** 2 for a0, a1, a2 in zip(
+                self.disturbance_a0, self.disturbance_a1, self.disturbance_a2)))
+            sources.append(("disturbance_scale", scale * peak, "N m of disturbance torque"))
+        for name, torque, what in sources:
+            turn = 0.5 * torque / moment * step**2
+            if not turn <= MAX_STEP_ANGLE:
+                value = getattr(self, name)
+                raise _bad(name, value,
+                           f"gives up to {torque:.3g} {what}, which turns the smallest moment of inertia "
+                           f"({moment:.3g} kg m^2) by {turn:.3g} rad in one RK4 step of {step:g} s; the "
+                           f"simulation needs <= {MAX_STEP_ANGLE} rad: keep {name} <= "
+                           f"{value * MAX_STEP_ANGLE / turn:.3g} or shorten control_period / substeps")
 
     # Derived quantities (properties, so they cannot disagree with the fields).
 

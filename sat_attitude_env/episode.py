@@ -33,7 +33,7 @@ from .params import (N_SAT, P_CONTROL_PERIOD, S_BIAS, T_ATTITUDE_LIMIT, T_EPISOD
 from .sensors import NoiseBlocks
 from .task import Episode, out_of_bounds, reward_terms
 
-__all__ = ["EpisodeParams", "EpisodeState", "SKIP", "STEP", "OBSERVE", "episode_step"]
+__all__ = ["EpisodeParams", "EpisodeState", "SKIP", "STEP", "OBSERVE", "episode_step", "state_valid"]
 
 #: Per-satellite modes of :func:`episode_step`: leave it alone; step it;
 #: only measure it (its first observation after a reset).
@@ -132,6 +132,23 @@ class EpisodeState:
         return self.t0 + self.steps * params.config.control_period
 
 
+#: How far ``|q|^2`` may stray from 1 in a valid state: RK4 renormalises
+#: the quaternion each step, to ~1e-16; a state that overflowed renormalises
+#: to zeros or NaN instead.
+QUATERNION_TOLERANCE = 1e-9
+
+
+@njit(cache=True)
+def state_valid(x, i):
+    """True when satellite ``i``'s state ``x[i]`` is finite and its quaternion
+    is a unit quaternion (within :data:`QUATERNION_TOLERANCE`)."""
+    for k in range(10):
+        if not math.isfinite(x[i, k]):
+            return False
+    q2 = x[i, 0] * x[i, 0] + x[i, 1] * x[i, 1] + x[i, 2] * x[i, 2] + x[i, 3] * x[i, 3]
+    return abs(q2 - 1.0) <= QUATERNION_TOLERANCE
+
+
 @njit(cache=True)
 def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, phys, igrf, task, standin,
                   action, mode, obs, truth, reward, flags):
@@ -165,10 +182,7 @@ def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, 
             for k in range(3):
                 torque[k] = 0.0
                 dipole[k] = 0.0
-        finite = True
-        for k in range(10):
-            if not math.isfinite(x[i, k]):
-                finite = False
+        finite = state_valid(x, i)
         t = t0[i] + steps[i] * dt
         p = noise_position[i]
         measure(i, x, t, sat, phys, igrf, task, noise, p, last_action, obs, truth)

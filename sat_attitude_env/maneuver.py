@@ -71,6 +71,7 @@ __all__ = [
     "MAX_SLEWS",
     "MAX_DESIRED_RATE",
     "MAX_DESIRED_ACCELERATION",
+    "MIN_SLEW_DURATION",
     "PLAN_COLUMNS",
     "Slew",
     "ManeuverPlan",
@@ -106,6 +107,10 @@ PLAN_COLUMNS = 11
 #: kg m^2 = 5e-4 rad/s^2), so no trackable plan comes near them.
 MAX_DESIRED_RATE = 0.2
 MAX_DESIRED_ACCELERATION = 5e-3
+
+#: Shortest slew, s: the profile's acceleration goes as 1 / duration^2,
+#: which leaves floating point below ~1e-154 s; no satellite slews in less.
+MIN_SLEW_DURATION = 1e-3
 
 #: Phases reported by :func:`plan_motion` (and ``info["phase"]``).
 HOLD, SLEW = 0, 1
@@ -147,7 +152,7 @@ class Slew:
     Attributes:
         target: ``(b1 yaw, b2 roll, b3 pitch)`` of the desired frame relative
             to the orbit frame at the end of the slew, rad (absolute angles).
-        duration: length of the slew, s (> 0).
+        duration: length of the slew, s (>= :data:`MIN_SLEW_DURATION`).
         dwell: hold at ``target`` after the slew, s (>= 0).
     """
 
@@ -169,8 +174,9 @@ class Slew:
             raise _bad("Slew", "target", self.target, "yaw b1 and pitch b3 must be within [-pi, pi]")
         object.__setattr__(self, "target", target)
         duration = _real("Slew", "duration", self.duration)
-        if duration <= 0.0:
-            raise _bad("Slew", "duration", self.duration, "must be > 0 s")
+        if not duration >= MIN_SLEW_DURATION:
+            raise _bad("Slew", "duration", self.duration,
+                       f"must be >= MIN_SLEW_DURATION = {MIN_SLEW_DURATION:g} s")
         object.__setattr__(self, "duration", duration)
         dwell = _real("Slew", "dwell", self.dwell)
         if dwell < 0.0:
@@ -248,7 +254,8 @@ class ManeuverPlan:
     def validate(self, config: SatelliteConfig) -> "ManeuverPlan":
         """Check that ``config``'s satellite can fly this plan; returns it.
 
-        Refused (``ValueError`` naming the slew and the number): a peak
+        Refused (``ValueError`` naming the slew and the number): a plan
+        whose slews start at or after the end of the episode, a peak
         desired rate or acceleration beyond :data:`MAX_DESIRED_RATE` or
         :data:`MAX_DESIRED_ACCELERATION` (the observation's bounds), a
         desired attitude whose nadir direction leaves the earth sensor's
@@ -259,6 +266,11 @@ class ManeuverPlan:
         """
         if not isinstance(config, SatelliteConfig):
             raise TypeError(f"config must be a SatelliteConfig, got {type(config).__name__}")
+        episode = config.episode_steps * config.control_period
+        if self.slews and self.start >= episode:
+            raise ValueError(
+                f"ManeuverPlan.start={self.start!r} s: at or after the end of the episode ({episode:g} s, "
+                f"episode_orbits={config.episode_orbits}): none of its slews would be flown")
         plan = self.to_array()
         previous = np.zeros(3)
         for k, slew in enumerate(self.slews):
@@ -354,7 +366,8 @@ class ManeuverConfig:
             if not 0.0 <= v < 0.5 * math.pi:
                 raise _bad(own, name, v, "must be in [0, pi/2) rad")
             object.__setattr__(self, name, v)
-        object.__setattr__(self, "slew_duration", _range(own, "slew_duration", self.slew_duration, strict=True))
+        object.__setattr__(self, "slew_duration", _range(own, "slew_duration", self.slew_duration,
+                                                                 low=MIN_SLEW_DURATION))
         object.__setattr__(self, "dwell", _range(own, "dwell", self.dwell))
         if self.start is not None:
             start = _real(own, "start", self.start)

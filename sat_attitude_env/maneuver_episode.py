@@ -26,7 +26,7 @@ from numba import njit
 
 from .config import SatelliteConfig
 from .dynamics import limit_commands, rk4_step
-from .episode import OBSERVE, SKIP, STEP, EpisodeParams, EpisodeState
+from .episode import OBSERVE, SKIP, STEP, EpisodeParams, EpisodeState, state_valid
 from .frames import dcm_components, nadir_angles
 from .maneuver import (HOLD, MAX_DESIRED_ACCELERATION, MAX_DESIRED_RATE, MAX_SLEWS, PLAN_COLUMNS,
                        ManeuverConfig, desired_dcm_components, desired_rate, plan_motion_of)
@@ -191,10 +191,7 @@ def _maneuver_step(x, t0, steps, worst, judged, last_action, sat, noise, noise_p
             for k in range(3):
                 torque[k] = 0.0
                 dipole[k] = 0.0
-        finite = True
-        for k in range(10):
-            if not math.isfinite(x[i, k]):
-                finite = False
+        finite = state_valid(x, i)
         elapsed = steps[i] * dt
         p = noise_position[i]
         measure(i, x, t0[i] + elapsed, sat, phys, igrf, task, noise, p, last_action, scratch, truth)

@@ -61,6 +61,19 @@ def _vector_option(options, name):
     return tuple(float(v) for v in value)
 
 
+#: The clock must resolve this fraction of a control period all episode.
+CLOCK_RESOLUTION = 1e-6
+
+
+def max_start_time(config: SatelliteConfig) -> float:
+    """Bound of ``|time|`` that reset accepts (exclusive), s: the float spacing of the clock
+    stays within :data:`CLOCK_RESOLUTION` of a control period until the
+    episode ends (at 1e20 s a step would not move the clock at all)."""
+    dt = config.control_period
+    ceiling = 2.0 ** (math.floor(52 + math.log2(CLOCK_RESOLUTION * dt)) + 1)
+    return ceiling - config.episode_steps * dt
+
+
 def validate_options(options, config: SatelliteConfig) -> dict:
     """Check ``reset`` options; returns them as floats.  Unknown keys and bad
     values raise ``ValueError`` naming the option."""
@@ -92,6 +105,11 @@ def validate_options(options, config: SatelliteConfig) -> dict:
         t = options["time"]
         if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)) or not math.isfinite(t):
             raise ValueError(f"reset option 'time' must be a finite number of seconds, got {t!r}")
+        limit = max_start_time(config)
+        if not abs(t) < limit:
+            raise ValueError(f"reset option 'time'={t!r}: |time| must be below {limit:.6g} s, where the clock "
+                             f"still resolves {CLOCK_RESOLUTION:g} of control_period={config.control_period:g} s "
+                             "until the episode ends")
         out["time"] = float(t)
     return out
 

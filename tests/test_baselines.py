@@ -544,3 +544,31 @@ def test_yaw_estimate_is_the_diagnostics_yaw_without_a_copy():
         np.testing.assert_array_equal(view, p.diagnostics()["yaw_estimate"])
         with pytest.raises(ValueError):
             view[0] = 1.0
+
+
+@pytest.mark.parametrize("make", [PaperBaseline, LQGBaseline], ids=["paper", "lqg"])
+@pytest.mark.parametrize("observation, dtype", [
+    (np.zeros(7, dtype=complex), "complex128"),
+    ([0.0, 0.0, 0.0, 0.0, 12.0, 1.0, 1j], "complex128"),
+    (np.zeros((2, 7), dtype=bool), "bool"),
+    (np.array(["0"] * 7), "<U1"),
+])
+def test_observations_that_are_not_real_are_refused_by_name(make, observation, dtype):
+    policy = make()
+    with pytest.raises(ValueError, match=rf"observation must be a real array .* got dtype {dtype}"):
+        policy.act(observation)
+    if hasattr(policy, "set_executed_wheel_action"):
+        with pytest.raises(ValueError, match="wheel_action must be a real array"):
+            policy.set_executed_wheel_action(np.zeros(3, dtype=complex))
+    # Nothing was consumed: a real observation afterwards acts as on a fresh controller.
+    obs = np.array([1e-3, -1e-3, 0.0, 0.0, 12.0, 1.0, 0.0])
+    np.testing.assert_array_equal(policy.act(obs), make().act(obs))
+
+
+def test_paper_gains_on_a_huge_satellite_say_what_is_wrong_with_it():
+    config = SatelliteConfig(inertia=(1e9, 1e9, 1e9))
+    with pytest.raises(ValueError, match=r"paper's fixed gains .* inertia=\(1000000000.0, .* kg m\^2 .*"
+                                         r"too slow beside the orbit rate .* design_gains\(config\)") as info:
+        paper_gains(config)
+    assert "bandwidth" not in str(info.value)
+    design_gains(config)  # the designed gains do work there

@@ -551,3 +551,54 @@ def test_same_step_final_info_masks_name_the_ended_episodes():
                 info["_attitude"][0] = False  # the shared mask is read-only
             return
     pytest.fail("no step ended some episodes but not all")
+
+
+@pytest.mark.parametrize("field, value", [("max_dipole", 1e30), ("disturbance_scale", 1e30),
+                                          ("max_wheel_torque", 1e30)])
+def test_torques_too_large_to_integrate_are_refused_by_name(field, value):
+    with pytest.raises(ValueError, match=rf"SatelliteConfig\.{field}=1e\+30: .*RK4 step.*keep {field} <="):
+        gym.make(sat_attitude_env.ENV_ID, **{field: value})
+    with pytest.raises(ValueError, match=field):
+        sat_attitude_env.SatelliteConfig(**{field: value})
+    # A hundred times the default still integrates.
+    sat_attitude_env.SatelliteConfig(**{field: 100.0 * getattr(sat_attitude_env.SatelliteConfig(), field)})
+
+
+def test_degenerate_quaternion_is_not_reported_as_a_valid_state():
+    from sat_attitude_env.params import P_MAX_DIPOLE
+
+    # What max_dipole=1e30 did before the config refused it: the step's
+    # rates stay finite (~1e254 rad/s) and the renormalised quaternion
+    # underflows to zeros.
+    for env in (EarthPointingEnv(), EarthPointingVectorEnv(num_envs=2)):
+        n = getattr(env, "num_envs", 1)
+        env._params.phys[P_MAX_DIPOLE] = 1e30
+        env.reset(seed=0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            obs, r, te, _, info = env.step(np.ones((n, 6)) if n > 1 else np.ones(6))
+        x = np.atleast_2d(env.state)
+        assert np.isfinite(x).all() and (x[:, 0:4] == 0.0).all()
+        assert np.all(te) and not np.any(info["state_finite"])
+        assert np.isfinite(obs).all() and np.isfinite(r).all()
+
+
+def test_reset_time_where_the_clock_would_stall_is_refused():
+    from sat_attitude_env.task import CLOCK_RESOLUTION, max_start_time
+
+    env = EarthPointingEnv()
+    with pytest.raises(ValueError, match=r"reset option 'time'=1e\+20"):
+        env.reset(options={"time": 1e20})
+    venv = EarthPointingVectorEnv(num_envs=2)
+    with pytest.raises(ValueError, match=r"reset option 'time'=-1e\+20"):
+        venv.reset(options={"time": -1e20})
+    limit = max_start_time(env.config)
+    with pytest.raises(ValueError, match="time"):
+        env.reset(options={"time": limit})
+    # Just inside the bound the clock still advances by control_period at every step.
+    start = float(np.nextafter(limit, 0.0))
+    env.reset(seed=0, options={"time": start})
+    end = start + env.config.episode_steps * env.config.control_period
+    assert np.spacing(end) <= CLOCK_RESOLUTION * env.config.control_period
+    env.step(np.zeros(6))
+    assert env.time - start == pytest.approx(env.config.control_period, abs=1e-5)

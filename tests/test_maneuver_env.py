@@ -115,6 +115,9 @@ def test_tracking_from_nadir_inverts_the_earth_sensor():
     (lambda: Slew((0.1, np.nan, 0.0), 10.0), r"Slew.target\[1\]=nan"),
     (lambda: Slew((0.0, 1.6, 0.0), 10.0), "roll b2"),
     (lambda: Slew((0, 0, 0), 0.0), "Slew.duration=0.0"),
+    (lambda: Slew((0, 0, 0), 1e-163), r"Slew.duration=1e-163: must be >= MIN_SLEW_DURATION"),
+    (lambda: Slew((0.1, 0, 0), 1e-200), r"Slew.duration=1e-200: must be >= MIN_SLEW_DURATION"),
+    (lambda: ManeuverConfig(slew_duration=(1e-170, 10.0)), r"ManeuverConfig.slew_duration"),
     (lambda: Slew((0, 0, 0), 10.0, -1.0), "Slew.dwell=-1.0"),
     (lambda: ManeuverPlan(-1.0), "ManeuverPlan.start=-1.0"),
     (lambda: ManeuverPlan(0.0, ((0, 0, 0),)), r"ManeuverPlan.slews\[0\]"),
@@ -691,7 +694,8 @@ def test_vector_env_refuses_a_nan_action_before_anything_moves():
 
 def test_drawn_plans_stay_within_the_observation_bounds():
     # Wheels big enough that the momentum and torque budgets do not bind.
-    cfg = SatelliteConfig(episode_orbits=0.5, settle_time=0.0, max_wheel_momentum=1e3, max_wheel_torque=1e2)
+    cfg = SatelliteConfig(episode_orbits=0.5, settle_time=0.0, max_wheel_momentum=1e3, max_wheel_torque=1e2,
+                          substeps=2)
     for smooth in (True, False):
         man = ManeuverConfig(slew_duration=(0.5, 1.0), dwell=(1.0, 2.0), smooth=smooth, max_pitch=15 * DEG,
                              momentum_fraction=1.0, torque_fraction=1.0)
@@ -718,3 +722,17 @@ def test_tracking_rate_is_the_rate_of_the_tracking_error():
         psi_dot = (rows[k + 1]["tracking_error"] - rows[k - 1]["tracking_error"]) / 2.0
         relative, _ = desired_rate(rows[k]["tracking_error"], psi_dot, np.zeros(3), 0.0)
         np.testing.assert_allclose(rows[k]["tracking_rate"], relative, atol=1e-3 * np.abs(psi_dot).max())
+
+
+def test_plan_that_starts_after_the_episode_ends_is_refused():
+    cfg = SatelliteConfig()
+    episode = cfg.episode_steps * cfg.control_period
+    late = ManeuverPlan(episode, (Slew((0, 2 * DEG, 0), 300.0),))
+    with pytest.raises(ValueError, match=rf"ManeuverPlan.start={episode!r} s: at or after the end of the"):
+        late.validate(cfg)
+    env = ManeuverEnv()
+    with pytest.raises(ValueError, match="ManeuverPlan.start"):
+        env.reset(seed=0, options={"plan": ManeuverPlan(1e6, (Slew((0, 2 * DEG, 0), 300.0),))})
+    # A plan without slews is Earth pointing, whatever its start; one that starts in time is flown.
+    ManeuverPlan(episode, ()).validate(cfg)
+    ManeuverPlan(episode - 1.0, (Slew((0, 2 * DEG, 0), 300.0),)).validate(cfg)
