@@ -50,6 +50,13 @@ def train_job(fields: dict) -> str:
 def _train(args) -> int:
     require_agents_extra()
     grid = {k: vars(args).pop(k) for k in ("seeds", "workers", "ray_address")}
+    seeds = grid["seeds"] or ()
+    twice = sorted({s for s in seeds if seeds.count(s) > 1})
+    if twice:
+        # Two runs of one seed would train into one seed_<S> directory.
+        print(f"sat-attitude train: --seeds {' '.join(map(str, seeds))}: seed {twice[0]} is given twice",
+              file=sys.stderr)
+        return 2
     fields = {k: v for k, v in vars(args).items() if k not in ("func", "command")}
     fields["command"] = "sat-attitude " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     try:

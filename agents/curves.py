@@ -1,8 +1,7 @@
 """Learning curves from run directories: evaluation worst-axis max angle
 against environment steps and wall clock, mean and spread over seeds.
 
-    sat-attitude learning-curves RUN_DIR... --out docs/figures/learning_curves.png \\
-        --json docs/figures/learning_curves.json
+    sat-attitude learning-curves RUN_DIR... --out runs/learning_curves.png    (--overwrite to replace it)
     python -m agents.curves RUN_DIR ...                          (the same)
 
 ``LABEL=RUN_DIR`` puts a run in the method ``LABEL``.  Each run directory's ``eval.jsonl`` (one line per evaluation during
@@ -20,7 +19,8 @@ seeds at each evaluation both have, and the band the min-max over seeds
 
 The JSON holds, per method and scenario: ``env_steps``, ``wall_clock_s``
 (mean over seeds), ``mean``, ``min``, ``max`` (rad), ``terminated`` (any
-seed's evaluation had a termination), ``seeds`` and the ``runs``.
+seed's evaluation had a termination), ``seeds`` and the ``runs``
+(relative to the repository, :func:`recorded_path`).
 Needs matplotlib only (no torch).
 """
 
@@ -29,12 +29,14 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
+import sys
 from pathlib import Path
 from typing import Optional, Sequence
 
 import numpy as np
 
-__all__ = ["read_run", "method_label", "learning_curves", "main"]
+__all__ = ["read_run", "recorded_path", "method_label", "learning_curves", "main"]
 
 
 def read_run(run_dir) -> dict:
@@ -47,31 +49,55 @@ def read_run(run_dir) -> dict:
     run_dir = Path(run_dir)
     try:
         manifest = json.loads((run_dir / "run.json").read_text())
-    except (OSError, ValueError) as e:
-        raise ValueError(f"{run_dir}: no readable run.json ({e})") from None
-    per_step = float(manifest.get("simulated_seconds_per_timestep", 1.0))
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        raise ValueError(f"{run_dir}: no readable run.json ({type(e).__name__}: {e})") from None
+    if not isinstance(manifest, dict):
+        raise ValueError(f"{run_dir / 'run.json'}: not a run manifest (a JSON object)")
     points: dict = {}
     path = run_dir / "eval.jsonl"
-    lines = path.read_text().splitlines() if path.is_file() else []
-    entries = [json.loads(line) for line in lines if line.strip()]
-    # Decisions simulated by an imitation warm start come before the RL timesteps.
-    warm = (manifest.get("progress") or {}).get("warm_start") or {}
-    imitation = sum(r["samples"] for r in warm.get("rounds", [])) or int(warm.get("samples", 0))
-    for e in entries:
-        decisions = (e["imitation_decisions"] if e.get("phase") == "imitation"
-                     else imitation + e["timesteps"])
-        scenarios = e.get("scenarios") or {"paper": e}
-        for name, r in scenarios.items():
-            per_episode = r.get("worst_axis_max_rad")
-            worst = (float(np.mean(per_episode)) if per_episode
-                     else float(max(r["max_abs_angle_rad"].values())))
-            points.setdefault(name, []).append(
-                (float(decisions) * per_step, float(e["wall_clock_s"]), worst, bool(r["terminations"])))
+    try:
+        lines = path.read_text().splitlines() if path.is_file() else []
+        per_step = float(manifest.get("simulated_seconds_per_timestep", 1.0))
+        # Decisions simulated by an imitation warm start come before the RL timesteps.
+        warm = (manifest.get("progress") or {}).get("warm_start") or {}
+        imitation = sum(r["samples"] for r in warm.get("rounds", [])) or int(warm.get("samples", 0))
+    except (OSError, UnicodeDecodeError, KeyError, TypeError, ValueError, AttributeError) as e:
+        raise ValueError(f"{run_dir}: run.json or eval.jsonl cannot be read ({type(e).__name__}: {e})") from None
+    for number, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        try:
+            e = json.loads(line)
+            decisions = (e["imitation_decisions"] if e.get("phase") == "imitation"
+                         else imitation + e["timesteps"])
+            scenarios = e.get("scenarios") or {"paper": e}
+            for name, r in scenarios.items():
+                per_episode = r.get("worst_axis_max_rad")
+                worst = (float(np.mean(per_episode)) if per_episode
+                         else float(max(r["max_abs_angle_rad"].values())))
+                points.setdefault(name, []).append(
+                    (float(decisions) * per_step, float(e["wall_clock_s"]), worst, bool(r["terminations"])))
+        except KeyError as err:
+            raise ValueError(f"{path}:{number}: an evaluation without the key {err} (not written by "
+                             "agents.train?)") from None
+        except (TypeError, ValueError, AttributeError) as err:
+            raise ValueError(f"{path}:{number}: not an evaluation line ({type(err).__name__}: {err})") from None
     if not points:
         raise ValueError(f"{run_dir}: no evaluations in {path} (train with --eval-freq > 0)")
     hyper = json.dumps(manifest.get("hyperparams"), sort_keys=True, default=str)
-    return {"label": label or method_label(manifest), "run": str(run_dir), "points": points,
+    return {"label": label or method_label(manifest), "run": recorded_path(run_dir), "points": points,
             "hyperparams_hash": hashlib.sha256(hyper.encode()).hexdigest()[:6]}
+
+
+#: The repository (the directory the ``agents`` package sits in).
+_REPOSITORY = Path(__file__).resolve().parent.parent
+
+
+def recorded_path(run_dir) -> str:
+    """How the JSON names a run directory: relative to the repository
+    (``runs/ppo_lqg/seed_0``; ``../runs/...`` for one beside it), never an
+    absolute path of the machine it was made on."""
+    return Path(os.path.relpath(Path(run_dir).resolve(), _REPOSITORY)).as_posix()
 
 
 def method_label(manifest: dict) -> str:
@@ -176,15 +202,38 @@ def _plot(result: dict, scenarios: list, out: str, reference: dict) -> None:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("runs", nargs="+", help="run directories (their eval.jsonl and run.json); "
                                            "LABEL=DIR names the method a run belongs to")
-    p.add_argument("--out", default="docs/figures/learning_curves.png", help="PNG to write")
+    p.add_argument("--out", required=True, help="PNG to write (e.g. runs/learning_curves.png)")
     p.add_argument("--json", dest="json_out", default=None, help="JSON to write (default: --out with .json)")
     p.add_argument("--reference", default=None,
                    help="JSON file {label: {scenario: rad}} of horizontal reference lines")
+    p.add_argument("--overwrite", action="store_true", help="replace --out and --json if they exist")
+
+
+def read_reference(path) -> dict:
+    """The ``--reference`` file: ``{label: {scenario: rad}}``; ``ValueError``
+    naming the file when it is missing, not JSON or not of that form."""
+    try:
+        reference = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        raise ValueError(f"--reference {path}: cannot be read as JSON ({type(e).__name__}: {e})") from None
+    ok = isinstance(reference, dict) and all(
+        isinstance(v, dict) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v.values())
+        for v in reference.values())
+    if not ok:
+        raise ValueError(f"--reference {path}: must be a JSON object {{label: {{scenario: rad}}}}")
+    return reference
 
 
 def run_from_args(args) -> int:
-    reference = json.loads(Path(args.reference).read_text()) if args.reference else None
+    reference = read_reference(args.reference) if args.reference else None
     json_out = args.json_out or str(Path(args.out).with_suffix(".json"))
+    if Path(json_out).resolve() == Path(args.out).resolve():
+        raise ValueError(f"--json {json_out} is the same file as --out")
+    for flag, path in (("--out", args.out), ("--json", json_out)):
+        if Path(path).exists() and not args.overwrite:
+            raise ValueError(f"{flag} {path} exists: pass --overwrite to replace it, or choose another path")
+        if Path(path).is_dir():
+            raise ValueError(f"{flag} {path} is a directory")
     result = learning_curves(args.runs, args.out, json_out, reference)
     for label, per in result.items():
         for scenario, c in per.items():
@@ -198,7 +247,11 @@ def run_from_args(args) -> int:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m agents.curves", description=__doc__.splitlines()[0])
     add_arguments(p)
-    return run_from_args(p.parse_args(argv))
+    try:
+        return run_from_args(p.parse_args(argv))
+    except ValueError as e:
+        print(f"{p.prog}: {e}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

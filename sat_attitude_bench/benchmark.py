@@ -16,13 +16,18 @@ Ray tasks with ``ray_address``.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
-
+import json
+import os
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
+from agents.errors import RunDirError
 from agents.parallel import progress_sink, run_grid
-from agents.policy import pretrained_names
+from agents.policy import PRETRAINED_DIR, pretrained_names
+from agents.rundir import check_run_dir
+from agents.train import TrainArgs, train
 from baselines.registry import CONTROLLERS, controllers_for, flies_on
 from sat_attitude_env.evaluation import evaluate_many, summarize
 from sat_attitude_env.scenarios import SCENARIOS, get_scenario
@@ -52,8 +57,7 @@ class BenchmarkJob:
         orbits: episode length (None: the scenario's).
         agents: agent names or directories (None: every shipped agent).
         controllers: registered controller names (None: all).
-        train_timesteps: > 0 retrains every shipped agent first.
-        train_dir: where retraining writes its runs.
+        agent_labels: the row names of ``agents`` (None, or None entries: their own).
         record_every: trace seed 0 every this many steps (0: no trace).
         transient_orbits: the window the angle metrics skip.
     """
@@ -63,8 +67,7 @@ class BenchmarkJob:
     orbits: Optional[float] = None
     agents: Optional[tuple] = None
     controllers: Optional[tuple] = None
-    train_timesteps: int = 0
-    train_dir: Optional[str] = None
+    agent_labels: Optional[tuple] = None
     record_every: int = 30
     transient_orbits: float = 1.0
 
@@ -76,8 +79,14 @@ def run_scenario(job: BenchmarkJob) -> list:
     sc = get_scenario(job.scenario)
     names = list(CONTROLLERS) if job.controllers is None else list(job.controllers)
     names = [n for n in names if flies_on(CONTROLLERS[n].env_id, sc)]
-    agents = [a for a in load_agents(job.agents, job.train_timesteps, job.train_dir)
-              if flies_on(a.env_id, sc)]
+    if job.agent_labels is None:
+        agents = load_agents(job.agents)
+    else:
+        # A labelled agent is a run this benchmark trained a moment ago: its pickles are its own.
+        agents = [load_agents([a], trust_pickles=label is not None)[0] for a, label in zip(job.agents, job.agent_labels)]
+        for agent, label in zip(agents, job.agent_labels):
+            agent.name = label or agent.name
+    agents = [a for a in agents if flies_on(a.env_id, sc)]
     policies = controllers_for(sc, names) + agents
     report = progress_sink()
     if report is not None:  # the satellite-steps this job simulates
@@ -100,7 +109,8 @@ def benchmark(scenarios: Sequence[str] = BENCHMARK_SCENARIOS, seeds: Sequence[in
               orbits: Optional[float] = None, agent_names: Optional[Sequence[str]] = None,
               train_timesteps: int = 0, train_dir: Optional[str] = None, workers: Optional[int] = None,
               record_every: int = 30, transient_orbits: float = 1.0, ray_address: Optional[str] = None,
-              controllers: Optional[Sequence[str]] = None, progress: Optional[bool] = False) -> list:
+              controllers: Optional[Sequence[str]] = None, progress: Optional[bool] = False,
+              overwrite: bool = False) -> list:
     """Every row on every scenario; returns the summary rows
     (:func:`sat_attitude_env.evaluation.summarize` plus ``stage``,
     ``sees_yaw`` and seed 0's ``trace``), scenario by scenario.
@@ -109,16 +119,30 @@ def benchmark(scenarios: Sequence[str] = BENCHMARK_SCENARIOS, seeds: Sequence[in
     one per scenario up to the CPU count) or Ray tasks (``ray_address``).
     Names are checked and every episode must outlast the transient window
     before anything runs.  ``progress``: one bar over the satellite-steps
-    of all jobs on stderr (None: when stderr is a terminal)."""
+    of all jobs on stderr (None: when stderr is a terminal).
+
+    Every requested row must have somewhere to fly: a controller or agent
+    named explicitly that flies none of ``scenarios`` is refused (a
+    controller before anything runs, an agent once loaded), as are names
+    given twice.  ``train_timesteps`` > 0 first retrains the shipped agents
+    (:func:`retrain_agent`) into ``train_dir/<name>``; a run already there
+    is replaced only with ``overwrite``, and only if it is a run of ours."""
     scenarios = list(scenarios)
     if not scenarios:
         raise ValueError("scenarios is empty: name at least one")
+    for what, given in (("scenario", scenarios), ("controller", controllers or ()), ("agent", agent_names or ())):
+        twice = sorted({n for n in given if list(given).count(n) > 1})
+        if twice:
+            raise ValueError(f"{what} {twice[0]!r} is named twice (in {list(given)})")
     for s in scenarios:
         check_choice("scenario", s, SCENARIOS)
         cfg = get_scenario(s).config(orbits)
         check_window(cfg.episode_steps * cfg.control_period, transient_orbits * cfg.orbit_period)
     for c in controllers or ():
         check_choice("controller", c, CONTROLLERS)
+        if not any(flies_on(CONTROLLERS[c].env_id, s) for s in scenarios):
+            raise ValueError(f"controller {c!r} is made for {CONTROLLERS[c].env_id} and flies none of the "
+                             f"scenarios {scenarios}")
     if agent_names:
         check_agent_names(agent_names)
     in_process = ray_address is None and (workers == 1 or len(scenarios) == 1)
@@ -126,6 +150,9 @@ def benchmark(scenarios: Sequence[str] = BENCHMARK_SCENARIOS, seeds: Sequence[in
     if agents is None and agents_extra_missing():
         load_agents()  # says once that there are no agent rows, and why
         agents = ()
+    labels = None
+    if train_timesteps > 0:
+        agents, labels = _retrain_shipped(agents, train_timesteps, train_dir, overwrite)
     names = tuple(CONTROLLERS) if controllers is None else tuple(controllers)
     # Each scenario's controllers and agents are separate jobs, so that the
     # workers share the load evenly; every satellite of a batch is simulated
@@ -133,13 +160,59 @@ def benchmark(scenarios: Sequence[str] = BENCHMARK_SCENARIOS, seeds: Sequence[in
     parts = [part for part in ((names, ()), ((), agents)) if part != ((), ())] if not in_process else [
         (names, agents)]
     jobs = [BenchmarkJob(s, tuple(int(x) for x in seeds), orbits, part_agents, part_controllers,
-                         train_timesteps, train_dir, record_every, transient_orbits)
+                         labels if part_agents else None, record_every, transient_orbits)
             for s in scenarios for part_controllers, part_agents in parts]
     estimates = [_estimated_steps(job) for job in jobs]
     with progress_bar(sum(estimates), "benchmark", "sat-step", progress) as bar:
         grid = run_grid(run_scenario, jobs, workers, ray_address, progress=grid_progress(bar),
                         estimates=estimates)
-    return [row for rows in grid for row in rows]
+    rows = [row for rows in grid for row in rows]
+    if agent_names:
+        flown = {row["controller"] for row in rows}
+        idle = [a for a, label in zip(agents, labels or [None] * len(agents))
+                if (label or os.path.normpath(a)) not in flown]
+        if idle:
+            raise ValueError(f"agent(s) {idle} fly none of the scenarios {scenarios}: name a scenario of "
+                             "their environment")
+    return rows
+
+
+def _retrain_shipped(agents: Optional[tuple], timesteps: int, train_dir: Optional[str], overwrite: bool) -> tuple:
+    """Retrain the shipped agents among ``agents`` (None: all) into
+    ``train_dir/<name>``: ``(agents with the run directories in their place,
+    their row labels)``.  Every run directory is checked before the first
+    training starts."""
+    shipped = pretrained_names()
+    agents = tuple(shipped) if agents is None else agents
+    outs = {a: os.path.join(train_dir or "runs", a) for a in agents if a in shipped}
+    for out in outs.values():
+        try:
+            check_run_dir(out, resume=False, overwrite=overwrite)
+        except RunDirError as e:
+            raise RunDirError(f"--train: {e}".replace("pass --overwrite", "pass --overwrite (with --train)")) from None
+    labels = []
+    for a in agents:
+        labels.append(f"{a} (retrained, {retrain_agent(a, timesteps, outs[a], overwrite)} timesteps)"
+                      if a in outs else None)
+    return tuple(outs.get(a, a) for a in agents), tuple(labels)
+
+
+def retrain_agent(name: str, timesteps: int, out: str, overwrite: bool = False) -> int:
+    """Train shipped agent ``name`` again from scratch with the arguments its
+    manifest records (algorithm, environment, seed, hyperparameter file),
+    for ``timesteps`` (rounded up by the algorithm to whole rollouts), into
+    ``out``; returns the timesteps trained."""
+    recorded = json.loads((PRETRAINED_DIR / name / "run.json").read_text())["args"]
+    known = {f.name for f in dataclasses.fields(TrainArgs)}
+    args = TrainArgs(**{k: v for k, v in recorded.items() if k in known})
+    hyperparams = args.hyperparams
+    if hyperparams and not os.path.isabs(hyperparams) and not os.path.exists(hyperparams):
+        # Recorded relative to the repository root; the package sits in it.
+        hyperparams = str(PRETRAINED_DIR.parent.parent / hyperparams)
+    model = train(dataclasses.replace(args, timesteps=int(timesteps), out=out, resume=False, overwrite=overwrite,
+                                      hyperparams=hyperparams, progress_bar=False, verbose=0, stop_after=None,
+                                      command=f"sat-attitude benchmark --train (retraining {name})"))
+    return int(model.num_timesteps)
 
 
 def _estimated_steps(job: BenchmarkJob) -> int:

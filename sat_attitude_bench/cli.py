@@ -16,7 +16,7 @@ import argparse
 import importlib
 import sys
 
-from agents.errors import AgentLoadError
+from agents.errors import USER_ERRORS
 
 __all__ = ["COMMAND_MODULES", "build_parser", "main"]
 
@@ -71,7 +71,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, ImportError, AgentLoadError) as e:
+    except (ValueError, ImportError, *USER_ERRORS) as e:
         print(f"sat-attitude {args.command}: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -66,16 +66,32 @@ def _list(args) -> int:
     return 0
 
 
+def _fits(made_for: str, env_id: str) -> bool:
+    """Whether a policy made for ``made_for`` reads the observations of
+    ``env_id``: the same task (registered entry point), and the measured yaw
+    only where the environment gives it."""
+    mine, theirs = gym.spec(made_for), gym.spec(env_id)
+    return mine.entry_point == theirs.entry_point and (
+        not mine.kwargs.get("full_state") or bool(theirs.kwargs.get("full_state")))
+
+
 def _simulate(args) -> int:
     policy = None
     env_id = args.env
+    made_for = None
     if args.policy != _OPEN_LOOP:
         if args.policy in CONTROLLERS:
-            env_id = env_id or CONTROLLERS[args.policy].env_id
+            made_for = CONTROLLERS[args.policy].env_id
         else:
             policy = resolve_policy(args.policy, None)
-            env_id = env_id or policy.env_id
-    env_id = env_id or ENV_ID
+            made_for = policy.env_id
+    env_id = env_id or made_for or ENV_ID
+    try:
+        gym.spec(env_id)
+    except gym.error.Error as e:
+        raise ValueError(f"--env {env_id!r}: {e}") from None
+    if made_for is not None and not _fits(made_for, env_id):
+        raise ValueError(f"--policy {args.policy!r} is made for {made_for} and cannot fly --env {env_id!r}")
     try:
         env = gym.make(env_id, episode_orbits=args.orbits)
     except gym.error.Error as e:
@@ -159,13 +175,15 @@ def _reproduce(args) -> int:
 
 
 def _benchmark(args) -> int:
+    if args.overwrite and not args.train:
+        raise ValueError("--overwrite replaces runs of --train only: add --train")
     if args.figure or args.maneuver_figure:
         require_matplotlib()
     start = time.perf_counter()
     rows = benchmark(args.scenario, range(args.seeds), args.orbits, args.agents,
                      args.train_timesteps if args.train else 0, args.train_dir, args.workers,
                      transient_orbits=args.transient_orbits, ray_address=args.ray_address,
-                     controllers=args.controllers, progress=None)
+                     controllers=args.controllers, progress=None, overwrite=args.overwrite)
     print(markdown_table(rows))
     print(f"wall clock: {time.perf_counter() - start:.0f} s", file=sys.stderr)
     if args.json:
@@ -249,6 +267,9 @@ def register(sub) -> None:
                     help="retrain every included shipped agent with its recorded arguments instead of loading it")
     bm.add_argument("--train-timesteps", type=positive_int, default=200_000, help="budget per agent with --train")
     bm.add_argument("--train-dir", default="runs/benchmark", help="where --train puts its runs")
+    bm.add_argument("--overwrite", action="store_true",
+                    help="with --train: replace runs already in --train-dir (only a directory holding a "
+                         "training run is ever deleted)")
     bm.add_argument("--workers", type=positive_int, default=None,
                     help="parallel processes (default: one per scenario, at most the CPU count)")
     bm.add_argument("--ray-address", default=None,

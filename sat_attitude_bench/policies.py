@@ -4,15 +4,12 @@ nominal satellite, or a learned agent (a shipped name or a path)."""
 
 from __future__ import annotations
 
-import dataclasses
 import importlib.util
-import json
 import os
 import sys
 from typing import Optional, Sequence
 
-from agents.policy import PRETRAINED_DIR, load_policy, pretrained_names
-from agents.train import TrainArgs, train
+from agents.policy import load_policy, pretrained_names
 from baselines.registry import CONTROLLERS, flies_on, make_controller
 from sat_attitude_env import FULL_STATE_ENV_ID
 from sat_attitude_env.scenarios import get_scenario
@@ -45,16 +42,13 @@ def check_agent_names(names: Sequence[str]) -> None:
                          "(or name a model or run directory)")
 
 
-def load_agents(names: Optional[Sequence[str]] = None, train_timesteps: int = 0,
-                train_dir: Optional[str] = None) -> list:
+def load_agents(names: Optional[Sequence[str]] = None) -> list:
     """Learned agents as policies, each once, in the order given.
 
     ``names``: shipped agent names or model/run directories (default: every
     shipped agent; a shipped name always means the shipped agent, even if a
-    directory of that name exists here).  With ``train_timesteps`` > 0 every
-    *shipped* name is first retrained from scratch with the arguments its
-    manifest records, for that many timesteps, under ``train_dir``, and the
-    new model is scored instead.  Without the ``agents`` extra: ``[]`` for
+    directory of that name exists here; retraining them is
+    :func:`sat_attitude_bench.benchmark.retrain_agent`'s).  Without the ``agents`` extra: ``[]`` for
     the default (a note on stderr), ``ImportError`` when agents were named.
     """
     if names is not None and not names:
@@ -73,29 +67,9 @@ def load_agents(names: Optional[Sequence[str]] = None, train_timesteps: int = 0,
     for name in names:
         if name not in shipped:
             policies.append(load_policy(name, name=os.path.normpath(name)))
-        elif train_timesteps > 0:
-            run_dir = _retrain(name, train_timesteps, os.path.join(train_dir or "runs", name))
-            policies.append(load_policy(run_dir, name=f"{name} (retrained, {train_timesteps} timesteps)"))
         else:
             policies.append(load_policy(name, name=name))
     return policies
-
-
-def _retrain(name: str, timesteps: int, out: str) -> str:
-    """Train shipped agent ``name`` again from scratch with the arguments its
-    manifest records (algorithm, environment, seed, hyperparameter file),
-    for ``timesteps``, into ``out``; returns ``out``."""
-    recorded = json.loads((PRETRAINED_DIR / name / "run.json").read_text())["args"]
-    known = {f.name for f in dataclasses.fields(TrainArgs)}
-    args = TrainArgs(**{k: v for k, v in recorded.items() if k in known})
-    hyperparams = args.hyperparams
-    if hyperparams and not os.path.isabs(hyperparams) and not os.path.exists(hyperparams):
-        # Recorded relative to the repository root; the package sits in it.
-        hyperparams = str(PRETRAINED_DIR.parent.parent / hyperparams)
-    train(dataclasses.replace(args, timesteps=int(timesteps), out=out, resume=False, overwrite=True,
-                              hyperparams=hyperparams, progress_bar=False, verbose=0, stop_after=None,
-                              command=f"sat-attitude benchmark --train (retraining {name})"))
-    return out
 
 
 def row_metadata(policy, controller: Optional[str] = None) -> dict:

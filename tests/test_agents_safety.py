@@ -5,6 +5,7 @@ files inherit with ``base:`` (issue 17)."""
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -21,7 +22,8 @@ from agents.rundir import PRODUCER, holds_our_run, prepare_run_dir  # noqa: E402
 from agents.train import TrainArgs, train  # noqa: E402
 from sat_attitude_env import ENV_ID  # noqa: E402
 
-DATA = Path(__file__).resolve().parent / "data"
+ROOT = Path(__file__).resolve().parent.parent
+DATA = ROOT / "tests" / "data"
 
 
 def fake_run(root: Path) -> Path:
@@ -185,3 +187,144 @@ def test_base_merges_mappings_replaces_the_rest_and_refuses_cycles(tmp_path):
         (tmp_path / "c.yml").write_text(yaml.safe_dump({"base": base, ENV_ID: {}}))
         with pytest.raises(HyperparamsError, match=message):
             read_hyperparams_table(tmp_path / "c.yml")
+
+
+# The command line: sat-attitude train, benchmark, simulate, learning-curves
+
+def test_train_refuses_a_seed_given_twice(tmp_path, capsys):
+    from sat_attitude_bench.cli import main
+
+    assert main(["train", "--seeds", "0", "0", "--out", str(tmp_path / "grid")]) == 2
+    assert "seed 0 is given twice" in capsys.readouterr().err
+    assert not (tmp_path / "grid").exists()
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"controllers": ["paper", "paper"]}, "controller 'paper' is named twice"),
+    ({"scenarios": ["paper", "paper"]}, "scenario 'paper' is named twice"),
+    ({"agent_names": ["ppo", "ppo"]}, "agent 'ppo' is named twice"),
+    ({"controllers": ["paper-maneuver"]}, "controller 'paper-maneuver' is made for sat_attitude_env/Maneuver-v0 "
+                                          r"and flies none of the scenarios \['paper'\]"),
+])
+def test_benchmark_refuses_rows_it_would_drop_or_repeat(kwargs, message):
+    from sat_attitude_bench.benchmark import benchmark
+
+    kwargs = {"scenarios": ["paper"], "agent_names": []} | kwargs
+    with pytest.raises(ValueError, match=message):
+        benchmark(seeds=[0], orbits=0.01, transient_orbits=0.0, workers=1, **kwargs)
+
+
+def test_benchmark_refuses_an_agent_that_flies_none_of_the_scenarios(capsys):
+    from agents.policy import pretrained_names
+    from sat_attitude_bench.cli import main
+
+    if "ppo_maneuver" not in pretrained_names():
+        pytest.skip("ppo_maneuver is not shipped")
+    assert main(["benchmark", "--scenario", "paper", "--controllers", "", "--agents", "ppo_maneuver",
+                 "--seeds", "1", "--orbits", "0.01", "--transient-orbits", "0"]) == 2
+    assert "['ppo_maneuver'] fly none of the scenarios ['paper']" in capsys.readouterr().err
+
+
+def test_benchmark_train_keeps_an_existing_run_without_overwrite_and_labels_what_it_trained(tmp_path):
+    from agents.policy import pretrained_names
+    from sat_attitude_bench.benchmark import benchmark
+
+    if "ppo" not in pretrained_names():
+        pytest.skip("ppo is not shipped")
+    run = dict(scenarios=["paper"], seeds=[0], orbits=0.01, transient_orbits=0.0, agent_names=["ppo"],
+               controllers=[], train_timesteps=64, train_dir=str(tmp_path), workers=1)
+    rows = benchmark(**run)
+    manifest = json.loads((tmp_path / "ppo" / "run.json").read_text())
+    # PPO trains whole rollouts: 64 asked for, n_envs * n_steps trained, and the row says so.
+    assert manifest["num_timesteps"] > 64
+    assert [r["controller"] for r in rows] == [f"ppo (retrained, {manifest['num_timesteps']} timesteps)"]
+    before = (tmp_path / "ppo" / "run.json").read_bytes()
+    with pytest.raises(RunDirError, match="--train: .*pass --overwrite"):
+        benchmark(**run)
+    keep = tmp_path / "ppo" / "checkpoints" / "mine.txt"
+    keep.parent.mkdir(exist_ok=True)
+    keep.write_text("keep")
+    with pytest.raises(RunDirError, match="--overwrite refused.*checkpoints/mine.txt"):
+        benchmark(**run, overwrite=True)
+    assert (tmp_path / "ppo" / "run.json").read_bytes() == before and keep.read_text() == "keep"
+
+
+def test_benchmark_cli_overwrite_needs_train(capsys):
+    from sat_attitude_bench.cli import main
+
+    assert main(["benchmark", "--overwrite", "--scenario", "paper", "--orbits", "0.01"]) == 2
+    assert "--overwrite replaces runs of --train only" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("policy, env", [("paper", "sat_attitude_env/Maneuver-v0"),
+                                         ("paper-maneuver", "sat_attitude_env/EarthPointing-v0"),
+                                         ("full-state", "sat_attitude_env/EarthPointing-v0")])
+def test_simulate_refuses_a_controller_made_for_another_task(policy, env, capsys):
+    from sat_attitude_bench.cli import main
+
+    assert main(["simulate", "--policy", policy, "--env", env]) == 2
+    err = capsys.readouterr().err
+    assert f"--policy {policy!r} is made for" in err and f"cannot fly --env {env!r}" in err
+
+
+def _curve_run(root: Path, name="run", lines=None) -> Path:
+    run = root / name
+    run.mkdir(parents=True)
+    (run / "run.json").write_text(json.dumps({"algo": "ppo", "hyperparams_file": "agents/hyperparams/ppo.yml",
+                                              "simulated_seconds_per_timestep": 10.0}))
+    if lines is None:
+        lines = [json.dumps({"timesteps": t, "wall_clock_s": t / 10, "worst_axis_max_rad": [1e-3, 2e-3],
+                             "max_abs_angle_rad": {"yaw": 2e-3}, "terminations": 0}) for t in (100, 200)]
+    (run / "eval.jsonl").write_text("\n".join(lines) + "\n")
+    return run
+
+
+def test_learning_curves_need_out_and_never_overwrite_without_the_flag(tmp_path, monkeypatch, capsys):
+    pytest.importorskip("matplotlib")
+    from sat_attitude_bench.cli import main
+
+    run = _curve_run(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit):
+        main(["learning-curves", str(run)])  # no default --out: nothing lands in docs/figures/
+    assert "--out" in capsys.readouterr().err and not (tmp_path / "docs").exists()
+    out = tmp_path / "curves.png"
+    assert main(["learning-curves", str(run), "--out", str(out)]) == 0
+    png, doc = out.read_bytes(), json.loads(out.with_suffix(".json").read_text())
+    assert doc["methods"]["ppo/ppo"]["paper"]["runs"] == [Path(os.path.relpath(run, ROOT)).as_posix()]
+    assert main(["learning-curves", str(run), "--out", str(out)]) == 2
+    assert "curves.png exists: pass --overwrite" in capsys.readouterr().err and out.read_bytes() == png
+    assert main(["learning-curves", str(run), "--out", str(out), "--overwrite"]) == 0
+
+
+def test_learning_curves_json_in_the_repository_names_no_machine_path():
+    text = (ROOT / "docs" / "figures" / "learning_curves.json").read_text()
+    runs = [r for per in json.loads(text)["methods"].values() for c in per.values() for r in c["runs"]]
+    assert runs and not any(Path(r).is_absolute() for r in runs)
+
+
+@pytest.mark.parametrize("lines, message", [
+    (['{"wall_clock_s": 1, "max_abs_angle_rad": {"yaw": 1}, "terminations": 0}'],
+     "eval.jsonl:1: an evaluation without the key 'timesteps'"),
+    (["{not json"], "eval.jsonl:1: not an evaluation line"),
+])
+def test_learning_curves_name_the_bad_line(tmp_path, lines, message, capsys):
+    from sat_attitude_bench.cli import main
+
+    run = _curve_run(tmp_path, lines=lines)
+    assert main(["learning-curves", str(run), "--out", str(tmp_path / "c.png")]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_learning_curves_name_a_bad_reference_file(tmp_path, capsys):
+    from sat_attitude_bench.cli import main
+
+    run = _curve_run(tmp_path)
+    (tmp_path / "bad.json").write_text("{")
+    (tmp_path / "list.json").write_text("[1]")
+    for reference, message in (("missing.json", "--reference missing.json: cannot be read"),
+                               ("bad.json", "cannot be read as JSON"), ("list.json", "must be a JSON object")):
+        path = reference if reference == "missing.json" else str(tmp_path / reference)
+        assert main(["learning-curves", str(run), "--out", str(tmp_path / "c.png"), "--reference", path]) == 2
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "c.png").exists()
