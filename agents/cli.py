@@ -20,6 +20,7 @@ from sat_attitude_env.validation import (non_negative_float, non_negative_int, p
 from . import curves
 from .algorithms import ALGORITHMS
 from .errors import USER_ERRORS, TrainingInterrupted
+from .imitation import EXPERTS
 from .train import TrainArgs, train
 
 __all__ = ["register", "require_agents_extra", "train_job"]
@@ -132,7 +133,7 @@ def register(sub) -> None:
                         "'local'); needs the distributed extra")
     p.add_argument("--eval-scenarios", nargs="+", default=["paper"],
                    help="scenarios each evaluation runs (default: paper); the score is their mean")
-    p.add_argument("--warm-start", default=None, choices=("lqg",),
+    p.add_argument("--warm-start", default=None, choices=EXPERTS,
                    help="behaviour-clone this classical controller before learning (PPO; default: the "
                         "hyperparameter file's warm_start, if any)")
     p.add_argument("--stop-after", type=int, default=None, help=argparse.SUPPRESS)

@@ -54,15 +54,17 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from baselines.registry import CONTROLLERS, make_controller
+
 from .spec import AgentSpec
 
 __all__ = ["EXPERTS", "EXPERT_ENV_IDS", "FITS", "WarmStart", "collect_expert_data", "make_expert", "set_actor_trainable", "warm_start"]
 
-#: Experts by name.
+#: Experts: registered controllers (:data:`baselines.registry.CONTROLLERS`), by their registry names.
 EXPERTS = ("lqg", "paper-maneuver")
 
-#: The environment each expert reads the observations of.
-EXPERT_ENV_IDS = {"lqg": "sat_attitude_env/EarthPointing-v0", "paper-maneuver": "sat_attitude_env/Maneuver-v0"}
+#: The environment each expert reads the observations of (the registry's).
+EXPERT_ENV_IDS = {name: CONTROLLERS[name].env_id for name in EXPERTS}
 
 #: How the actor is fitted to the expert's actions (:class:`WarmStart`).
 FITS = ("adam", "linear")
@@ -157,14 +159,7 @@ def make_expert(name: str, decision_period_s: float, observation_names):
     base = SatelliteConfig()
     steps = decision_period_s / base.control_period
     config = base.replace(control_period=float(decision_period_s), substeps=int(round(base.substeps * steps)))
-    if name == "lqg":
-        from baselines.lqg import LQGBaseline
-
-        return LQGBaseline(config=config, observation_names=observation_names)
-    if name == "paper-maneuver":
-        from baselines.maneuver import ManeuverBaseline
-
-        return ManeuverBaseline(config=config, decoupling="nonlinear", observation_names=observation_names)
+    return make_controller(name, config, observation_names=observation_names)
 
 
 def collect_expert_data(spec: AgentSpec, env_id: str, env_kwargs: dict, settings: WarmStart, seed: int,

@@ -2,17 +2,19 @@
 
 The base controller runs every 1-s control period on the raw observation;
 the agent adds its held, scaled action every ``decision_period`` periods.
-The sum is clipped to ``[-1, 1]``.  Base controllers, each made for one
-environment (:data:`BASE_ENV_IDS`):
+The sum is clipped to ``[-1, 1]``.  Base controllers are registered
+controllers (:data:`baselines.registry.CONTROLLERS`), by their registry
+names, each flying its registered environment:
 
 * ``"paper"``: :class:`baselines.paper.PaperBaseline`, the paper's stage 2
   on the nominal satellite, with the ``"kalman2"`` rate filter the shipped
-  residual agent was trained on (the controllers' default filter has since
+  residual agent was trained on (the registry's default filter has since
   gained an unknown-torque state, and a residual trained on that base would
   need a name of its own); Earth pointing.
-* ``"maneuver"``: :class:`baselines.maneuver.ManeuverBaseline` with the
-  nonlinear one-way decoupling (the registry's ``paper-maneuver``), the
-  paper's method in the desired frame; ``sat_attitude_env/Maneuver-v0``.
+* ``"paper-maneuver"``: :class:`baselines.maneuver.ManeuverBaseline` with the
+  nonlinear one-way decoupling, the paper's method in the desired frame, as
+  registered; the maneuver task.  ``"maneuver"`` is the name the shipped
+  ``ppo_residual_maneuver`` agent records for it.
 
 Training steps many satellites in one batch and restarts each when its own
 episode ends, so the base controller must restart single rows of its
@@ -28,35 +30,42 @@ from typing import Callable
 
 import numpy as np
 
+from baselines.registry import CONTROLLERS
+
 __all__ = ["BASE_CONTROLLERS", "BASE_ENV_IDS", "check_base_controller", "make_base_controller",
            "RowResetController"]
 
-BASE_CONTROLLERS = ("paper", "maneuver")
+#: Each base controller's constructor arguments that differ from the registry's.
+_DIFFERENCES = {"paper": {"rate_filter": "kalman2"}, "paper-maneuver": {}}
+#: Older names agents were saved with, and the registry name each means.
+_RENAMED = {"maneuver": "paper-maneuver"}
+#: The names an agent's ``residual`` may give.
+BASE_CONTROLLERS = tuple(_DIFFERENCES) + tuple(_RENAMED)
 
-#: The environment each base controller reads the observations of.
-BASE_ENV_IDS = {"paper": "sat_attitude_env/EarthPointing-v0", "maneuver": "sat_attitude_env/Maneuver-v0"}
+
+def _registry_name(name: str) -> str:
+    if name not in BASE_CONTROLLERS:
+        raise ValueError(f"residual base controller {name!r}: must be one of {BASE_CONTROLLERS}")
+    return _RENAMED.get(name, name)
+
+
+#: The environment each base controller reads the observations of (the registry's).
+BASE_ENV_IDS = {name: CONTROLLERS[_registry_name(name)].env_id for name in BASE_CONTROLLERS}
 
 
 def make_base_controller(name: str):
-    """A fresh base controller by name (see :data:`BASE_CONTROLLERS`)."""
-    if name == "paper":
-        from baselines.paper import PaperBaseline
-
-        return PaperBaseline(rate_filter="kalman2")
-    if name == "maneuver":
-        from baselines.maneuver import ManeuverBaseline
-
-        return ManeuverBaseline(decoupling="nonlinear")
-    raise ValueError(f"residual base controller {name!r}: must be one of {BASE_CONTROLLERS}")
+    """A fresh base controller by name (see :data:`BASE_CONTROLLERS`) for the
+    nominal satellite."""
+    spec = CONTROLLERS[_registry_name(name)]
+    return spec.factory(None, **_DIFFERENCES[spec.name])
 
 
 def check_base_controller(name: str, env_id: str) -> None:
     """``ValueError`` unless ``name`` is a base controller made for
     ``env_id`` (it reads that environment's observation layout)."""
-    if name not in BASE_CONTROLLERS:
-        raise ValueError(f"residual base controller {name!r}: must be one of {BASE_CONTROLLERS}")
+    _registry_name(name)
     if BASE_ENV_IDS[name] != env_id:
-        fits = sorted(n for n, env in BASE_ENV_IDS.items() if env == env_id)
+        fits = sorted(n for n, env in BASE_ENV_IDS.items() if env == env_id and n not in _RENAMED)
         raise ValueError(f"residual base controller {name!r} is made for {BASE_ENV_IDS[name]}, not {env_id}"
                          + (f"; for {env_id}: {fits}" if fits else ""))
 

@@ -44,7 +44,7 @@ from typing import Optional
 
 import numpy as np
 
-from sat_attitude_env import ENV_ID, SatelliteConfig
+from sat_attitude_env import ENV_ID, MANEUVER_ENV_ID, SatelliteConfig
 from sat_attitude_env.scenarios import SCENARIOS
 from sat_attitude_env.validation import check_choice, check_finite_non_negative, check_finite_positive
 
@@ -190,7 +190,7 @@ class Run:
             wrong = [s for s in args.eval_scenarios if not flies_on(args.env, s)]
             if wrong:
                 raise ValueError(f"eval_scenarios={list(args.eval_scenarios)}: {wrong} do not simulate {args.env} "
-                                 "(e.g. --eval-scenarios maneuver for sat_attitude_env/Maneuver-v0)")
+                                 f"(e.g. --eval-scenarios maneuver for {MANEUVER_ENV_ID})")
         self.progress = {"last_eval": 0, "last_checkpoint": 0, "best_score": None, "wall_clock_s": 0.0}
         self.stop_requested = False
         self.model = None

@@ -159,12 +159,12 @@ def test_residual_base_controllers_fly_their_own_environment():
 def test_row_reset_controller_restarts_one_row_of_the_maneuver_base():
     env = ManeuverVectorEnv(3, autoreset_mode="SameStep", **ENV_KWARGS)
     obs, _ = env.reset(seed=0)
-    batched = RowResetController(lambda: make_base_controller("maneuver"), 3)
+    batched = RowResetController(lambda: make_base_controller("paper-maneuver"), 3)
     restart, fresh = np.ones(3, dtype=bool), None
     for t in range(120):
         if t == 60:
             restart = np.array([False, True, False])
-            fresh = make_base_controller("maneuver")
+            fresh = make_base_controller("paper-maneuver")
             fresh.reset(num_envs=1)
         action = batched.act(obs, restart)
         if fresh is not None:

@@ -328,3 +328,34 @@ def test_learning_curves_name_a_bad_reference_file(tmp_path, capsys):
         assert main(["learning-curves", str(run), "--out", str(tmp_path / "c.png"), "--reference", path]) == 2
         assert message in capsys.readouterr().err
     assert not (tmp_path / "c.png").exists()
+
+
+# The agents use the registry's controllers and names
+
+def test_base_controllers_and_experts_are_the_registrys():
+    import numpy as np
+
+    from agents.imitation import EXPERT_ENV_IDS, make_expert
+    from agents.residual import BASE_ENV_IDS, check_base_controller, make_base_controller
+    from baselines.registry import CONTROLLERS, make_controller
+    from sat_attitude_env import MANEUVER_ENV_ID
+
+    assert BASE_ENV_IDS["paper-maneuver"] == BASE_ENV_IDS["maneuver"] == CONTROLLERS["paper-maneuver"].env_id
+    assert EXPERT_ENV_IDS == {n: CONTROLLERS[n].env_id for n in ("lqg", "paper-maneuver")}
+    with pytest.raises(ValueError, match=f"'paper' is made for {ENV_ID}, not {MANEUVER_ENV_ID}.*'paper-maneuver'"):
+        check_base_controller("paper", MANEUVER_ENV_ID)
+    # The old name of a shipped agent's base is the registry's controller, act for act.
+    from sat_attitude_env import ManeuverVectorEnv
+
+    env = ManeuverVectorEnv(4)
+    obs, _ = env.reset(seed=0)
+    ours, old, registered = (make_base_controller("paper-maneuver"), make_base_controller("maneuver"),
+                             make_controller("paper-maneuver"))
+    for c in (ours, old, registered):
+        c.reset(num_envs=4)
+    for _ in range(5):
+        a = registered.act(obs)
+        np.testing.assert_array_equal(ours.act(obs), a)
+        np.testing.assert_array_equal(old.act(obs), a)
+        obs, *_ = env.step(a.astype(np.float32))
+    assert type(make_expert("lqg", 10.0, None)).__name__ == CONTROLLERS["lqg"].factory.__name__

@@ -1,6 +1,6 @@
 # PPO residual agent on the maneuver task (`sat_attitude_env/Maneuver-v0`) on top of
 # baselines.maneuver.ManeuverBaseline with the nonlinear one-way decoupling (base
-# controller "maneuver", the registry's paper-maneuver); plans drawn every episode by
+# controller paper-maneuver, the registry's name); plans drawn every episode by
 # the environment's default ManeuverConfig() (2-4 slews; the `maneuver` scenario draws 32
 # per day) (agents.train's own key `policy: AsymmetricMlpPolicy`, not an RL Zoo file):
 #   sat-attitude train --algo ppo --env sat_attitude_env/Maneuver-v0 --hyperparams ppo_residual_maneuver \
@@ -20,7 +20,7 @@ sat_attitude_env/Maneuver-v0:
         # the base holds ~2e-3 rad on drawn plans.
         spec: {history: 16, include_actions: true, decision_period: 10,
                wheel_scale: 0.003, coil_scale: 0.01,
-               reward_scales: [3.0e-4, 1.0e-3, 1.0e-2], residual: maneuver,
+               reward_scales: [3.0e-4, 1.0e-3, 1.0e-2], residual: paper-maneuver,
                privileged: [tracking_error, tracking_rate, body_rate, wheel_momentum, disturbance_torque]}
   env_kwargs:
     episode_orbits: 2.0
