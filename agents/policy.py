@@ -2,7 +2,7 @@
 
 :func:`load_policy` finds the model, its observation-normalisation
 statistics and the run manifest (``run.json``: algorithm, environment id,
-agent spec), verifies SHA-256 checksums *before* anything is unpickled, checks
+agent spec), verifies SHA-256 checksums *before* anything is read, checks
 the spaces, and returns an :class:`AgentPolicy` that the evaluator drives
 at the environment's 1-s control period: it replays the agent's decision
 period (holding each action), history and action scaling exactly as
@@ -17,25 +17,26 @@ shipped agent):
   (give a directory of that name as ``"./ppo"``);
 * anything else is a *path*: a ``pathlib.Path``, ``"."``/``".."``, or a
   string with a separator (``"runs/ppo"``, ``"./ppo"``): a run directory
-  (its ``final/`` model, or ``best/`` with ``which="best"``), or a
-  directory holding ``model.zip``.
+  (its ``final/`` model, or ``best/`` with ``which="best"``), or an
+  agent directory (:mod:`agents.artifacts`).
 
-Trust: model files are pickles, and unpickling a file can run any code
-its author put in it.  A shipped agent is checked against the package's
-own manifest, ``agents/pretrained/SHA256SUMS`` (as trustworthy as the
-installed package).  A path is checked against the ``SHA256SUMS`` in the
-model's own directory, written by training: that detects corruption (a
-truncated copy, a changed byte), *not* tampering, since whoever can change
-a file can re-hash it.  Load a run directory only if you trust whoever
-could write to it.  Missing, corrupt or unlisted files raise
-:class:`AgentLoadError`; so do files that do not decode.
+Trust (``docs/agent-files.md``): an agent is read from
+``policy.safetensors``, ``policy.json`` and ``normalize.json``, which are
+parsed, never executed.  A directory with only Stable-Baselines3's pickles
+(an older run) is refused unless the caller passes ``trust_pickles=True``:
+unpickling runs any code the file's author put in it.  Checksums are
+verified first: a shipped agent against the package's own manifest,
+``agents/pretrained/SHA256SUMS``; a path against the ``SHA256SUMS`` in its
+own directory, which detects corruption (a truncated copy, a changed
+byte), *not* tampering, since whoever can change a file can re-hash it.
+Missing, corrupt or unlisted files raise :class:`AgentLoadError`; so do
+files that do not decode.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import pickle
 from pathlib import Path
 from typing import Optional
 
@@ -45,6 +46,8 @@ import numpy as np
 import sat_attitude_env  # noqa: F401  (registers the environment ids)
 
 from .algorithms import get_algorithm
+from .artifacts import (NORMALIZE_FILE, POLICY_FILE, SAFE_FILES, has_safe_agent, normalization_stats,
+                        read_pickled_agent, read_safe_agent, warn_trusting_pickles)
 from .checksums import SUMS_NAME, verify_checksums
 from .errors import AgentLoadError, ChecksumError
 from .rundir import find_layer
@@ -60,7 +63,9 @@ class AgentPolicy:
     """A trained agent behind the :class:`~sat_attitude_env.policy.Policy` interface.
 
     Arguments:
-        model: the SB3 model (``PPO``, ``SAC`` or ``RecurrentPPO``).
+        model: the SB3 model (``PPO``, ``SAC`` or ``RecurrentPPO``), or a
+            :class:`agents.artifacts.LoadedModel`: anything with the SB3
+            ``policy`` and ``predict``.
         spec: the :class:`~agents.wrappers.AgentSpec` it was trained with.
         env_id: the environment whose observations it expects.
         env_obs_dim: size of that environment's observation.
@@ -72,11 +77,12 @@ class AgentPolicy:
         control_period: the environment's control period, s (the time
             between two ``act`` calls), for ``spec.filters``; default: that
             of ``env_id``'s registered configuration.
-        direct_actor: act through :func:`agents.inference.extract_actor`
-            (the policy's torch modules called directly: the actions of
-            ``model.predict``, bit for bit, at a fraction of its cost);
-            ``False``, or an actor it does not reproduce, acts through
-            ``model.predict``.
+        direct_actor: act through :func:`agents.inference.extract_actor`,
+            the compiled float64 actor (with the normalisation above): the
+            same digits on every x86-64 CPU, equal to ``model.predict``'s
+            float32 actions within float32 rounding; ``False``, or an actor
+            it does not reproduce, acts through ``model.predict``.  The
+            compiled actor copies the weights at every :meth:`reset`.
 
     ``act(obs)`` takes environment observations ``(n, env_obs_dim)`` every
     control period and returns environment actions ``(n, 6)`` in
@@ -102,7 +108,7 @@ class AgentPolicy:
         self.control_period = control_period
         self.name = name
         self.deterministic = deterministic
-        self.recurrent = hasattr(model, "_last_lstm_states")
+        self.recurrent = hasattr(getattr(model, "policy", model), "lstm_actor")
         # An asymmetric critic's privileged columns follow the agent
         # observation in training; the actor reads (and is given) only the latter.
         self._actor_dim = spec.actor_dim(self.env_obs_dim)
@@ -117,13 +123,14 @@ class AgentPolicy:
 
             check_base_controller(spec.residual, env_id)
             self._base = make_base_controller(spec.residual)
-        # The deterministic actor without predict()'s per-call overhead.
+        # The compiled deterministic actor: CPU-independent digits, and
+        # without predict()'s per-call overhead.
         self._actor = None
         if direct_actor and deterministic:
             from .inference import UnsupportedActor, extract_actor
 
             try:
-                self._actor = extract_actor(model)
+                self._actor = extract_actor(model, self._mean, self._std, self._clip)
             except UnsupportedActor:
                 self._actor = None
         self.reset()
@@ -187,12 +194,14 @@ class AgentPolicy:
         else:
             self._history.push(obs, self._agent_action)
         x = self._history.stacked()
-        if self._mean is not None:
-            x = np.clip((x - self._mean) / self._std, -self._clip, self._clip).astype(np.float32)
         starts = np.full(self.num_envs, first)
         if self._actor is not None:
-            action = self._actor.act(x, starts)
-        elif self.spec.privileged:
+            # The compiled actor normalises, in float64.
+            self._set_action(self._actor.act(x, starts))
+            return
+        if self._mean is not None:
+            x = np.clip((x - self._mean) / self._std, -self._clip, self._clip).astype(np.float32)
+        if self.spec.privileged:
             # predict() takes the training layout; the actor ignores the padding.
             x = np.concatenate([x, np.zeros((len(x), self.spec.privileged_dim), dtype=np.float32)], axis=1)
             action, _ = self.model.predict(x, deterministic=self.deterministic)
@@ -201,6 +210,10 @@ class AgentPolicy:
                                                     deterministic=self.deterministic)
         else:
             action, _ = self.model.predict(x, deterministic=self.deterministic)
+        self._set_action(action)
+
+    def _set_action(self, action) -> None:
+        # Rounded to float32 once: the history stacks what training stacked.
         self._agent_action = np.clip(np.asarray(action, dtype=np.float32).reshape(self.num_envs, ACTION_DIM),
                                      -1.0, 1.0)
         self._out = self._agent_action * self._scale
@@ -214,7 +227,12 @@ def pretrained_names() -> list:
     """Names of the agents shipped under ``agents/pretrained/``."""
     if not PRETRAINED_DIR.is_dir():
         return []
-    return sorted(p.name for p in PRETRAINED_DIR.iterdir() if (p / "model.zip").is_file())
+    return sorted(p.name for p in PRETRAINED_DIR.iterdir() if _is_agent_dir(p))
+
+
+def _is_agent_dir(path: Path) -> bool:
+    """Whether ``path`` holds an agent's files (safe or pickled)."""
+    return has_safe_agent(path) or (path / "model.zip").is_file()
 
 
 def is_shipped_name(source) -> bool:
@@ -257,11 +275,11 @@ def _resolve(source, which: str):
         raise AgentLoadError(f"no agent at {str(source)!r}: no such file or directory")
     if path.is_file():
         path = path.parent
-    if not (path / "model.zip").is_file() and (path / which / "model.zip").is_file():
+    if not _is_agent_dir(path) and _is_agent_dir(path / which):
         path = path / which
-    if not (path / "model.zip").is_file():
-        raise AgentLoadError(f"{path} holds no model.zip (a run directory has {which}/model.zip "
-                             "once training has finished)")
+    if not _is_agent_dir(path):
+        raise AgentLoadError(f"{path} holds no agent ({POLICY_FILE} or model.zip; a run directory has them "
+                             f"in {which}/ once training has finished)")
     # run.json sits beside model.zip, or in the run directory above final/,
     # best/ or checkpoints/step_<N>/.
     run_dir = path if (path / "run.json").is_file() else _run_dir_of(path)
@@ -315,34 +333,50 @@ def policy_for_model(model, spec: AgentSpec, env_id: str, name: str = "agent",
 
 
 def load_policy(source, name: Optional[str] = None, which: str = "final", verify: bool = True,
-                deterministic: bool = True) -> AgentPolicy:
+                deterministic: bool = True, trust_pickles: bool = False) -> AgentPolicy:
     """Load a trained agent as an :class:`AgentPolicy`.
 
     Args:
         source: a shipped agent's name (``"ppo_residual"``), or a path: a run
-            directory or a directory holding ``model.zip`` (and
-            ``vecnormalize.pkl``).  A ``str`` without a path separator is
-            always a name; write ``"./ppo"`` for a directory called ``ppo``.
+            directory or an agent directory (``policy.safetensors`` and
+            ``policy.json``, or an older one with only ``model.zip``).  A
+            ``str`` without a path separator is always a name; write
+            ``"./ppo"`` for a directory called ``ppo``.
         name: the policy's display name (default: the shipped name, or the
             run directory's name for a path; ``<run>/best`` for its best model).
         which: inside a run directory, ``"final"`` or ``"best"``.
-        verify: check SHA-256 sums before unpickling.  For a path this
-            detects corruption, not tampering (the sums sit beside the
-            files): unpickling runs code, so load only directories whose
-            writers you trust.  Shipped agents are checked against the
-            package's own ``agents/pretrained/SHA256SUMS``.
+        verify: check SHA-256 sums before reading.  For a path this detects
+            corruption, not tampering (the sums sit beside the files).
+            Shipped agents are checked against the package's own
+            ``agents/pretrained/SHA256SUMS``.
         deterministic: act with the policy's mean action.
+        trust_pickles: a directory without the safe files (an older run)
+            loads only with this: it unpickles ``model.zip`` and
+            ``vecnormalize.pkl``, which runs any code their author put in
+            them, and warns (:class:`agents.artifacts.PickleTrustWarning`).
+            A directory with the safe files never unpickles anything.
 
     Raises :class:`AgentLoadError` (one line, naming the file) for anything
-    that cannot be loaded.
+    that cannot be loaded.  See ``docs/agent-files.md``.
     """
     if which not in ("final", "best"):
         raise ValueError(f"which={which!r}: must be 'final' or 'best'")
     model_dir, manifest_path, root, prefix, default_name = _resolve(source, which)
     if not manifest_path.is_file():
         raise AgentLoadError(f"{manifest_path} is missing: the run manifest says how the agent was trained")
-    has_norm = (model_dir / "vecnormalize.pkl").is_file()
-    files = ["model.zip"] + (["vecnormalize.pkl"] if has_norm else [])
+    safe = has_safe_agent(model_dir)
+    if safe:
+        has_norm = (model_dir / NORMALIZE_FILE).is_file()
+        files = list(SAFE_FILES) + ([NORMALIZE_FILE] if has_norm else [])
+    else:
+        has_norm = (model_dir / "vecnormalize.pkl").is_file()
+        files = ["model.zip"] + (["vecnormalize.pkl"] if has_norm else [])
+        if not trust_pickles:
+            raise AgentLoadError(
+                f"{model_dir} holds only pickled agent files ({', '.join(files)}), and unpickling runs whatever "
+                "code their author put in them (SHA256SUMS beside them cannot tell who that was). Load it with "
+                "trust_pickles=True (--trust-pickles) only if you trust everyone who could write to it; "
+                "see docs/agent-files.md")
     shipped = root is PRETRAINED_DIR
     if verify and shipped:
         # The package's manifest covers run.json too: checked before it is read.
@@ -351,11 +385,12 @@ def load_policy(source, name: Optional[str] = None, which: str = "final", verify
         manifest = json.loads(manifest_path.read_text())
         algo, env_id = manifest["algo"], manifest["env"]
         spec = AgentSpec.from_dict(manifest.get("agent", {}))
-        model_cls = get_algorithm(algo).load_class()
+        get_algorithm(algo)
     except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError, AttributeError) as e:
         raise AgentLoadError(f"{manifest_path} is not a valid run manifest: {type(e).__name__}: {e}") from None
     if manifest.get("normalize") is not None and not has_norm:
-        raise AgentLoadError(f"{model_dir / 'vecnormalize.pkl'} is missing: the agent was trained with "
+        missing = NORMALIZE_FILE if safe else "vecnormalize.pkl"
+        raise AgentLoadError(f"{model_dir / missing} is missing: the agent was trained with "
                              "observation normalisation and cannot act without its statistics")
     if verify and not shipped:
         _verify(root, prefix, files)
@@ -365,33 +400,24 @@ def load_policy(source, name: Optional[str] = None, which: str = "final", verify
         raise AgentLoadError(f"{manifest_path}: {e}") from None
     expected = spec.observation_space(env_space)
 
-    try:
-        model = model_cls.load(model_dir / "model.zip", device="cpu")
-    except Exception as e:  # noqa: BLE001  whatever a damaged archive raises, it is this file
-        raise AgentLoadError(f"{model_dir / 'model.zip'} could not be loaded as a {algo} model: "
-                             f"{type(e).__name__}: {e}") from None
+    if safe:
+        model, normalization = read_safe_agent(model_dir, algo)
+        model_file, norm_file = model_dir / POLICY_FILE, model_dir / NORMALIZE_FILE
+    else:
+        warn_trusting_pickles(model_dir, files)
+        model, normalization = read_pickled_agent(model_dir, algo)
+        model_file, norm_file = model_dir / "model.zip", model_dir / "vecnormalize.pkl"
     if model.observation_space.shape != expected.shape:
-        raise AgentLoadError(f"{model_dir / 'model.zip'} expects observations of shape "
+        raise AgentLoadError(f"{model_file} expects observations of shape "
                              f"{model.observation_space.shape}, but {env_id} with agent spec {spec} "
                              f"gives {expected.shape}")
     if getattr(model.action_space, "shape", None) != (ACTION_DIM,):
-        raise AgentLoadError(f"{model_dir / 'model.zip'} has action space {model.action_space}, "
+        raise AgentLoadError(f"{model_file} has action space {model.action_space}, "
                              f"expected Box(-1, 1, ({ACTION_DIM},))")
-    stats = {}
-    if has_norm:
-        try:
-            with open(model_dir / "vecnormalize.pkl", "rb") as f:
-                vn = pickle.load(f)
-            mean, var = vn.obs_rms.mean, vn.obs_rms.var
-            clip_obs, epsilon, norm_obs = vn.clip_obs, vn.epsilon, vn.norm_obs
-        except Exception as e:  # noqa: BLE001  whatever a damaged pickle raises, it is this file
-            raise AgentLoadError(f"{model_dir / 'vecnormalize.pkl'} is not a VecNormalize file: "
-                                 f"{type(e).__name__}: {e}") from None
-        if np.shape(mean) != expected.shape:
-            raise AgentLoadError(f"{model_dir / 'vecnormalize.pkl'} holds statistics of shape "
-                                 f"{np.shape(mean)}, but the model expects {expected.shape}")
-        if norm_obs:
-            stats = dict(obs_mean=mean, obs_var=var, clip_obs=clip_obs, epsilon=epsilon)
+    stats = normalization_stats(normalization, norm_file) or {}
+    if stats and stats["obs_mean"].shape != expected.shape:
+        raise AgentLoadError(f"{norm_file} holds statistics of shape {stats['obs_mean'].shape}, "
+                             f"but the model expects {expected.shape}")
     return AgentPolicy(model, spec, env_id, env_space.shape[0], name=name or default_name,
                        deterministic=deterministic, observation_names=observation_names,
                        control_period=control_period, **stats)

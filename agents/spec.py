@@ -10,6 +10,7 @@ never imports the training stack.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Optional
 
@@ -155,7 +156,9 @@ class AgentSpec:
         period = float(control_period)
         if not np.isfinite(period) or period <= 0:
             raise ValueError(f"control_period={control_period!r}: must be a positive time, s")
-        return -np.expm1(-self.decision_period * period / np.asarray(self.filters, dtype=np.float64))
+        # libm's expm1, one value at a time: numpy's dispatches to SIMD code
+        # on AVX-512 CPUs whose last bit differs (in 8% of arguments).
+        return np.array([-math.expm1(-self.decision_period * period / tau) for tau in self.filters])
 
     @property
     def privileged_dim(self) -> int:

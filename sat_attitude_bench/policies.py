@@ -9,7 +9,7 @@ import os
 import sys
 from typing import Optional, Sequence
 
-from agents.policy import load_policy, pretrained_names
+from agents.policy import is_shipped_name, load_policy, pretrained_names
 from baselines.registry import CONTROLLERS, flies_on, make_controller
 from sat_attitude_env import FULL_STATE_ENV_ID
 from sat_attitude_env.scenarios import get_scenario
@@ -36,13 +36,17 @@ def check_agent_names(names: Sequence[str]) -> None:
     """``ValueError`` naming every entry of ``names`` that is neither a
     shipped agent nor a directory."""
     shipped = pretrained_names()
-    unknown = sorted(n for n in names if n not in shipped and not os.path.isdir(n))
+    missing = sorted(n for n in names if not is_shipped_name(n) and not os.path.isdir(n))
+    if missing:
+        raise ValueError(f"agent path(s) {missing} do not exist (or are not directories); name a model or run "
+                         f"directory, or a shipped agent: {shipped}")
+    unknown = sorted(n for n in names if is_shipped_name(n) and n not in shipped and not os.path.isdir(n))
     if unknown:
         raise ValueError(f"unknown shipped agent(s) {unknown}; shipped: {shipped} "
                          "(or name a model or run directory)")
 
 
-def load_agents(names: Optional[Sequence[str]] = None) -> list:
+def load_agents(names: Optional[Sequence[str]] = None, trust_pickles: bool = False) -> list:
     """Learned agents as policies, each once, in the order given.
 
     ``names``: shipped agent names or model/run directories (default: every
@@ -50,6 +54,8 @@ def load_agents(names: Optional[Sequence[str]] = None) -> list:
     directory of that name exists here; retraining them is
     :func:`sat_attitude_bench.benchmark.retrain_agent`'s).  Without the ``agents`` extra: ``[]`` for
     the default (a note on stderr), ``ImportError`` when agents were named.
+    ``trust_pickles``: let a directory with only pickled files load
+    (``--trust-pickles``; see :func:`agents.load_policy`).
     """
     if names is not None and not names:
         return []
@@ -66,7 +72,7 @@ def load_agents(names: Optional[Sequence[str]] = None) -> list:
     policies = []
     for name in names:
         if name not in shipped:
-            policies.append(load_policy(name, name=os.path.normpath(name)))
+            policies.append(load_policy(name, name=os.path.normpath(name), trust_pickles=trust_pickles))
         else:
             policies.append(load_policy(name, name=name))
     return policies
@@ -82,21 +88,26 @@ def row_metadata(policy, controller: Optional[str] = None) -> dict:
     return {"stage": None, "sees_yaw": getattr(policy, "env_id", None) == FULL_STATE_ENV_ID}
 
 
-def resolve_policy(name: str, scenario="paper", observation_names: Optional[Sequence[str]] = None):
+def resolve_policy(name: str, scenario="paper", observation_names: Optional[Sequence[str]] = None,
+                   trust_pickles: bool = False):
     """The policy ``name`` for ``scenario``: a registered controller designed
     from the scenario's nominal satellite, else a learned agent (a shipped
     name or a directory; ``scenario=None``: any agent, whatever it flies).
     A policy made for another environment than the scenario's raises
-    ``ValueError``."""
+    ``ValueError``.  ``trust_pickles``: as :func:`load_agents`."""
     if name in CONTROLLERS:
         if not flies_on(CONTROLLERS[name].env_id, scenario):
             raise ValueError(f"controller {name!r} is made for {CONTROLLERS[name].env_id} and cannot fly "
                              f"scenario {get_scenario(scenario).name!r}")
         return make_controller(name, get_scenario(scenario).nominal, observation_names=observation_names)
+    if not is_shipped_name(name) and not os.path.isdir(name):
+        raise ValueError(f"policy {name!r}: the path does not exist (or is not a directory); name a controller "
+                         f"({', '.join(CONTROLLERS)}), a shipped agent ({', '.join(pretrained_names()) or 'none'}) "
+                         "or an agent directory")
     if name not in pretrained_names() and not os.path.isdir(name):
         raise ValueError(f"unknown policy {name!r}: not a controller ({', '.join(CONTROLLERS)}), a shipped "
                          f"agent ({', '.join(pretrained_names()) or 'none'}) or a directory")
-    agent = load_agents([name])[0]
+    agent = load_agents([name], trust_pickles=trust_pickles)[0]
     if scenario is not None and not flies_on(agent.env_id, scenario):
         raise ValueError(f"agent {name!r} is made for {agent.env_id} and cannot fly scenario "
                          f"{get_scenario(scenario).name!r}")
