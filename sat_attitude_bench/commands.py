@@ -83,7 +83,7 @@ def _simulate(args) -> int:
         if args.policy in CONTROLLERS:
             made_for = CONTROLLERS[args.policy].env_id
         else:
-            policy = resolve_policy(args.policy, None)
+            policy = resolve_policy(args.policy, None, trust_pickles=args.trust_pickles)
             made_for = policy.env_id
     env_id = env_id or made_for or ENV_ID
     try:
@@ -145,7 +145,7 @@ def _simulate(args) -> int:
 
 def _evaluate(args) -> int:
     sc = get_scenario(args.scenario)
-    policy = resolve_policy(args.policy, sc)
+    policy = resolve_policy(args.policy, sc, trust_pickles=args.trust_pickles)
     start = time.perf_counter()
     with progress_bar(args.seeds * sc.config(args.orbits).episode_steps, f"{args.policy} on {sc.name}",
                       "sat-step") as bar:
@@ -206,6 +206,12 @@ def _window_options(p, orbits_help: str) -> None:
                         "the episode must be longer")
 
 
+def _trust_pickles_option(parser) -> None:
+    parser.add_argument("--trust-pickles", action="store_true",
+                        help="load an agent directory that has only pickled files (model.zip, vecnormalize.pkl): "
+                             "unpickling runs any code in them; only for files you trust (docs/agent-files.md)")
+
+
 def register(sub) -> None:
     """Add ``list``, ``simulate``, ``evaluate``, ``reproduce-paper`` and ``benchmark``."""
     controllers = ", ".join(CONTROLLERS)
@@ -225,6 +231,7 @@ def register(sub) -> None:
     sim.add_argument("--orbits", type=positive_float, default=1.0, help="episode length, orbits")
     sim.add_argument("--seed", type=non_negative_int, default=0, help="reset seed")
     sim.add_argument("--json", action="store_true", help="print the summary as JSON")
+    _trust_pickles_option(sim)
     sim.set_defaults(func=_simulate)
 
     ev = sub.add_parser("evaluate", help="evaluate one controller or agent on a named scenario",
@@ -237,6 +244,7 @@ def register(sub) -> None:
     _window_options(ev, "episode length, orbits (default: the scenario's)")
     ev.add_argument("--json", metavar="PATH", type=output_file, default=None,
                     help="write the summary and episodes as JSON")
+    _trust_pickles_option(ev)
     ev.set_defaults(func=_evaluate)
 
     rp = sub.add_parser("reproduce-paper", help="the paper's stages 1-4 side by side with its results",
