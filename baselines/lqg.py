@@ -77,6 +77,7 @@ from sat_attitude_env.config import SatelliteConfig
 from sat_attitude_env.dynamics import limit_wheel_torque
 from sat_attitude_env.field import dipole_field
 from sat_attitude_env.linear import linear_model
+from sat_attitude_env.observation import PHASE_NAMES, SENSOR_NAMES, WHEEL_NAMES
 
 from .gains import check_config
 from .limits import disturbance_coefficients
@@ -115,8 +116,7 @@ def disturbance_torque_matrix(model: str = "roll_pitch") -> np.ndarray:
     return d
 
 
-_NEEDED = ("roll_measured", "pitch_measured", "wheel_momentum_1", "wheel_momentum_2",
-           "wheel_momentum_3", "cos_orbit_phase", "sin_orbit_phase")
+_NEEDED = SENSOR_NAMES + WHEEL_NAMES + PHASE_NAMES
 
 #: The scalars :func:`lqg_step` needs: observation columns, limits, the
 #: removal law and the onboard field model (SI units).

@@ -65,6 +65,7 @@ from sat_attitude_env.dynamics import limit_wheel_torque
 from sat_attitude_env.field import dipole_field
 from sat_attitude_env.maneuver import (MANEUVER_ENV_ID, desired_dcm_components, desired_rate,
                                        tracking_from_nadir)
+from sat_attitude_env.observation import DESIRED_NAMES, VALID_NAME, ObservationLayout
 from sat_attitude_env.params import S_GRAVITY_GRADIENT, satellite_row
 from sat_attitude_env.torques import gravity_gradient_torque
 
@@ -87,12 +88,7 @@ __all__ = ["ManeuverBaseline", "DECOUPLINGS", "MEASUREMENT_YAW", "MANEUVER_OBSER
            "one_way_decoupling", "maneuver_controller_step", "MANEUVER_STATE_SIZE", "MANEUVER_PARAMS_SIZE"]
 
 #: The ``Maneuver-v0`` observation, in order (the controller reads it by name).
-MANEUVER_OBSERVATION_NAMES = (
-    "roll_measured", "pitch_measured", "earth_sensor_valid", "wheel_momentum_1", "wheel_momentum_2",
-    "wheel_momentum_3", "cos_orbit_phase", "sin_orbit_phase", "desired_yaw", "desired_roll",
-    "desired_pitch", "desired_yaw_rate", "desired_roll_rate", "desired_pitch_rate",
-    "desired_yaw_acceleration", "desired_roll_acceleration", "desired_pitch_acceleration")
-_DESIRED = MANEUVER_OBSERVATION_NAMES[8:]
+MANEUVER_OBSERVATION_NAMES = ObservationLayout(maneuver=True).names()
 
 #: The yaw observer's gains are placed with ``max(K11, floor * b1)``, ``b1``
 #: the Earth-pointing yaw stiffness at the measured momentum (see the kernel).
@@ -500,7 +496,7 @@ class ManeuverBaseline(PaperBaseline):
             raise ValueError(f"measurement_yaw={measurement_yaw!r}: must be one of {MEASUREMENT_YAW}")
         self.measurement_yaw = measurement_yaw
         names = MANEUVER_OBSERVATION_NAMES if observation_names is None else tuple(observation_names)
-        missing = [k for k in ("earth_sensor_valid",) + _DESIRED if k not in names]
+        missing = [k for k in (VALID_NAME,) + DESIRED_NAMES if k not in names]
         if missing:
             raise ValueError(f"observation_names lack {missing} (got {names})")
         super().__init__(config, gains, observation_names=names, coil_feedforward=coil_feedforward,
@@ -514,8 +510,8 @@ class ManeuverBaseline(PaperBaseline):
         p = np.empty(MANEUVER_PARAMS_SIZE)
         p[:PARAMS_SIZE] = super()._make_kernel_params()
         names = self.observation_names
-        p[P_I_VALID] = names.index("earth_sensor_valid")
-        for k, key in enumerate(_DESIRED):
+        p[P_I_VALID] = names.index(VALID_NAME)
+        for k, key in enumerate(DESIRED_NAMES):
             p[P_I_DESIRED + k] = names.index(key)
         p[P_NONLINEAR] = 1.0 if self.decoupling == "nonlinear" else 0.0
         p[P_STIFFNESS_FLOOR] = OBSERVER_STIFFNESS_FLOOR

@@ -52,6 +52,8 @@ from sat_attitude_env.dynamics import limit_wheel_torque
 from sat_attitude_env.field import dipole_field
 from sat_attitude_env.maneuver import (MANEUVER_ENV_ID, desired_dcm_components, desired_rate,
                                        tracking_from_nadir)
+from sat_attitude_env.observation import (DESIRED_NAMES, PHASE_NAMES, SENSOR_NAMES, VALID_NAME, WHEEL_NAMES,
+                                          ObservationLayout)
 from sat_attitude_env.params import S_GRAVITY_GRADIENT, satellite_row
 
 from .lqg import LQGBaseline, LQGDesign, _discretise
@@ -61,10 +63,12 @@ from .paper import observation_batch, observation_columns, removal_dipole
 __all__ = ["ManeuverLQG", "maneuver_lqg_inputs", "maneuver_lqg_wheels"]
 
 #: The Earth-pointing layout the inner LQG reads.
-_INNER_NAMES = ("roll_measured", "pitch_measured", "wheel_momentum_1", "wheel_momentum_2", "wheel_momentum_3",
-                "cos_orbit_phase", "sin_orbit_phase")
-_NEEDED = ("roll_measured", "pitch_measured", "earth_sensor_valid", "wheel_momentum_1", "wheel_momentum_2",
-           "wheel_momentum_3", "cos_orbit_phase", "sin_orbit_phase") + MANEUVER_OBSERVATION_NAMES[8:]
+_INNER_NAMES = ObservationLayout().names()
+_NEEDED = SENSOR_NAMES + (VALID_NAME,) + WHEEL_NAMES + PHASE_NAMES + DESIRED_NAMES
+# Positions in _NEEDED (and so in the kernels' ``columns``) of what they read.
+_ROLL, _PITCH, _VALID, _H1, _COS, _SIN, _B1, _R1, _A1 = (_NEEDED.index(name) for name in (
+    SENSOR_NAMES[0], SENSOR_NAMES[1], VALID_NAME, WHEEL_NAMES[0], PHASE_NAMES[0], PHASE_NAMES[1],
+    DESIRED_NAMES[0], DESIRED_NAMES[3], DESIRED_NAMES[6]))
 
 # Entries of the parameter array.
 (Q_DT, Q_OMEGA, Q_A, Q_B, Q_C, Q_BIAS, Q_FIELD, Q_SIN_INC, Q_COS_INC, Q_REMOVAL_TC, Q_MAX_DIPOLE,
@@ -88,9 +92,9 @@ def maneuver_lqg_inputs(obs, columns, estimate, q, sat, inner, feedforward, dipo
     inertia = (q[Q_A], q[Q_B], q[Q_C])
     big_l = q[Q_BIAS] + q[Q_C] * omega
     for i in range(obs.shape[0]):
-        b1, b2, b3 = obs[i, columns[8]], obs[i, columns[9]], obs[i, columns[10]]
-        r1, r2, r3 = obs[i, columns[11]], obs[i, columns[12]], obs[i, columns[13]]
-        a1, a2, a3 = obs[i, columns[14]], obs[i, columns[15]], obs[i, columns[16]]
+        b1, b2, b3 = obs[i, columns[_B1]], obs[i, columns[_B1 + 1]], obs[i, columns[_B1 + 2]]
+        r1, r2, r3 = obs[i, columns[_R1]], obs[i, columns[_R1 + 1]], obs[i, columns[_R1 + 2]]
+        a1, a2, a3 = obs[i, columns[_A1]], obs[i, columns[_A1 + 1]], obs[i, columns[_A1 + 2]]
         bm = (b1 + half * (r1 + 0.5 * half * a1), b2 + half * (r2 + 0.5 * half * a2),
               b3 + half * (r3 + 0.5 * half * a3))
         w_d, w_d_dot = desired_rate(bm, (r1 + half * a1, r2 + half * a2, r3 + half * a3), (a1, a2, a3), omega)
@@ -98,21 +102,21 @@ def maneuver_lqg_inputs(obs, columns, estimate, q, sat, inner, feedforward, dipo
         t1 = big_l * cm[2] - inertia[0] * w_d[0]
         t2 = big_l * cm[5] - inertia[1] * w_d[1]
         t3 = big_l * cm[8] - inertia[2] * w_d[2]
-        h1, h2, h3 = obs[i, columns[3]], obs[i, columns[4]], obs[i, columns[5]]
+        h1, h2, h3 = obs[i, columns[_H1]], obs[i, columns[_H1 + 1]], obs[i, columns[_H1 + 2]]
         f1, f2, f3 = one_way_decoupling(0.0, 0.0, 0.0, 0.0, w_d, w_d_dot, (cm[0], cm[3], cm[6]),
                                         (h1, h2, h3), inertia, sat)
         feedforward[i, 0], feedforward[i, 1], feedforward[i, 2] = f1, f2, f3
-        if obs[i, columns[2]] != 0.0:
-            roll, pitch = tracking_from_nadir(obs[i, columns[0]], obs[i, columns[1]], b1, b2, b3, 0.0)
+        if obs[i, columns[_VALID]] != 0.0:
+            roll, pitch = tracking_from_nadir(obs[i, columns[_ROLL]], obs[i, columns[_PITCH]], b1, b2, b3, 0.0)
         else:
             roll, pitch = estimate[i, 1], estimate[i, 2]
         inner[i, 0], inner[i, 1] = roll, pitch
         inner[i, 2], inner[i, 3], inner[i, 4] = 0.0, 0.0, q[Q_BIAS]
-        inner[i, 5], inner[i, 6] = obs[i, columns[6]], obs[i, columns[7]]
+        inner[i, 5], inner[i, 6] = obs[i, columns[_COS]], obs[i, columns[_SIN]]
         m1 = m2 = m3 = c1 = c2 = c3 = 0.0
         if q[Q_REMOVAL] != 0.0:
-            bo1, bo2, bo3 = dipole_field(q[Q_FIELD], q[Q_SIN_INC], q[Q_COS_INC], obs[i, columns[6]],
-                                         obs[i, columns[7]])
+            bo1, bo2, bo3 = dipole_field(q[Q_FIELD], q[Q_SIN_INC], q[Q_COS_INC], obs[i, columns[_COS]],
+                                         obs[i, columns[_SIN]])
             bd1 = cm[0] * bo1 + cm[1] * bo2 + cm[2] * bo3
             bd2 = cm[3] * bo1 + cm[4] * bo2 + cm[5] * bo3
             bd3 = cm[6] * bo1 + cm[7] * bo2 + cm[8] * bo3
@@ -134,7 +138,7 @@ def maneuver_lqg_wheels(obs, columns, lqg_action, feedforward, coil_torque, q, a
     for i in range(obs.shape[0]):
         for a in range(3):
             wanted = lqg_action[i, a] * tau + feedforward[i, a] + coil_torque[i, a]
-            h = obs[i, columns[3 + a]]
+            h = obs[i, columns[_H1 + a]]
             applied = limit_wheel_torque(min(max(wanted / tau, -1.0), 1.0) * tau, h,
                                          bias if a == 2 else 0.0, span, dt)
             action[i, a] = min(max(applied / tau, -1.0), 1.0)
@@ -234,10 +238,10 @@ def _plan_model(obs, i, columns, q, sat, a0, scratch_g, scratch_k):
     ``w_d`` at the observation (3)."""
     dt, omega = q[Q_DT], q[Q_OMEGA]
     half = 0.5 * dt
-    b1, b2, b3 = obs[i, columns[8]], obs[i, columns[9]], obs[i, columns[10]]
-    r1, r2, r3 = obs[i, columns[11]], obs[i, columns[12]], obs[i, columns[13]]
-    a1, a2, a3 = obs[i, columns[14]], obs[i, columns[15]], obs[i, columns[16]]
-    h = (obs[i, columns[3]], obs[i, columns[4]], obs[i, columns[5]])
+    b1, b2, b3 = obs[i, columns[_B1]], obs[i, columns[_B1 + 1]], obs[i, columns[_B1 + 2]]
+    r1, r2, r3 = obs[i, columns[_R1]], obs[i, columns[_R1 + 1]], obs[i, columns[_R1 + 2]]
+    a1, a2, a3 = obs[i, columns[_A1]], obs[i, columns[_A1 + 1]], obs[i, columns[_A1 + 2]]
+    h = (obs[i, columns[_H1]], obs[i, columns[_H1 + 1]], obs[i, columns[_H1 + 2]])
     inertia = (q[Q_A], q[Q_B], q[Q_C])
     w_now, w_dot_now = desired_rate((b1, b2, b3), (r1, r2, r3), (a1, a2, a3), omega)
     c_now = desired_dcm_components(b1, b2, b3)
@@ -331,12 +335,12 @@ def plan_lqg_step(obs, columns, z, cov, torque_prev, steps, rates, impulses, q, 
                 prior[r] = zi[r]
         for r in range(n_z):
             zi[r] = prior[r]
-        if obs[i, columns[2]] != 0.0:
+        if obs[i, columns[_VALID]] != 0.0:
             # The tracking roll/pitch solved with zero yaw deviation see the
             # yaw deviation off nadir: psi2_m = psi2 - (r2/r1) psi1,
             # psi3_m = psi3 - (r3/r1) psi1 (to first order).
-            y2, y3 = tracking_from_nadir(obs[i, columns[0]], obs[i, columns[1]], obs[i, columns[8]],
-                                         obs[i, columns[9]], obs[i, columns[10]], 0.0)
+            y2, y3 = tracking_from_nadir(obs[i, columns[_ROLL]], obs[i, columns[_PITCH]], obs[i, columns[_B1]],
+                                         obs[i, columns[_B1 + 1]], obs[i, columns[_B1 + 2]], 0.0)
             hm[0, 0], hm[0, 1] = -r_d[1] / r_d[0], 1.0
             hm[1, 0], hm[1, 2] = -r_d[2] / r_d[0], 1.0
             for r in range(n_z):
@@ -374,14 +378,14 @@ def plan_lqg_step(obs, columns, z, cov, torque_prev, steps, rates, impulses, q, 
         t1 = big_l * cm[2] - inertia[0] * w_d[0]
         t2 = big_l * cm[5] - inertia[1] * w_d[1]
         t3 = big_l * cm[8] - inertia[2] * w_d[2]
-        h1, h2, h3 = obs[i, columns[3]], obs[i, columns[4]], obs[i, columns[5]]
+        h1, h2, h3 = obs[i, columns[_H1]], obs[i, columns[_H1 + 1]], obs[i, columns[_H1 + 2]]
         ff = one_way_decoupling(0.0, 0.0, 0.0, 0.0, w_d, w_d_dot, (cm[0], cm[3], cm[6]), (h1, h2, h3),
                                 inertia, sat)
         dh[0], dh[1], dh[2] = h1 - t1, h2 - t2, h3 - t3
         m1 = m2 = m3 = c1 = c2 = c3 = 0.0
         if q[Q_REMOVAL] != 0.0:
-            bo1, bo2, bo3 = dipole_field(q[Q_FIELD], q[Q_SIN_INC], q[Q_COS_INC], obs[i, columns[6]],
-                                         obs[i, columns[7]])
+            bo1, bo2, bo3 = dipole_field(q[Q_FIELD], q[Q_SIN_INC], q[Q_COS_INC], obs[i, columns[_COS]],
+                                         obs[i, columns[_SIN]])
             m1, m2, m3, c1, c2, c3 = removal_dipole(
                 dh[0], dh[1], dh[2], 0.0, zi[0], zi[1], zi[2], cm[0] * bo1 + cm[1] * bo2 + cm[2] * bo3,
                 cm[3] * bo1 + cm[4] * bo2 + cm[5] * bo3, cm[6] * bo1 + cm[7] * bo2 + cm[8] * bo3,
@@ -394,7 +398,7 @@ def plan_lqg_step(obs, columns, z, cov, torque_prev, steps, rates, impulses, q, 
                 u += disturbance_torque[a, c] * zi[6 + c]
             # The missed impulse -I dw_d, delivered late at the wheels' rating.
             applied, _, left, _ = _with_impulse(u + ff[a] + coil[a], rates[i, 6 + a] - inertia[a] * jump[a],
-                                                obs[i, columns[3 + a]], bias if a == 2 else 0.0, span, tau, dt)
+                                                obs[i, columns[_H1 + a]], bias if a == 2 else 0.0, span, tau, dt)
             rates[i, 6 + a] = left
             # The body torque known onboard for the next prediction: the
             # LQG's share of the wheel torque (the feed-forward and the

@@ -37,7 +37,7 @@ from sat_attitude_env import ENV_ID, FULL_STATE_ENV_ID
 from sat_attitude_env.dynamics import limit_wheel_torque
 from sat_attitude_env.field import dipole_field
 from sat_attitude_env.linear import linear_coefficients
-from sat_attitude_env.observation import ObservationLayout
+from sat_attitude_env.observation import PHASE_NAMES, SENSOR_NAMES, WHEEL_NAMES, ObservationLayout
 
 from .gains import Gains, check_config, paper_gains, raised_gains
 from .observers import (RATE_FILTERS, RateFilter, pseudo_yaw_rate, rate_filter_update,
@@ -47,8 +47,7 @@ __all__ = ["PaperBaseline", "FullStateBaseline", "SteadyStateYawBaseline", "deco
            "observation_batch", "observation_columns", "validate_observation", "validate_wheel_action",
            "controller_step", "removal_dipole", "PARAMS_SIZE", "STATE_SIZE"]
 
-_NEEDED = ("roll_measured", "pitch_measured", "wheel_momentum_1", "wheel_momentum_2",
-           "wheel_momentum_3", "cos_orbit_phase", "sin_orbit_phase")
+_NEEDED = SENSOR_NAMES + WHEEL_NAMES + PHASE_NAMES
 
 
 @njit(cache=True)

@@ -217,7 +217,8 @@ class ManeuverEnv(gym.Env):
         self.render_mode = None
         self.config = make_config(config, config_fields)
         self.maneuver = _maneuver(maneuver)
-        self.layout = ObservationLayout.from_flags(full_state, observe_last_action, observe_magnetometer)
+        self.layout = ObservationLayout.from_flags(full_state, observe_last_action, observe_magnetometer,
+                                                   maneuver=True)
         self.info_keys = _info_keys(info_keys)
         self._params = ManeuverParams.build(self.config, self.layout, self.maneuver)
         self.observation_names = self._params.names
@@ -307,6 +308,7 @@ class ManeuverVectorEnv(EarthPointingVectorEnv):
                          autoreset_mode, render_mode, info_keys=(), **config_fields)
         n = self.num_envs
         self.maneuver = _maneuver(maneuver)
+        self.layout = dataclasses.replace(self.layout, maneuver=True)
         self.info_keys = _info_keys(info_keys)
         self._params = ManeuverParams.build(self.config, self.layout, self.maneuver)
         self.observation_names = self._params.names

@@ -18,6 +18,7 @@ measurement outside its field of view.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -28,15 +29,15 @@ from .config import SatelliteConfig
 from .dynamics import limit_commands, rk4_step
 from .episode import OBSERVE, SKIP, STEP, EpisodeParams, EpisodeState, state_valid
 from .frames import dcm_components, nadir_angles
-from .maneuver import (HOLD, MAX_DESIRED_ACCELERATION, MAX_DESIRED_RATE, MAX_SLEWS, PLAN_COLUMNS,
-                       ManeuverConfig, desired_dcm_components, desired_rate, plan_motion_of)
-from .observation import N_TRUTH, TRUTH, ObservationLayout, measure
+from .maneuver import (HOLD, MAX_SLEWS, PLAN_COLUMNS, ManeuverConfig, desired_dcm_components, desired_rate,
+                       plan_motion_of)
+from .observation import DESIRED_NAMES, N_TRUTH, TRUTH, VALID_NAME, ObservationLayout, measure
 from .params import (P_CONTROL_PERIOD, P_ORBIT_RATE, S_BIAS, S_SENSOR_SIGMA, T_ATTITUDE_LIMIT,
                      T_EPISODE_STEPS, T_SENSOR_RANGE, T_SETTLE_TIME)
 from .sensors import earth_sensor
 from .task import out_of_bounds, reward_terms
 
-__all__ = ["MANEUVER_TRUTH", "N_MANEUVER_TRUTH", "BASE_NAMES", "ManeuverParams", "ManeuverState",
+__all__ = ["MANEUVER_TRUTH", "N_MANEUVER_TRUTH", "ManeuverParams", "ManeuverState",
            "maneuver_step", "OBSERVE", "SKIP", "STEP"]
 
 #: The maneuver's truth columns: Earth pointing's
@@ -55,18 +56,6 @@ _DIPOLE = TRUTH["dipole"][0]
 _TERMS = TRUTH["reward_terms"][0]
 _FINITE = TRUTH["state_finite"][0]
 
-#: The observation's first names, in order (the optional Earth-pointing
-#: observations follow them).
-BASE_NAMES = ("roll_measured", "pitch_measured", "earth_sensor_valid", "wheel_momentum_1",
-              "wheel_momentum_2", "wheel_momentum_3", "cos_orbit_phase", "sin_orbit_phase",
-              "desired_yaw", "desired_roll", "desired_pitch", "desired_yaw_rate", "desired_roll_rate",
-              "desired_pitch_rate", "desired_yaw_acceleration", "desired_roll_acceleration",
-              "desired_pitch_acceleration")
-_N_BASE = len(BASE_NAMES)
-# Where the Earth-pointing observation's columns land: its wheel momenta and
-# orbit phase (columns 2-6) and its optional tail (7-).
-_EP_WHEELS, _EP_TAIL = 2, 7
-
 # The maneuver's own task entries.
 M_TOLERANCE, M_DWELL_SETTLE = 0, 1
 
@@ -83,6 +72,11 @@ class ManeuverParams:
         mtask: the maneuver's task entries (``M_*``).
         names, low, high: the observation's names and bounds (float32).
         standin: the observation of a state that is no longer finite.
+        placement: the column of this observation that each column of the
+            Earth-pointing measurement lands in
+            (:meth:`~sat_attitude_env.observation.ObservationLayout.placement`).
+        columns: the columns of ``earth_sensor_valid`` and ``desired_yaw``
+            (the first of the nine desired-motion columns).
     """
 
     episode: EpisodeParams
@@ -92,24 +86,21 @@ class ManeuverParams:
     low: np.ndarray
     high: np.ndarray
     standin: np.ndarray
+    placement: np.ndarray
+    columns: np.ndarray
 
     @classmethod
     def build(cls, config: SatelliteConfig, layout: ObservationLayout, maneuver: ManeuverConfig):
         if not isinstance(maneuver, ManeuverConfig):
             raise ValueError(f"maneuver={maneuver!r}: must be a ManeuverConfig")
         maneuver.check(config)
-        episode = EpisodeParams.build(config, layout)
-        lo, hi = episode.low, episode.high
-        angle = (math.pi, 0.5 * math.pi, math.pi)
-        low = np.concatenate([lo[:2], [0.0], lo[_EP_WHEELS:_EP_TAIL], [-a for a in angle],
-                              [-MAX_DESIRED_RATE] * 3, [-MAX_DESIRED_ACCELERATION] * 3, lo[_EP_TAIL:]])
-        high = np.concatenate([hi[:2], [1.0], hi[_EP_WHEELS:_EP_TAIL], angle, [MAX_DESIRED_RATE] * 3,
-                               [MAX_DESIRED_ACCELERATION] * 3, hi[_EP_TAIL:]])
-        low, high = low.astype(np.float32), high.astype(np.float32)
+        layout = dataclasses.replace(layout, maneuver=True)
+        episode = EpisodeParams.build(config, layout.measured())
+        low, high = layout.bounds(config)
         standin = (0.5 * (low.astype(np.float64) + high)).astype(np.float32)
         mtask = np.array([maneuver.tracking_tolerance, maneuver.dwell_settle])
-        names = BASE_NAMES + layout.names()[_EP_TAIL:]
-        return cls(episode, maneuver, mtask, names, low, high, standin)
+        columns = np.array([layout.index(VALID_NAME), layout.index(DESIRED_NAMES[0])], dtype=np.int64)
+        return cls(episode, maneuver, mtask, layout.names(), low, high, standin, layout.placement(), columns)
 
     @property
     def obs_dim(self) -> int:
@@ -158,7 +149,7 @@ class ManeuverState:
 
 @njit(cache=True)
 def _maneuver_step(x, t0, steps, worst, judged, last_action, sat, noise, noise_position, phys, igrf, task, mtask,
-                   standin, plans, action, mode, scratch, obs, truth, reward, flags):
+                   standin, placement, columns, plans, action, mode, scratch, obs, truth, reward, flags):
     n = x.shape[0]
     for i in range(n):
         if mode[i] == STEP:
@@ -170,7 +161,8 @@ def _maneuver_step(x, t0, steps, worst, judged, last_action, sat, noise, noise_p
     limit = task[T_ATTITUDE_LIMIT]
     sensor_range = task[T_SENSOR_RANGE]
     block = noise.shape[0]
-    n_obs = obs.shape[1]
+    n_measured = scratch.shape[1]
+    valid_column, desired_column = columns[0], columns[1]
     exhausted = ended = not_finite = 0
     a = np.empty(6)
     torque = np.empty(3)
@@ -229,17 +221,15 @@ def _maneuver_step(x, t0, steps, worst, judged, last_action, sat, noise, noise_p
         nadir_roll, nadir_pitch = nadir_angles(c[0], c[3], c[6])
         valid = c[0] > 0.0 and abs(nadir_roll) <= sensor_range and abs(nadir_pitch) <= sensor_range
         if valid:
-            obs[i, 0], obs[i, 1] = earth_sensor(nadir_roll, nadir_pitch, noise[p, i, 0], noise[p, i, 1],
-                                                sat[i, S_SENSOR_SIGMA], sensor_range)
-            obs[i, 2] = 1.0
+            obs[i, placement[0]], obs[i, placement[1]] = earth_sensor(
+                nadir_roll, nadir_pitch, noise[p, i, 0], noise[p, i, 1], sat[i, S_SENSOR_SIGMA], sensor_range)
+            obs[i, valid_column] = 1.0
         else:
-            obs[i, 0] = obs[i, 1] = obs[i, 2] = 0.0
-        for k in range(_EP_TAIL - _EP_WHEELS):
-            obs[i, 3 + k] = scratch[i, _EP_WHEELS + k]
+            obs[i, placement[0]] = obs[i, placement[1]] = obs[i, valid_column] = 0.0
+        for k in range(2, n_measured):
+            obs[i, placement[k]] = scratch[i, k]
         for k in range(9):
-            obs[i, 8 + k] = m[k]
-        for k in range(n_obs - _N_BASE):
-            obs[i, _N_BASE + k] = scratch[i, _EP_TAIL + k]
+            obs[i, desired_column + k] = m[k]
         if not finite:
             obs[i, :] = standin
         for k in range(3):
@@ -288,7 +278,7 @@ def maneuver_step(params: ManeuverParams, state: ManeuverState, action: np.ndarr
     noise = st.noise
     bad, exhausted, ended, not_finite = _maneuver_step(
         st.x, st.t0, st.steps, st.worst, state.judged, st.last_action, st.sat, noise.buffer, noise.position,
-        ep.phys, ep.igrf, ep.task, params.mtask, params.standin, state.plans, action, mode, state.scratch, obs, truth,
+        ep.phys, ep.igrf, ep.task, params.mtask, params.standin, params.placement, params.columns, state.plans, action, mode, state.scratch, obs, truth,
         reward, flags)
     if bad >= 0:
         k = int(np.flatnonzero(~np.isfinite(action[bad]))[0])

@@ -7,6 +7,7 @@ each satellite of a batch.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -16,13 +17,15 @@ from numba import njit
 from .config import SatelliteConfig
 from .field import true_field
 from .frames import attitude_and_nadir_angles, dcm_components
+from .maneuver import MAX_DESIRED_ACCELERATION, MAX_DESIRED_RATE
 from .params import (P_DISTURBANCE, P_MAX_WHEEL_MOMENTUM, P_ORBIT_RATE, S_BIAS, S_SENSOR_SIGMA,
                      T_FIELD_RANGE, T_FULL_STATE, T_LAST_ACTION, T_MAGNETOMETER, T_MAGNETOMETER_SIGMA,
                      T_SENSOR_RANGE, T_TACHOMETER_SIGMA, task_array)
 from .sensors import earth_sensor
 from .torques import disturbance_torque
 
-__all__ = ["ObservationLayout", "TRUTH", "measure"]
+__all__ = ["ObservationLayout", "TRUTH", "measure", "SENSOR_NAMES", "VALID_NAME", "WHEEL_NAMES", "PHASE_NAMES",
+           "DESIRED_NAMES", "YAW_NAME", "LAST_ACTION_NAMES", "FIELD_NAMES"]
 
 #: Columns of a satellite's row of truth (what ``info`` reports): name ->
 #: (first column, width).  ``reward_terms`` are (attitude, wheel effort,
@@ -44,53 +47,101 @@ _RATE, _H, _FIELD, _DIST, _TIME = (TRUTH[key][0] for key in (
     "body_rate", "wheel_momentum", "magnetic_field", "disturbance_torque", "time"))
 
 
+#: The observation's names by part, in the order they are laid out.
+SENSOR_NAMES = ("roll_measured", "pitch_measured")  # earth sensor, rad
+VALID_NAME = "earth_sensor_valid"  # maneuver task: 1 in range, 0 no reading
+WHEEL_NAMES = ("wheel_momentum_1", "wheel_momentum_2", "wheel_momentum_3")  # tachometers, N m s
+PHASE_NAMES = ("cos_orbit_phase", "sin_orbit_phase")  # of Omega t
+#: Maneuver task: the desired frame's angles (rad), rates (rad/s) and
+#: accelerations (rad/s^2), yaw, roll, pitch each.
+DESIRED_NAMES = ("desired_yaw", "desired_roll", "desired_pitch",
+                 "desired_yaw_rate", "desired_roll_rate", "desired_pitch_rate",
+                 "desired_yaw_acceleration", "desired_roll_acceleration", "desired_pitch_acceleration")
+YAW_NAME = "yaw_measured"  # full_state, rad
+LAST_ACTION_NAMES = tuple(f"last_action_{i}" for i in range(6))
+FIELD_NAMES = ("field_body_1", "field_body_2", "field_body_3")  # magnetometer, T
+
+
 @dataclass(frozen=True)
 class ObservationLayout:
-    """Which optional parts an environment observes, its names and bounds.
+    """An environment's observation: its columns' names and bounds.
 
-    The base observation is always, in this order: measured roll and pitch
-    (rad), the three measured wheel momenta (N m s), and cos and sin of the
-    orbit phase ``Omega t``.  ``full_state`` appends the measured yaw (rad);
-    ``last_action`` appends the previous normalised action (6);
-    ``magnetometer`` appends the measured body-frame field (T, 3).
+    In this order: measured roll and pitch (rad), [maneuver: the earth
+    sensor's validity flag], the three measured wheel momenta (N m s), cos
+    and sin of the orbit phase ``Omega t``, [maneuver: the desired motion,
+    :data:`DESIRED_NAMES`]; then ``full_state`` appends the measured yaw
+    (rad), ``last_action`` the previous normalised action (6),
+    ``magnetometer`` the measured body-frame field (T, 3).  Everything else
+    reads columns by name (:meth:`index`, :meth:`columns`).
     """
 
     full_state: bool = False
     last_action: bool = False
     magnetometer: bool = False
+    maneuver: bool = False
 
     @classmethod
-    def from_flags(cls, full_state, observe_last_action, observe_magnetometer) -> "ObservationLayout":
+    def from_flags(cls, full_state, observe_last_action, observe_magnetometer,
+                   maneuver: bool = False) -> "ObservationLayout":
         """The layout from the environments' keyword arguments, checked."""
         for name, flag in (("full_state", full_state), ("observe_last_action", observe_last_action),
                            ("observe_magnetometer", observe_magnetometer)):
             if not isinstance(flag, bool):
                 raise ValueError(f"{name}={flag!r}: must be True or False")
-        return cls(full_state, observe_last_action, observe_magnetometer)
+        return cls(full_state, observe_last_action, observe_magnetometer, maneuver)
 
     def names(self) -> tuple:
-        names = ["roll_measured", "pitch_measured", "wheel_momentum_1", "wheel_momentum_2",
-                 "wheel_momentum_3", "cos_orbit_phase", "sin_orbit_phase"]
+        names = SENSOR_NAMES + ((VALID_NAME,) if self.maneuver else ()) + WHEEL_NAMES + PHASE_NAMES
+        if self.maneuver:
+            names += DESIRED_NAMES
         if self.full_state:
-            names.append("yaw_measured")
+            names += (YAW_NAME,)
         if self.last_action:
-            names += [f"last_action_{i}" for i in range(6)]
+            names += LAST_ACTION_NAMES
         if self.magnetometer:
-            names += ["field_body_1", "field_body_2", "field_body_3"]
-        return tuple(names)
+            names += FIELD_NAMES
+        return names
+
+    def index(self, name: str) -> int:
+        """The column of ``name``; ``ValueError`` naming it if absent."""
+        names = self.names()
+        if name not in names:
+            raise ValueError(f"observation has no column {name!r}; it has {list(names)}")
+        return names.index(name)
+
+    def columns(self, names) -> tuple:
+        """The columns of ``names``, in their order."""
+        return tuple(self.index(name) for name in names)
+
+    def measured(self) -> "ObservationLayout":
+        """The layout :func:`measure` writes: this one without the task's columns."""
+        return dataclasses.replace(self, maneuver=False)
+
+    def placement(self) -> np.ndarray:
+        """Where each column of :meth:`measured` lands in this layout (int64)."""
+        return np.array(self.columns(self.measured().names()), dtype=np.int64)
 
     def bounds(self, config: SatelliteConfig):
         """``(low, high)`` float32 arrays.  Wheel momenta are bounded by the
         momentum limits about the largest bias randomisation can draw; the
-        field by three times the dipole's strength at this orbit."""
+        field by three times the dipole's strength at this orbit; the
+        desired motion by the plans' limits (:mod:`sat_attitude_env.maneuver`)."""
         r = config.earth_sensor_range
         span = config.max_wheel_momentum
         bias_hi = config.bias_momentum * (1.0 + (config.randomization.bias_momentum
                                                  if config.randomization else 0.0))
         bias_lo = config.bias_momentum * (1.0 - (config.randomization.bias_momentum
                                                  if config.randomization else 0.0))
-        low = [-r, -r, -span, -span, bias_lo - span, -1.0, -1.0]
-        high = [r, r, span, span, bias_hi + span, 1.0, 1.0]
+        low, high = [-r, -r], [r, r]
+        if self.maneuver:
+            low.append(0.0)
+            high.append(1.0)
+        low += [-span, -span, bias_lo - span, -1.0, -1.0]
+        high += [span, span, bias_hi + span, 1.0, 1.0]
+        if self.maneuver:
+            angle = [math.pi, 0.5 * math.pi, math.pi]
+            low += [-a for a in angle] + [-MAX_DESIRED_RATE] * 3 + [-MAX_DESIRED_ACCELERATION] * 3
+            high += angle + [MAX_DESIRED_RATE] * 3 + [MAX_DESIRED_ACCELERATION] * 3
         if self.full_state:
             low.append(-r)
             high.append(r)

@@ -602,3 +602,23 @@ def test_reset_time_where_the_clock_would_stall_is_refused():
     assert np.spacing(end) <= CLOCK_RESOLUTION * env.config.control_period
     env.step(np.zeros(6))
     assert env.time - start == pytest.approx(env.config.control_period, abs=1e-5)
+
+
+def test_observation_layout_is_read_by_name():
+    from sat_attitude_env.observation import DESIRED_NAMES, VALID_NAME, WHEEL_NAMES, ObservationLayout
+
+    ep = ObservationLayout(full_state=True, magnetometer=True)
+    man = ObservationLayout(full_state=True, magnetometer=True, maneuver=True)
+    assert EarthPointingEnv(full_state=True, observe_magnetometer=True).observation_names == ep.names()
+    assert sat_attitude_env.ManeuverEnv(full_state=True, observe_magnetometer=True).observation_names == man.names()
+    assert man.columns(WHEEL_NAMES) == tuple(range(man.index(WHEEL_NAMES[0]), man.index(WHEEL_NAMES[0]) + 3))
+    assert man.index(VALID_NAME) == man.index("pitch_measured") + 1
+    assert man.columns(DESIRED_NAMES) == tuple(range(man.index("sin_orbit_phase") + 1,
+                                                     man.index("sin_orbit_phase") + 10))
+    # The measured part lands in the task's layout by name.
+    assert [man.names()[k] for k in man.placement()] == list(ep.names())
+    assert man.measured() == ep
+    low, high = man.bounds(sat_attitude_env.SatelliteConfig())
+    assert low.shape == high.shape == (len(man.names()),)
+    with pytest.raises(ValueError, match="no column 'desired_yaw'"):
+        ep.index("desired_yaw")
