@@ -6,7 +6,9 @@ orbit-rate disturbance states, for any
 roll, pitch and the wheel momenta cannot see) and :func:`yaw_blind_floor`
 (the best any yaw-blind LTI controller can guarantee).  The model and the
 argument are in docs/limits.md.  ``sat-attitude limits`` prints
-:func:`limits` (:func:`add_parser`).
+:func:`limits` (:func:`add_parser`); with ``--sensing-bound`` or
+``--fragility`` it prints what the coils can do as a yaw sensor instead
+(:mod:`baselines.active_sensing`).
 """
 
 from __future__ import annotations
@@ -403,16 +405,41 @@ def _format(result: dict) -> str:
     return "\n".join(lines)
 
 
+def _active_sensing(args, config):
+    """``--sensing-bound`` / ``--fragility``: ``(text, result)``."""
+    from . import active_sensing
+
+    if args.sensing_bound:
+        rows = active_sensing.yaw_information_bound(config)
+        return active_sensing.format_bound(rows), rows
+    if args.set:
+        raise ValueError("--fragility flies the scenario's satellite; --set does not apply")
+    rows = active_sensing.fragility(seed=args.seed)
+    if args.plot:
+        active_sensing.plot_fragility(rows, args.plot)
+    return active_sensing.format_fragility(rows), rows
+
+
 def run(args) -> int:
     """``sat-attitude limits``: print the limits of the configured satellite
-    (``args.set``: overrides), optionally write them as JSON."""
+    (``args.set``: overrides), or with ``--sensing-bound`` / ``--fragility``
+    the active-sensing bound or fragility table; optionally write the
+    result as JSON."""
     try:
+        if args.sensing_bound and args.fragility:
+            raise ValueError("--sensing-bound and --fragility are separate runs: give one")
+        if args.plot and not args.fragility:
+            raise ValueError("--plot draws the --fragility table: give --fragility")
         config = SatelliteConfig.from_kwargs(**parse_overrides(args.set))
-        result = limits(config)
+        if args.sensing_bound or args.fragility:
+            text, result = _active_sensing(args, config)
+        else:
+            result = limits(config)
+            text = _format(result)
     except ValueError as e:
         print(f"sat-attitude limits: error: {e}", file=sys.stderr)
         return 2
-    print(_format(result))
+    print(text)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f, indent=2)
@@ -427,5 +454,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH", type=output_file, help="write the result as JSON")
     p.add_argument("--set", metavar="FIELD=VALUE", action="append", default=[],
                    help="override a SatelliteConfig field, e.g. --set bias_momentum=15.5 (repeatable)")
+    p.add_argument("--sensing-bound", action="store_true",
+                   help="the Cramer-Rao bound of yaw measured with a coil dither and the exact field, by "
+                        "dither amplitude, period and coil")
+    p.add_argument("--fragility", action="store_true",
+                   help="max |yaw| over one paper day of lqg-dither and lqg against the onboard field-model "
+                        "error (strength, inclination)")
+    p.add_argument("--seed", type=int, default=0, help="--fragility: evaluation seed (default 0)")
+    p.add_argument("--plot", metavar="PNG", type=output_file, help="--fragility: draw the table as a PNG")
     p.set_defaults(func=run)
     return p

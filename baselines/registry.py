@@ -21,6 +21,7 @@ from sat_attitude_env.scenarios import get_scenario
 from sat_attitude_env.validation import check_choice
 
 from .lqg import LQGBaseline
+from .lqg_dither import LQGDitherBaseline
 from .maneuver import ManeuverBaseline
 from .maneuver_lqg import PlanLQG
 from .paper import FullStateBaseline, PaperBaseline, SteadyStateYawBaseline
@@ -133,6 +134,10 @@ register(ControllerSpec("steady-state-raised", "SteadyStateYawBaseline(raised)",
 register(ControllerSpec("lqg", "LQGBaseline", LQGBaseline,
                         description="reference at the yaw-blind limit: Kalman filter with roll/pitch "
                                     "disturbance states, LQR, disturbance feed-forward"))
+register(ControllerSpec("lqg-dither", "LQGDitherBaseline", LQGDitherBaseline,
+                        description="active magnetic sensing: the LQG with yaw disturbance states, the "
+                                    "bilinear coil term and a square-wave dither on the radial coil "
+                                    "(needs the exact field: docs/physics.md §8)"))
 register(ControllerSpec("paper-maneuver", "ManeuverBaseline(nonlinear)",
                         functools.partial(ManeuverBaseline, decoupling="nonlinear"),
                         env_id=ManeuverBaseline.env_id,
