@@ -82,3 +82,23 @@ def test_the_dither_holds_yaw_below_the_lqg_on_paper():
                                 transient_orbits=1.0)
     assert not dither[0].terminated and not lqg[0].terminated
     assert dither[0].max_abs_rad["yaw"] < lqg[0].max_abs_rad["yaw"]
+
+
+def test_the_yaw_bound_falls_with_the_dither_and_its_amplitude():
+    from baselines.active_sensing import format_bound, yaw_information_bound
+
+    rows = yaw_information_bound(amplitudes=(5.0, 25.0), periods=(1000.0,), axes=(0,), orbits=(0.3,))
+    none, small, large = (r["yaw_sigma_rad"][0] for r in rows)
+    assert rows[0]["amplitude"] == 0.0 and rows[1]["amplitude"] == 5.0 and rows[2]["amplitude"] == 25.0
+    # No dither: yaw stays at what its prior and the observable part allow; the dither measures it.
+    assert large < small < none
+    assert "| m1 | 25 | 1000 |" in format_bound(rows)
+
+
+def test_the_limits_command_refuses_mixed_active_sensing_flags(capsys):
+    from sat_attitude_bench.cli import main
+
+    assert main(["limits", "--sensing-bound", "--fragility"]) == 2
+    assert "--sensing-bound and --fragility are separate runs" in capsys.readouterr().err
+    assert main(["limits", "--fragility", "--set", "bias_momentum=15"]) == 2
+    assert "--fragility flies the scenario's satellite" in capsys.readouterr().err
