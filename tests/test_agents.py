@@ -642,7 +642,7 @@ def test_ship_to_pretrained_and_load_by_name(tmp_path, monkeypatch):
     monkeypatch.setattr(agent_policy, "PRETRAINED_DIR", pretrained)
     ship(tmp_path / "run", "tiny", pretrained=pretrained)
     sums = (pretrained / "SHA256SUMS").read_text()
-    assert "tiny/model.zip" in sums and "tiny/run.json" in sums
+    assert "tiny/policy.safetensors" in sums and "tiny/run.json" in sums
     policy = load_policy("tiny")
     assert policy.name == "tiny"
     latest = (tmp_path / "run" / "checkpoints" / "latest.txt").read_text().strip()
@@ -665,7 +665,7 @@ def test_ship_replaces_only_a_shipped_agent(tmp_path, capsys):
     pretrained = tmp_path / "pretrained"
     ship(tmp_path / "run", "tiny", pretrained=pretrained)
     ship(tmp_path / "run", "tiny", pretrained=pretrained)  # a shipped agent is replaced
-    assert sorted(p.name for p in (pretrained / "tiny").iterdir()) == ["model.zip", "run.json", "vecnormalize.pkl"]
+    assert sorted(p.name for p in (pretrained / "tiny").iterdir()) == ["normalize.json", "policy.json", "policy.safetensors", "run.json"]
     # Anything else named like the agent is left alone, with one line saying why.
     (pretrained / "notes").mkdir()
     (pretrained / "notes" / "todo.txt").write_text("mine")

@@ -223,7 +223,8 @@ def test_learn_save_load_and_replay_on_the_maneuver_scenario(tmp_path, residual)
         p.reset(seed=0, num_envs=2)
     for _ in range(23):
         a = policy.act(obs)
-        np.testing.assert_array_equal(a, slow.act(obs))
+        # predict() is float32 torch, the compiled actor float64 (tests/test_agents_inference.py: 1e-5).
+        np.testing.assert_allclose(a, slow.act(obs), rtol=0, atol=1e-5)
         np.testing.assert_array_equal(a, again.act(obs))
         env.step_async(a)
         obs, *_ = env.step_wait()
@@ -233,7 +234,7 @@ def test_learn_save_load_and_replay_on_the_maneuver_scenario(tmp_path, residual)
         with torch.no_grad():
             policy.model.policy.action_net.weight.zero_()
             policy.model.policy.action_net.bias.zero_()
-        # (The direct actor calls the same, now zeroed, torch modules.)
+        # (The compiled actor copies the now zeroed weights at reset.)
         mine, theirs = evaluate_many([policy, make_controller("paper-maneuver")], "maneuver", seeds=[3],
                                      orbits=0.45, transient_orbits=0.0)
         assert mine[0].max_abs_rad == theirs[0].max_abs_rad and mine[0].wheel_effort == theirs[0].wheel_effort

@@ -87,7 +87,7 @@ def test_asymmetric_ppo_learns_and_its_actor_never_reads_the_truth(tmp_path):
     xa = rng.standard_normal((3, actor_dim)).astype(np.float32)
     padded = np.concatenate([xa, np.zeros((3, 12), dtype=np.float32)], axis=1)
     want, _ = policy.model.predict(padded, deterministic=True)
-    np.testing.assert_array_equal(extract_actor(policy.model).act(xa), want)
+    np.testing.assert_allclose(extract_actor(policy.model).act(xa), want, rtol=0, atol=1e-5)  # float64 vs float32
 
 
 def test_warm_start_imitates_the_lqg_then_fine_tunes_with_a_frozen_actor(tmp_path):
@@ -197,4 +197,4 @@ def test_asymmetric_actor_with_a_linear_skip_path(tmp_path):
     xa = np.random.default_rng(1).standard_normal((3, actor_dim)).astype(np.float32)
     padded = np.concatenate([xa, np.zeros((3, 12), dtype=np.float32)], axis=1)
     want, _ = loaded.model.predict(padded, deterministic=True)
-    np.testing.assert_array_equal(extract_actor(loaded.model).act(xa), want)
+    np.testing.assert_allclose(extract_actor(loaded.model).act(xa), want, rtol=0, atol=1e-5)  # float64 vs float32
