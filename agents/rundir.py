@@ -93,7 +93,9 @@ def holds_our_run(directory: Path) -> tuple:
 
 #: Files the trainer writes in an agent directory (``best/``, ``final/``,
 #: ``checkpoints/step_<N>[.tmp|.unusable]/``) besides those its ``SHA256SUMS`` lists.
-_AGENT_FILES = frozenset({"model.zip", "vecnormalize.pkl", "state.pkl", "replay_buffer.pkl", "SHA256SUMS"})
+_AGENT_FILES = frozenset({"model.zip", "vecnormalize.pkl", "state.pkl", "replay_buffer.pkl", "SHA256SUMS",
+                          # agents.artifacts' pickle-free files
+                          "policy.safetensors", "policy.json", "normalize.json"})
 _CHECKPOINT_DIR = re.compile(r"step_\d{12}(\.tmp|\.unusable)?")
 _TB_RUN = re.compile(r"[A-Za-z0-9_.-]+_\d+")
 _TB_EVENTS = re.compile(r"events\.out\.tfevents\..+")

@@ -134,6 +134,12 @@ class TrainArgs:
         get_algorithm(self.algo)
         if not isinstance(self.env, str):
             raise ValueError(f"TrainArgs.env={self.env!r}: must be an environment id such as {ENV_ID!r}")
+        from .vec_env import env_kwargs_for
+
+        try:
+            env_kwargs_for(self.env)
+        except ValueError as e:
+            raise ValueError(f"TrainArgs.env: {e}") from None
         for name, low, optional in (("timesteps", 0, True), ("seed", 0, False), ("n_envs", 1, True),
                                     ("checkpoint_freq", 1, False), ("keep_checkpoints", 1, False),
                                     ("eval_freq", 0, False), ("eval_episodes", 1, False), ("eval_seed", 0, False),

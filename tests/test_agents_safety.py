@@ -80,9 +80,9 @@ def test_overwrite_refuses_a_symbolic_link_inside_the_run(tmp_path):
 
 def test_a_file_listed_in_an_agent_directorys_checksums_is_ours(tmp_path):
     run = fake_run(tmp_path)
-    (run / "final" / "policy.safetensors").write_text("")
+    (run / "final" / "extra_weights.bin").write_text("")
     assert not holds_our_run(run)[0]
-    (run / "final" / "SHA256SUMS").write_text(f"{'0' * 64}  policy.safetensors\n")
+    (run / "final" / "SHA256SUMS").write_text(f"{'0' * 64}  extra_weights.bin\n")
     assert holds_our_run(run)[0]
 
 
@@ -91,7 +91,7 @@ def test_a_file_listed_in_an_agent_directorys_checksums_is_ours(tmp_path):
 @pytest.mark.parametrize("field, value", [("timesteps", -5), ("seed", -1), ("n_envs", 0), ("checkpoint_freq", 0),
                                           ("eval_orbits", float("nan")), ("eval_episodes", 0), ("timesteps", 1.5),
                                           ("verbose", 7), ("eval_scenarios", ("nowhere",)),
-                                          ("eval_scenarios", "paper"), ("algo", "a2c")])
+                                          ("eval_scenarios", "paper"), ("algo", "a2c"), ("env", "CartPole-v1")])
 def test_train_args_refuse_bad_values_naming_them(tmp_path, field, value):
     with pytest.raises(ValueError, match=field if field != "algo" else "algo='a2c'"):
         TrainArgs(out=str(tmp_path / "run"), **{field: value})

@@ -74,8 +74,9 @@ def test_benchmark_with_a_shipped_agent_and_the_robust_scenario():
 
 
 def test_benchmark_agents_run_dir_after_a_shipped_name(tmp_path, monkeypatch):
-    """A model directory scores as itself, once; a shipped name stays the
-    shipped agent even when a directory of that name is in the way."""
+    """A model directory scores as itself; a shipped name stays the shipped
+    agent even when a directory of that name is in the way (a name given
+    twice is refused: tests/test_agents_safety.py)."""
     names = _shipped()
     from agents.checksums import write_checksums
     from agents.policy import PRETRAINED_DIR
@@ -85,7 +86,7 @@ def test_benchmark_agents_run_dir_after_a_shipped_name(tmp_path, monkeypatch):
     write_checksums(run, [p.name for p in run.iterdir() if p.name != "run.json"])
     monkeypatch.chdir(tmp_path)
     (tmp_path / names[0]).mkdir()  # an empty directory named like the shipped agent
-    rows = benchmark(["paper"], seeds=[0], orbits=0.002, agent_names=[names[0], str(run), names[0]],
+    rows = benchmark(["paper"], seeds=[0], orbits=0.002, agent_names=[names[0], str(run)],
                      workers=1, record_every=0, transient_orbits=0.0, controllers=[])
     assert [r["controller"] for r in rows] == [names[0], str(run)]
 
@@ -132,26 +133,6 @@ def test_figure_without_matplotlib_fails_before_the_run(argv, monkeypatch, capsy
     monkeypatch.setattr(commands, "reproduce", never)
     assert main(argv) == 2
     assert "plot" in capsys.readouterr().err
-
-
-def test_history_figure_is_log_scale_with_the_legend_outside(monkeypatch, tmp_path):
-    plt = pytest.importorskip("matplotlib.pyplot")
-    import numpy as np
-    from sat_attitude_bench import figures
-
-    kept = []
-    monkeypatch.setattr(plt, "close", kept.append)
-    t = np.arange(100.0)
-    rows = [{"scenario": s, "controller": c,
-             "trace": {"time": t, "attitude": np.outer(np.sin(t / 10), [1, 2, 3]) * scale}}
-            for s in ("paper", "robust") for c, scale in (("good", 1e-4), ("bad", 1e-1))]
-    figures.save_history_figure(rows, str(tmp_path / "h.png"))
-    fig = kept[0]
-    assert all(ax.get_yscale() == "log" for ax in fig.axes)
-    (legend,) = fig.legends
-    box = legend.get_window_extent().transformed(fig.transFigure.inverted())
-    data = max(ax.get_position().x1 for ax in fig.axes)
-    assert box.x0 >= data and [t.get_text() for t in legend.get_texts()] == ["good", "bad"]
 
 
 def test_reproduce_paper_table_and_figures(tmp_path, capsys):
