@@ -324,7 +324,8 @@ def curves(run_dirs: Sequence, out: Optional[str] = None) -> dict:
     for d in run_dirs:
         d = Path(d)
         points = [json.loads(x) for x in (d / "curve.jsonl").read_text().splitlines() if x.strip()]
-        data[d.name if d.name.startswith("seed") else str(d)] = points
+        # Keys name the run by its last two path parts: no machine paths in the JSON.
+        data[f"{d.resolve().parent.name}/{d.resolve().name}"] = points
     if out:
         import matplotlib
 
@@ -366,6 +367,8 @@ def main(argv=None) -> int:
     e.add_argument("--scenarios", nargs="+", default=["paper", "generalization"])
     e.add_argument("--seeds", type=int, default=5)
     e.add_argument("--lqg", action="store_true", help="also fly LQGBaseline side by side")
+    e.add_argument("--checks", action="store_true",
+                   help="also the paper day without disturbance and with its orbit-rate terms negated")
     e.add_argument("--json", default=None)
     c = sub.add_parser("curves", help="learning curves of run directories")
     c.add_argument("runs", nargs="+")
@@ -382,13 +385,23 @@ def main(argv=None) -> int:
 
             actor = load_actor(_actor_dir(Path(args.path)))
             rows = []
-            for sc in args.scenarios:
+            cases = [(sc, sc, None) for sc in args.scenarios]
+            if args.checks:
+                # The disturbance checks on the paper day: none at all, and the
+                # paper disturbance with its orbit-rate terms negated.
+                base = get_scenario("paper").config()
+                cases += [("paper", "paper/no_disturbance", dict(disturbance=False)),
+                          ("paper", "paper/negated_orbit_rate",
+                           dict(disturbance_a1=tuple(-x for x in base.disturbance_a1),
+                                disturbance_a2=tuple(-x for x in base.disturbance_a2)))]
+            for sc, label, overrides in cases:
                 pols = [actor] + ([LQGBaseline(get_scenario(sc).nominal)] if args.lqg else [])
-                for res in evaluate_many(pols, sc, range(args.seeds)):
-                    s = summarize(res)
+                for res in evaluate_many(pols, sc, range(args.seeds), overrides=overrides):
+                    s = summarize(res, case=label)
                     rows.append(s)
-                    print(f"{sc:16s} {s['controller']:24s} worst-axis max {s['worst_axis_max_rad']:.4e} rad, "
-                          f"terminated {s['terminated']}/{s['seeds']}", flush=True)
+                    print(f"{label:26s} {s['controller']:24s} worst-axis max {s['worst_axis_max_rad']:.4e} rad "
+                          f"(yaw/roll/pitch {s['max_abs_rad']['yaw']:.3e} / {s['max_abs_rad']['roll']:.3e} / "
+                          f"{s['max_abs_rad']['pitch']:.3e}), terminated {s['terminated']}/{s['seeds']}", flush=True)
             if args.json:
                 Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
         else:
