@@ -100,6 +100,9 @@ def register(sub) -> None:
     p.add_argument("--n-envs", type=positive_int, default=None, help="parallel satellites (default: the file's)")
     p.add_argument("--out", required=True, help="run directory")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument("--trust-pickles", action="store_true",
+                   help="let --resume unpickle the checkpoints, which runs any code their author put in them: "
+                        "only for a run directory no one else could write to")
     p.add_argument("--overwrite", action="store_true",
                    help="replace the run in --out (only a directory holding a training run is ever deleted)")
     p.add_argument("--hyperparams", default=None,

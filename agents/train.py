@@ -81,6 +81,10 @@ class TrainArgs:
     """Run directory (created); its layout is :mod:`agents.rundir`'s docstring."""
     resume: bool = False
     """Continue the run in ``out`` from its newest usable checkpoint."""
+    trust_pickles: bool = False
+    """Let ``resume`` unpickle the checkpoints (Stable-Baselines3's files and
+    ``state.pkl`` run any code their author put in them): only for a run
+    directory no one else could write to (:func:`agents.rundir.load_checkpoint`)."""
     overwrite: bool = False
     """Delete ``out`` first when it holds another run (never a directory that holds no run)."""
     hyperparams: Optional[str] = None
@@ -295,9 +299,9 @@ class Run:
         """The command that continues this run."""
         if self.args.command:
             words = shlex.split(self.args.command)
-            words = [w for w in words if w not in ("--overwrite", "--resume")]
-            return shlex.join(words) + " --resume"
-        return f"train(TrainArgs(..., out={str(self.dir)!r}, resume=True))"
+            words = [w for w in words if w not in ("--overwrite", "--resume", "--trust-pickles")]
+            return shlex.join(words) + " --resume --trust-pickles"
+        return f"train(TrainArgs(..., out={str(self.dir)!r}, resume=True, trust_pickles=True))"
 
 
 def _raise_keyboard_interrupt(signum, frame):
@@ -407,7 +411,8 @@ def _learn(run: Run, model, model_cls, venv, resuming: bool):
     (``model`` is ``None`` when resuming: it is the checkpoint's)."""
     args = run.args
     if resuming:
-        model, state, _ = load_checkpoint(run.dir, model_cls, venv, args.device)
+        model, state, _ = load_checkpoint(run.dir, model_cls, venv, args.device,
+                                          trust_pickles=args.trust_pickles)
         run.progress = dict(state["progress"])
     run.model = model
     run.write_manifest("running", model)

@@ -257,7 +257,7 @@ def assert_resume_repeats(tmp_path, monkeypatch, algo, timesteps, stop_after):
     saved = manifest["progress"]["checkpoint_timesteps"]
     assert 0 < saved < stop_after
     steps = count_env_steps(monkeypatch)
-    resumed = train(tiny_args(tmp_path, algo, out="killed", timesteps=timesteps, resume=True))
+    resumed = train(tiny_args(tmp_path, algo, out="killed", timesteps=timesteps, resume=True, trust_pickles=True))
     assert resumed.num_timesteps == whole.num_timesteps
     assert steps["steps"] == (whole.num_timesteps - saved) // 2  # two satellites
     np.testing.assert_allclose(params(resumed), params(whole), rtol=0, atol=1e-6)
@@ -314,7 +314,7 @@ def test_ctrl_c_checkpoints_at_the_next_rollout_and_resumes(tmp_path, monkeypatc
     assert manifest["status"] == "interrupted" and manifest["progress"]["checkpoint_timesteps"] == 256
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     monkeypatch.setattr(SatVecEnv, "step_wait", original)
-    resumed = train(tiny_args(tmp_path, "ppo", timesteps=512, checkpoint_freq=10**6, resume=True))
+    resumed = train(tiny_args(tmp_path, "ppo", timesteps=512, checkpoint_freq=10**6, resume=True, trust_pickles=True))
     np.testing.assert_allclose(params(resumed), params(whole), rtol=0, atol=1e-6)
 
 
@@ -348,7 +348,7 @@ sys.exit(rc)
     assert "Traceback" not in proc.stderr and "--resume" in proc.stderr
     manifest = json.loads((out / "run.json").read_text())
     assert manifest["status"] == "interrupted" and manifest["progress"]["checkpoint_timesteps"] == 256
-    resumed = train(tiny_args(tmp_path, "ppo", timesteps=512, checkpoint_freq=10**6, resume=True))
+    resumed = train(tiny_args(tmp_path, "ppo", timesteps=512, checkpoint_freq=10**6, resume=True, trust_pickles=True))
     np.testing.assert_allclose(params(resumed), params(whole), rtol=0, atol=1e-6)
 
 
@@ -400,7 +400,7 @@ def test_corrupt_latest_checkpoint_falls_back_to_the_previous(tmp_path, monkeypa
     # Garbage re-hashed: the checksums pass, unpickling fails.
     (latest / "state.pkl").write_bytes(b"garbage")
     write_checksums(latest, ["model.zip", "state.pkl", "vecnormalize.pkl"])
-    resumed = train(tiny_args(tmp_path, "ppo", out="killed", timesteps=512, resume=True))
+    resumed = train(tiny_args(tmp_path, "ppo", out="killed", timesteps=512, resume=True, trust_pickles=True))
     err = capsys.readouterr().err
     assert "warning: checkpoint step_000000000384 is unusable" in err and "resuming from step_000000000256" in err
     assert (root / "step_000000000384.unusable").is_dir()
@@ -448,7 +448,7 @@ def test_corrupt_files_fail_clearly(tmp_path):
         with open(checkpoint / "state.pkl", "r+b") as f:
             f.write(b"garbage")
     with pytest.raises(RunDirError, match="no usable checkpoint.*state.pkl does not match its SHA-256"):
-        train(tiny_args(tmp_path, "ppo", timesteps=512, eval_freq=0, resume=True))
+        train(tiny_args(tmp_path, "ppo", timesteps=512, eval_freq=0, resume=True, trust_pickles=True))
     # Corrupt model.
     with open(run / "final" / "model.zip", "r+b") as f:
         f.write(b"garbage")

@@ -359,3 +359,19 @@ def test_base_controllers_and_experts_are_the_registrys():
         np.testing.assert_array_equal(old.act(obs), a)
         obs, *_ = env.step(a.astype(np.float32))
     assert type(make_expert("lqg", 10.0, None)).__name__ == CONTROLLERS["lqg"].factory.__name__
+
+
+def test_resume_unpickles_only_when_trusted_and_says_how(tmp_path):
+    path = tmp_path / "hp.yml"
+    path.write_text(yaml.safe_dump({ENV_ID: _entry()}))
+    args = dict(out=str(tmp_path / "run"), hyperparams=str(path), timesteps=256, checkpoint_freq=64, eval_freq=0,
+                progress_bar=False, command="sat-attitude train --out run --timesteps 256")
+    train(TrainArgs(**args, stop_after=150))
+    with pytest.raises(RunDirError, match="pass --trust-pickles"):
+        train(TrainArgs(**args, resume=True))
+    from agents.train import Run
+
+    assert Run(TrainArgs(**args)).resume_command().endswith("--resume --trust-pickles")
+    model = train(TrainArgs(**args, resume=True, trust_pickles=True))
+    assert model.num_timesteps == 256
+    assert json.loads((tmp_path / "run" / "run.json").read_text())["status"] == "finished"
