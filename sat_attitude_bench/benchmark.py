@@ -138,6 +138,8 @@ def benchmark(scenarios: Sequence[str] = BENCHMARK_SCENARIOS, seeds: Sequence[in
         check_choice("scenario", s, SCENARIOS)
         cfg = get_scenario(s).config(orbits)
         check_window(cfg.episode_steps * cfg.control_period, transient_orbits * cfg.orbit_period)
+    if controllers is not None and not controllers and agent_names is not None and not agent_names:
+        raise ValueError("no controllers and no agents: nothing to benchmark")
     for c in controllers or ():
         check_choice("controller", c, CONTROLLERS)
         if not any(flies_on(CONTROLLERS[c].env_id, s) for s in scenarios):

@@ -205,6 +205,7 @@ def test_train_refuses_a_seed_given_twice(tmp_path, capsys):
     ({"agent_names": ["ppo", "ppo"]}, "agent 'ppo' is named twice"),
     ({"controllers": ["paper-maneuver"]}, "controller 'paper-maneuver' is made for sat_attitude_env/Maneuver-v0 "
                                           r"and flies none of the scenarios \['paper'\]"),
+    ({"controllers": []}, "no controllers and no agents: nothing to benchmark"),
 ])
 def test_benchmark_refuses_rows_it_would_drop_or_repeat(kwargs, message):
     from sat_attitude_bench.benchmark import benchmark
