@@ -79,9 +79,10 @@ from sat_attitude_env.field import dipole_field
 from sat_attitude_env.linear import linear_model
 from sat_attitude_env.observation import PHASE_NAMES, SENSOR_NAMES, WHEEL_NAMES
 
+from .controller import Controller
 from .gains import check_config
 from .limits import disturbance_coefficients
-from .paper import observation_batch, observation_columns, removal_dipole, validate_wheel_action
+from .paper_method import removal_dipole
 
 __all__ = ["LQGDesign", "LQGBaseline", "design_lqg", "disturbance_torque_matrix", "lqg_step",
            "KernelParams", "DISTURBANCE_MODELS", "N_STATES"]
@@ -365,6 +366,20 @@ def _clip(x, lo, hi):
 
 
 @njit(cache=True)
+def predict_state(transition, zi, torque_input, torque_prev, i, prior):
+    """The filter's prediction over the last period into ``prior``:
+    ``transition @ zi + torque_input @ torque_prev[i]`` (the known body
+    torque of satellite ``i``, N m).  Explicit loops; compiled."""
+    for r in range(transition.shape[0]):
+        acc = 0.0
+        for c in range(transition.shape[1]):
+            acc += transition[r, c] * zi[c]
+        for c in range(3):
+            acc += torque_input[r, c] * torque_prev[i, c]
+        prior[r] = acc
+
+
+@njit(cache=True)
 def lqg_step(obs, z, torque_prev, steps, transition, torque_input, schedule, kalman_gain, feedback,
              disturbance_torque, coupling, p, action):
     """One control period of the LQG for every satellite.
@@ -391,13 +406,7 @@ def lqg_step(obs, z, torque_prev, steps, transition, torque_input, schedule, kal
         zi = z[i]
         # Prediction over the last period with the torque known to have acted.
         if steps[i] > 0:
-            for r in range(n_z):
-                acc = 0.0
-                for c in range(n_z):
-                    acc += transition[r, c] * zi[c]
-                for c in range(3):
-                    acc += torque_input[r, c] * torque_prev[i, c]
-                prior[r] = acc
+            predict_state(transition, zi, torque_input, torque_prev, i, prior)
         else:
             for r in range(n_z):
                 prior[r] = zi[r]
@@ -460,7 +469,7 @@ def lqg_step(obs, z, torque_prev, steps, transition, torque_input, schedule, kal
         action[i, 5] = _clip(m3 / p.max_dipole, -1.0, 1.0)
 
 
-class LQGBaseline:
+class LQGBaseline(Controller):
     """LQG reference controller for ``n`` satellites without a yaw sensor
     (module docstring).
 
@@ -496,8 +505,7 @@ class LQGBaseline:
         self.momentum_removal = momentum_removal
         if name is not None:
             self.name = str(name)
-        self.observation_names, ix = observation_columns(observation_names, _NEEDED)
-        self.obs_dim = len(self.observation_names)
+        ix = self._read_columns(observation_names, _NEEDED)
         inclination = math.radians(cfg.inclination_deg)
         self._params = KernelParams(
             i_roll=ix["roll_measured"], i_pitch=ix["pitch_measured"], i_h1=ix["wheel_momentum_1"],
@@ -518,17 +526,10 @@ class LQGBaseline:
 
     # Policy protocol
 
-    def reset(self, seed: Optional[int] = None, num_envs: int = 1) -> None:
-        """Clear every internal state for ``num_envs`` satellites (``seed`` is
-        accepted for the protocol; the controller draws nothing)."""
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs={num_envs!r}: must be an integer >= 1")
-        self._n = n = int(num_envs)
+    def _reset(self, n: int) -> None:
         self._z = np.zeros((n, N_STATES))
         self._torque = np.zeros((n, 3))
         self._step_counts = np.zeros(n, dtype=np.int64)
-        # The wheel part of the last action act() returned (normalised).
-        self._wheel_action = np.zeros((n, 3))
 
     def diagnostics(self) -> dict:
         """The filter's estimates after the last observation, ``(n,)``
@@ -546,38 +547,12 @@ class LQGBaseline:
             "pitch_rate_estimate": z[:, 5].copy(), "disturbance_estimate": dist,
         }
 
-    def act(self, observation) -> np.ndarray:
-        """Normalised actions ``(n, 6)`` for observations ``(n, obs_dim)``
-        (or ``(6,)`` for ``(obs_dim,)``)."""
-        obs, batched = observation_batch(self, observation, bool(self._step_counts.any()))
-        n = obs.shape[0]
-        action = np.empty((n, 6), dtype=np.float32)
+    def _act(self, obs: np.ndarray) -> np.ndarray:
+        action = np.empty((obs.shape[0], 6), dtype=np.float32)
         lqg_step(obs, self._z, self._torque, self._step_counts, *self._arrays, self._params, action)
-        self._wheel_action = action[:, :3].astype(np.float64)
-        return action if batched else action[0]
+        return action
 
-    def set_executed_wheel_action(self, wheel_action) -> None:
-        """Tell the filter the wheel action the satellites executed over the
-        period :meth:`act` just decided, when it is not the one ``act``
-        returned (an agent or exploration noise drove them: DAgger, DART).
-
-        ``wheel_action`` ``(n, 3)`` (or ``(3,)`` for one satellite):
-        normalised wheel torques, clipped to ``[-1, 1]`` as the simulator
-        clips them, times ``max_wheel_torque`` of the nominal config (N m).
-        The filter's next prediction then uses the body torque of these
-        wheel torques instead of its own, so it does not take the
-        difference for an unknown disturbance.  Left as ``act`` computed
-        them: the wheel momentum limits (they bind only at saturated
-        wheels) and the coils (their torque needs the field at the period's
-        start; the caller's coil commands are not the filter's).  Telling
-        the action ``act`` returned changes nothing.  Call it between an
-        ``act`` and the next; ``ValueError`` before the first ``act``, for
-        another batch size or a non-finite entry.
-        """
-        wheel_action = validate_wheel_action(wheel_action, self._n)
-        if not self._step_counts.all():
-            raise ValueError("set_executed_wheel_action before act(): no period has been decided")
-        executed = np.clip(wheel_action, -1.0, 1.0)
-        # The known body torque is -(applied wheel torque) + gyroscopic and coil terms (lqg_step).
-        self._torque -= (executed - self._wheel_action) * self.config.max_wheel_torque
-        self._wheel_action = executed
+    def _absorb_wheel_torque(self, torque: np.ndarray) -> None:
+        # The known body torque is -(applied wheel torque) + gyroscopic and
+        # coil terms (lqg_step): the filter's next prediction uses it.
+        self._torque -= torque

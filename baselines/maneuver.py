@@ -71,17 +71,18 @@ from sat_attitude_env.torques import gravity_gradient_torque
 
 from .gains import Gains
 from .observers import pseudo_yaw_rate, rate_filter_update, yaw_observer_update
-from .paper import (CONTROL, KNOWN, P_BIAS_MOMENTUM, P_DT, P_FEEDFORWARD, P_FIELD_STRENGTH,
-                    P_FILTER_BANDWIDTH, P_FILTER_GAIN0, P_FILTER_GAIN1, P_FILTER_GAIN2, P_I_COS_U, P_I_H1,
-                    P_I_H2, P_I_H3, P_I_PITCH, P_I_ROLL, P_I_SIN_U, P_INERTIA_1, P_INERTIA_2,
-                    P_INERTIA_3, P_K_D1, P_K_D2, P_K_D3, P_K_I2, P_K_I3, P_K_P1, P_K_P2, P_K_P3,
-                    P_MAX_DIPOLE, P_MAX_WHEEL_MOMENTUM, P_MAX_WHEEL_TORQUE, P_OBSERVER_DAMPING,
-                    P_OBSERVER_FREQUENCY, P_ORBIT_RATE, P_DERIVATIVE, P_REMOVAL,
-                    P_REMOVAL_TIME_CONSTANT, P_SIN_INC, P_COS_INC, PARAMS_SIZE, PITCH,
-                    PITCH_ACCELERATION, PITCH_INTEGRAL, PITCH_RATE, ROLL, ROLL_ACCELERATION,
-                    ROLL_INTEGRAL, ROLL_RATE, STARTED, YAW, YAW_RATE, YAW_RATE_MEASUREMENT,
-                    PaperBaseline, _clip, decoupling_torque, linear_coefficients_at, observation_batch,
-                    removal_dipole, validate_wheel_action)
+from .paper_method import (CONTROL, KNOWN, P_BIAS_MOMENTUM, P_DT, P_FEEDFORWARD, P_FIELD_STRENGTH,
+                           P_FILTER_BANDWIDTH, P_FILTER_GAIN0, P_FILTER_GAIN1, P_FILTER_GAIN2, P_I_COS_U,
+                           P_I_H1, P_I_H2, P_I_H3, P_I_PITCH, P_I_ROLL, P_I_SIN_U, P_INERTIA_1, P_INERTIA_2,
+                           P_INERTIA_3, P_K_D1, P_K_D2, P_K_D3, P_K_I2, P_K_I3, P_K_P1, P_K_P2, P_K_P3,
+                           P_MAX_DIPOLE, P_MAX_WHEEL_MOMENTUM, P_MAX_WHEEL_TORQUE, P_OBSERVER_DAMPING,
+                           P_OBSERVER_FREQUENCY, P_ORBIT_RATE, P_DERIVATIVE, P_REMOVAL,
+                           P_REMOVAL_TIME_CONSTANT, P_SIN_INC, P_COS_INC, PARAMS_SIZE, PITCH,
+                           PITCH_ACCELERATION, PITCH_INTEGRAL, PITCH_RATE, ROLL, ROLL_ACCELERATION,
+                           ROLL_INTEGRAL, ROLL_RATE, STARTED, YAW, YAW_RATE, YAW_RATE_MEASUREMENT, clip,
+                           decoupling_torque, linear_coefficients_at, removal_dipole,
+                           write_action)
+from .paper import PaperBaseline
 
 __all__ = ["ManeuverBaseline", "DECOUPLINGS", "MEASUREMENT_YAW", "MANEUVER_OBSERVATION_NAMES", "deviation_column",
            "deviation_yaw_coefficients",
@@ -239,7 +240,7 @@ def _with_impulse(wanted, pending, h, nominal, span, tau_max, dt):
     (N m); the shortfall is charged to the impulse first."""
     extra = pending / dt
     total = wanted + extra
-    applied = limit_wheel_torque(_clip(total / tau_max, -1.0, 1.0) * tau_max, h, nominal, span, dt)
+    applied = limit_wheel_torque(clip(total / tau_max, -1.0, 1.0) * tau_max, h, nominal, span, dt)
     short = total - applied
     if short * extra > 0.0:
         undelivered = short if abs(short) < abs(extra) else extra
@@ -429,12 +430,7 @@ def maneuver_controller_step(obs, state, p, sat, action):
         s[DESIRED_RATE_CHANGE + 1] = dt * w_d_dot[1]
         s[DESIRED_RATE_CHANGE + 2] = dt * w_d_dot[2]
 
-        action[i, 0] = _clip(applied1 / tau_max, -1.0, 1.0)
-        action[i, 1] = _clip(applied2 / tau_max, -1.0, 1.0)
-        action[i, 2] = _clip(applied3 / tau_max, -1.0, 1.0)
-        action[i, 3] = _clip(m1 / p[P_MAX_DIPOLE], -1.0, 1.0)
-        action[i, 4] = _clip(m2 / p[P_MAX_DIPOLE], -1.0, 1.0)
-        action[i, 5] = _clip(m3 / p[P_MAX_DIPOLE], -1.0, 1.0)
+        write_action(action, i, applied1, applied2, applied3, m1, m2, m3, tau_max, p[P_MAX_DIPOLE])
 
 
 class ManeuverBaseline(PaperBaseline):
@@ -519,12 +515,8 @@ class ManeuverBaseline(PaperBaseline):
         p[P_MEASUREMENT_YAW] = 1.0 if self.measurement_yaw == "estimate" else 0.0
         return p
 
-    def reset(self, seed: Optional[int] = None, num_envs: int = 1) -> None:
-        super().reset(seed, num_envs)
-        self._state = np.zeros((self._n, MANEUVER_STATE_SIZE))
-        # The normalised wheel action of the last act() (as returned), for
-        # set_executed_wheel_action.
-        self._wheel_action = np.zeros((self._n, 3))
+    def _reset(self, n: int) -> None:
+        self._state = np.zeros((n, MANEUVER_STATE_SIZE))
 
     def diagnostics(self) -> dict:
         out = super().diagnostics()
@@ -532,44 +524,7 @@ class ManeuverBaseline(PaperBaseline):
         out["roll_yaw_rate_coefficient"] = self._state[:, ROLL_YAW_RATE_COEFFICIENT].copy()
         return out
 
-    def act(self, observation) -> np.ndarray:
-        """Normalised actions ``(n, 6)`` for observations ``(n, obs_dim)``
-        (or ``(6,)`` for ``(obs_dim,)``)."""
-        obs, batched = observation_batch(self, observation, self._steps > 0)
-        n = obs.shape[0]
-        action = np.empty((n, 6), dtype=np.float32)
+    def _act(self, obs: np.ndarray) -> np.ndarray:
+        action = np.empty((obs.shape[0], 6), dtype=np.float32)
         maneuver_controller_step(obs, self._state, self._kernel_params, self._sat, action)
-        self._wheel_action = action[:, :3].astype(np.float64)
-        self._steps += 1
-        return action if batched else action[0]
-
-    def set_executed_wheel_action(self, wheel_action) -> None:
-        """Tell the controller the wheel action the satellites executed over
-        the period :meth:`act` just decided, when it is not the one ``act``
-        returned (an agent or exploration noise drove them: DAgger, DART).
-
-        ``wheel_action`` ``(n, 3)`` (or ``(3,)`` for one satellite):
-        normalised wheel torques, clipped to ``[-1, 1]`` as the simulator
-        clips them, times ``max_wheel_torque`` of the nominal config (N m).
-        The known body torque of the period (the ``KNOWN`` columns, which
-        the rate filters, the yaw-rate pseudo-measurement and the yaw
-        observer read at the next step) then carries the wheel torque
-        actually executed, so the difference is not taken for an unknown
-        disturbance.  Left as ``act`` computed them: the control torques of
-        the loops (``CONTROL``: what the PID/PD asked, not what acted), the
-        rate-step impulse bookkeeping, the wheel momentum limits (they bind
-        only at saturated wheels) and the coils (their torque needs the
-        field of the period).  Telling the action ``act`` returned changes
-        nothing.  Call it between an ``act`` and the next; ``ValueError``
-        before the first ``act``, for another batch size or a non-finite
-        entry.
-        """
-        wheel_action = validate_wheel_action(wheel_action, self._n)
-        if not self._steps:
-            raise ValueError("set_executed_wheel_action before act(): no period has been decided")
-        executed = np.clip(wheel_action, -1.0, 1.0)
-        # The body feels minus the wheel torque: the filters' known torque is
-        # KNOWN - CONTROL - DELIVERED_IMPULSE (maneuver_controller_step), in
-        # which the wheel command the kernel assumed is already cancelled.
-        self._state[:, KNOWN:KNOWN + 3] -= (executed - self._wheel_action) * self.config.max_wheel_torque
-        self._wheel_action = executed
+        return action

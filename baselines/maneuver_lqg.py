@@ -56,9 +56,10 @@ from sat_attitude_env.observation import (DESIRED_NAMES, PHASE_NAMES, SENSOR_NAM
                                           ObservationLayout)
 from sat_attitude_env.params import S_GRAVITY_GRADIENT, satellite_row
 
-from .lqg import LQGBaseline, LQGDesign, _discretise
+from .controller import Controller
+from .lqg import LQGBaseline, LQGDesign, _discretise, predict_state
 from .maneuver import MANEUVER_OBSERVATION_NAMES, _with_impulse, deviation_column, one_way_decoupling
-from .paper import observation_batch, observation_columns, removal_dipole
+from .paper_method import removal_dipole
 
 __all__ = ["ManeuverLQG", "maneuver_lqg_inputs", "maneuver_lqg_wheels"]
 
@@ -145,7 +146,7 @@ def maneuver_lqg_wheels(obs, columns, lqg_action, feedforward, coil_torque, q, a
             own[i, a] = (applied - feedforward[i, a] - coil_torque[i, a]) / tau
 
 
-class ManeuverLQG:
+class ManeuverLQG(Controller):
     """The Earth-pointing LQG reference flying the desired frame of
     ``Maneuver-v0`` (module docstring), for ``n`` satellites.
 
@@ -174,8 +175,7 @@ class ManeuverLQG:
         if name is not None:
             self.name = str(name)
         names = MANEUVER_OBSERVATION_NAMES if observation_names is None else observation_names
-        self.observation_names, ix = observation_columns(names, _NEEDED)
-        self.obs_dim = len(self.observation_names)
+        ix = self._read_columns(names, _NEEDED)
         self._columns = np.array([ix[k] for k in _NEEDED], dtype=np.int64)
         inclination = math.radians(cfg.inclination_deg)
         q = np.empty(Q_SIZE)
@@ -194,11 +194,8 @@ class ManeuverLQG:
         self._sat = row[None, :]
         self.reset()
 
-    def reset(self, seed: Optional[int] = None, num_envs: int = 1) -> None:
-        """Clear every internal state for ``num_envs`` satellites."""
-        self._lqg.reset(seed, num_envs)
-        self._n = self._lqg._n
-        self._steps = 0
+    def _reset(self, n: int) -> None:
+        self._lqg.reset(num_envs=n)
 
     def diagnostics(self) -> dict:
         """The inner LQG's estimates of the *deviation* from the desired frame."""
@@ -208,10 +205,7 @@ class ManeuverLQG:
         """The yaw-deviation estimates, ``(n,)`` rad (a copy)."""
         return self._lqg.diagnostics()["yaw_estimate"]
 
-    def act(self, observation) -> np.ndarray:
-        """Normalised actions ``(n, 6)`` for observations ``(n, obs_dim)``
-        (or ``(6,)`` for ``(obs_dim,)``)."""
-        obs, batched = observation_batch(self, observation, self._steps > 0)
+    def _act(self, obs: np.ndarray) -> np.ndarray:
         n = obs.shape[0]
         d = self._lqg.diagnostics()
         estimate = np.stack([d["yaw_estimate"], d["roll_estimate"], d["pitch_estimate"]], axis=1)
@@ -223,8 +217,7 @@ class ManeuverLQG:
         maneuver_lqg_wheels(obs, self._columns, lqg_action, ff, coil, self._q, action, own)
         action[:, 3:] = np.clip(dipole / self.config.max_dipole, -1.0, 1.0)
         self._lqg.set_executed_wheel_action(own)
-        self._steps += 1
-        return action if batched else action[0]
+        return action
 
 
 # The LQG re-linearised along the plan.
@@ -309,13 +302,7 @@ def plan_lqg_step(obs, columns, z, cov, torque_prev, steps, rates, impulses, q, 
                 f[3 + r, 3 + c] += dt * (-g_m[r, c] * inv - a0_plant[3 + r, 3 + c])
         zi, p = z[i], cov[i]
         if steps[i] > 0:
-            for r in range(n_z):
-                acc = 0.0
-                for c in range(n_z):
-                    acc += f[r, c] * zi[c]
-                for c in range(3):
-                    acc += torque_input[r, c] * torque_prev[i, c]
-                prior[r] = acc
+            predict_state(f, zi, torque_input, torque_prev, i, prior)
             for a in range(3):
                 prior[3 + a] -= jump[a]
             for r in range(n_z):
@@ -452,9 +439,9 @@ class PlanLQG(ManeuverLQG):
         self._prior = p_inf + d0
         a0 = np.zeros((6, 6))
         g_m, k_m = np.empty((3, 3)), np.empty((3, 3))
-        nadir = np.zeros((1, 17))
-        nadir[0, 5] = cfg.bias_momentum
-        _plan_model(nadir, 0, np.arange(17, dtype=np.int64), self._q, self._sat, a0, g_m, k_m)
+        nadir = np.zeros((1, len(_NEEDED)))
+        nadir[0, _H1 + 2] = cfg.bias_momentum
+        _plan_model(nadir, 0, np.arange(len(_NEEDED), dtype=np.int64), self._q, self._sat, a0, g_m, k_m)
         inv = 1.0 / np.array(cfg.inertia)
         a0[3:, :3] = -k_m * inv[:, None]
         a0[3:, 3:] = -g_m * inv[:, None]
@@ -463,16 +450,12 @@ class PlanLQG(ManeuverLQG):
                         np.ascontiguousarray(d.disturbance_torque))
         self.reset()
 
-    def reset(self, seed: Optional[int] = None, num_envs: int = 1) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs={num_envs!r}: must be an integer >= 1")
-        n = self._n = int(num_envs)
+    def _reset(self, n: int) -> None:
         self._z = np.zeros((n, 12))
         self._cov = np.repeat(getattr(self, "_prior", np.eye(12))[None], n, axis=0)
         self._torque = np.zeros((n, 3))
         self._step_counts = np.zeros(n, dtype=np.int64)
         self._rates = np.zeros((n, 9))
-        self._steps = 0
 
     def diagnostics(self) -> dict:
         z = self._z
@@ -485,12 +468,9 @@ class PlanLQG(ManeuverLQG):
         view.flags.writeable = False
         return view
 
-    def act(self, observation) -> np.ndarray:
-        obs, batched = observation_batch(self, observation, self._steps > 0)
-        n = obs.shape[0]
-        action = np.empty((n, 6), dtype=np.float32)
+    def _act(self, obs: np.ndarray) -> np.ndarray:
+        action = np.empty((obs.shape[0], 6), dtype=np.float32)
         plan_lqg_step(obs, self._columns, self._z, self._cov, self._torque, self._step_counts, self._rates,
                       self.rate_step_feedforward, self._q,
                       self._sat, *self._arrays, action)
-        self._steps += 1
-        return action if batched else action[0]
+        return action

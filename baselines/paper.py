@@ -37,9 +37,23 @@ from sat_attitude_env import ENV_ID, FULL_STATE_ENV_ID
 from sat_attitude_env.dynamics import limit_wheel_torque
 from sat_attitude_env.field import dipole_field
 from sat_attitude_env.linear import linear_coefficients
-from sat_attitude_env.observation import PHASE_NAMES, SENSOR_NAMES, WHEEL_NAMES, ObservationLayout
+from sat_attitude_env.observation import PHASE_NAMES, SENSOR_NAMES, WHEEL_NAMES
 
+from .controller import (Controller, observation_batch, observation_columns, validate_observation,
+                         validate_wheel_action)
 from .gains import Gains, check_config, paper_gains, raised_gains
+from .paper_method import (decoupling_torque, ROLL, ROLL_RATE, ROLL_ACCELERATION, PITCH, PITCH_RATE,
+                           PITCH_ACCELERATION, YAW, YAW_RATE, YAW_ACCELERATION, ROLL_INTEGRAL,
+                           PITCH_INTEGRAL, CONTROL, KNOWN, YAW_RATE_MEASUREMENT, STARTED, STATE_SIZE,
+                           YAW_MEASURED, YAW_PSEUDO, YAW_SOURCES, P_I_ROLL, P_I_PITCH, P_I_H1, P_I_H2,
+                           P_I_H3, P_I_COS_U, P_I_SIN_U, P_I_YAW, P_YAW_SOURCE, P_DERIVATIVE, P_REMOVAL,
+                           P_INERTIA_1, P_INERTIA_2, P_INERTIA_3, P_ORBIT_RATE, P_B1_0, P_A2_0, P_C2_0, P_C3,
+                           P_K_P1, P_K_D1, P_K_P2, P_K_D2, P_K_I2, P_K_P3, P_K_D3, P_K_I3,
+                           P_OBSERVER_FREQUENCY, P_OBSERVER_DAMPING, P_FILTER_BANDWIDTH, P_FILTER_GAIN0,
+                           P_FILTER_GAIN1, P_FILTER_GAIN2, P_REMOVAL_TIME_CONSTANT, P_FIELD_STRENGTH,
+                           P_SIN_INC, P_COS_INC, P_BIAS_MOMENTUM, P_MAX_WHEEL_TORQUE, P_MAX_WHEEL_MOMENTUM,
+                           P_MAX_DIPOLE, P_DT, P_FEEDFORWARD, PARAMS_SIZE, linear_coefficients_at, clip,
+                           removal_dipole, write_action)
 from .observers import (RATE_FILTERS, RateFilter, pseudo_yaw_rate, rate_filter_update,
                         steady_state_yaw_rate, yaw_observer_update)
 
@@ -48,105 +62,6 @@ __all__ = ["PaperBaseline", "FullStateBaseline", "SteadyStateYawBaseline", "deco
            "controller_step", "removal_dipole", "PARAMS_SIZE", "STATE_SIZE"]
 
 _NEEDED = SENSOR_NAMES + WHEEL_NAMES + PHASE_NAMES
-
-
-@njit(cache=True)
-def decoupling_torque(roll, roll_rate, pitch_rate, wheel_momentum, inertia, orbit_rate):
-    """One-way decoupling wheel torque ``h_dot_d`` (N m, body axes), the
-    linear form of docs/physics.md §5.1 (paper eqs. 17-20)::
-
-        h_dot_d1 = -[(C - A - B) Omega + H] psi2_dot + h2 (Omega + psi3_dot)
-        h_dot_d2 = -h1 (Omega + psi3_dot)
-        h_dot_d3 = Omega h2 psi2 + h1 psi2_dot
-
-    It cancels every term of the linearised equations built from measured
-    quantities only, except each axis's own stiffness: yaw no longer sees
-    roll and pitch, while roll and pitch still see yaw.  Angles in rad,
-    rates in rad/s, ``wheel_momentum = (h1, h2, H)`` in N m s, ``inertia``
-    ``(A, B, C)`` kg m^2 (nominal), ``orbit_rate`` rad/s.  Scalars (the
-    momenta and inertia as triples); compiled.
-    """
-    a, b, c = inertia
-    h1, h2, h3 = wheel_momentum
-    w = orbit_rate
-    return (-((c - a - b) * w + h3) * roll_rate + h2 * (w + pitch_rate),
-            -h1 * (w + pitch_rate),
-            w * h2 * roll + h1 * roll_rate)
-
-
-# Columns of the controller state, one row per satellite.  Stage 1 runs the
-# yaw rate filter on the YAW columns; stages 2-4 run the yaw observer there.
-ROLL, ROLL_RATE, ROLL_ACCELERATION = 0, 1, 2
-PITCH, PITCH_RATE, PITCH_ACCELERATION = 3, 4, 5
-YAW, YAW_RATE, YAW_ACCELERATION = 6, 7, 8
-ROLL_INTEGRAL, PITCH_INTEGRAL = 9, 10
-#: h_dot_c (yaw, roll, pitch) of the last period, N m.
-CONTROL = 11
-#: Known external torque the wheels did not absorb over the last period, N m.
-KNOWN = 14
-#: The yaw-rate (pseudo-)measurement of the last step, rad/s.
-YAW_RATE_MEASUREMENT = 17
-#: 1.0 once the rate filters have started from a measurement.
-STARTED = 18
-STATE_SIZE = 19
-
-#: Where the yaw estimate comes from.
-YAW_MEASURED, YAW_PSEUDO, YAW_STEADY_STATE = 0, 1, 2
-_YAW_SOURCES = {"measured": YAW_MEASURED, "pseudo": YAW_PSEUDO, "steady_state": YAW_STEADY_STATE}
-
-#: Everything :func:`controller_step` needs besides the observation and the
-#: state, as one float64 array indexed by the ``P_*`` constants (a flat array
-#: is the cheapest argument to pass to a compiled function): observation
-#: columns, the yaw source and filter/removal switches (as floats), nominal
-#: model, gains, limits (SI units).
-(P_I_ROLL, P_I_PITCH, P_I_H1, P_I_H2, P_I_H3, P_I_COS_U, P_I_SIN_U, P_I_YAW, P_YAW_SOURCE,
- P_DERIVATIVE, P_REMOVAL, P_INERTIA_1, P_INERTIA_2, P_INERTIA_3, P_ORBIT_RATE, P_B1_0, P_A2_0,
- P_C2_0, P_C3, P_K_P1, P_K_D1, P_K_P2, P_K_D2, P_K_I2, P_K_P3, P_K_D3, P_K_I3,
- P_OBSERVER_FREQUENCY, P_OBSERVER_DAMPING, P_FILTER_BANDWIDTH, P_FILTER_GAIN0, P_FILTER_GAIN1,
- P_FILTER_GAIN2, P_REMOVAL_TIME_CONSTANT, P_FIELD_STRENGTH, P_SIN_INC, P_COS_INC,
- P_BIAS_MOMENTUM, P_MAX_WHEEL_TORQUE, P_MAX_WHEEL_MOMENTUM, P_MAX_DIPOLE, P_DT,
- P_FEEDFORWARD) = range(43)
-PARAMS_SIZE = 43
-
-
-@njit(cache=True)
-def linear_coefficients_at(p, h2, h3):
-    """``(b1, a2, c2, a3, c3)`` of docs/physics.md §4 at the measured wheel
-    momenta.  The coefficients are affine in the momenta: ``p`` carries
-    their momentum-free parts from
-    :func:`~sat_attitude_env.linear.linear_coefficients` at zero momentum,
-    and the momentum terms are ``Omega H`` (``b1``, ``c2``), ``-H``
-    (``a2``) and ``h2`` (``a3``); ``tests`` check the sum against
-    ``linear_coefficients`` bit for bit."""
-    w = p[P_ORBIT_RATE]
-    return p[P_B1_0] + w * h3, p[P_A2_0] - h3, p[P_C2_0] + w * h3, h2, p[P_C3]
-
-
-@njit(cache=True)
-def _clip(x, lo, hi):
-    return min(max(x, lo), hi)
-
-
-@njit(cache=True)
-def removal_dipole(h1, h2, h3, bias, yaw, roll, pitch, bo1, bo2, bo3, time_constant, max_dipole):
-    """Magnetic momentum removal (docs/physics.md §5, item 6), the law of
-    the paper method (:class:`PaperBaseline`; :class:`~baselines.lqg.LQGBaseline` uses it too): dipole ``m = k (dh x B_b) /
-    |B_b|^2`` (A m^2), ``dh = h - (0, 0, bias)`` (N m s),
-    ``k = 1 / time_constant`` (1/s), saturated at ``max_dipole`` per coil
-    keeping its direction; ``B_b = B_o - psi x B_o`` is the orbit-frame
-    field ``B_o`` (T) in body axes to first order in the estimated attitude
-    (rad).  Returns ``(m1, m2, m3, T_C1, T_C2, T_C3)``, ``T_C = m x B_b``
-    (N m).  Scalars; compiled."""
-    fb1 = bo1 - (roll * bo3 - pitch * bo2)
-    fb2 = bo2 - (pitch * bo1 - yaw * bo3)
-    fb3 = bo3 - (yaw * bo2 - roll * bo1)
-    dh1, dh2, dh3 = h1, h2, h3 - bias
-    k = 1.0 / (time_constant * (fb1 * fb1 + fb2 * fb2 + fb3 * fb3))
-    m1, m2, m3 = k * (dh2 * fb3 - dh3 * fb2), k * (dh3 * fb1 - dh1 * fb3), k * (dh1 * fb2 - dh2 * fb1)
-    peak = max(max(abs(m1), abs(m2)), abs(m3))
-    scale = min(1.0, max_dipole / max(peak, 1e-300))
-    m1, m2, m3 = m1 * scale, m2 * scale, m3 * scale
-    return m1, m2, m3, m2 * fb3 - m3 * fb2, m3 * fb1 - m1 * fb3, m1 * fb2 - m2 * fb1
 
 
 @njit(cache=True)
@@ -246,9 +161,9 @@ def controller_step(obs, state, p, action):
         # of the normalised action, then the momentum limits of the nominal
         # model over the period.
         span = p[P_MAX_WHEEL_MOMENTUM]
-        applied1 = limit_wheel_torque(_clip(wanted1 / tau_max, -1.0, 1.0) * tau_max, h1, 0.0, span, dt)
-        applied2 = limit_wheel_torque(_clip(wanted2 / tau_max, -1.0, 1.0) * tau_max, h2, 0.0, span, dt)
-        applied3 = limit_wheel_torque(_clip(wanted3 / tau_max, -1.0, 1.0) * tau_max, h3,
+        applied1 = limit_wheel_torque(clip(wanted1 / tau_max, -1.0, 1.0) * tau_max, h1, 0.0, span, dt)
+        applied2 = limit_wheel_torque(clip(wanted2 / tau_max, -1.0, 1.0) * tau_max, h2, 0.0, span, dt)
+        applied3 = limit_wheel_torque(clip(wanted3 / tau_max, -1.0, 1.0) * tau_max, h3,
                                       p[P_BIAS_MOMENTUM], span, dt)
 
         s[ROLL], s[ROLL_RATE], s[ROLL_ACCELERATION] = roll, roll_rate, roll_acc
@@ -263,101 +178,10 @@ def controller_step(obs, state, p, action):
         s[YAW_RATE_MEASUREMENT] = yaw_rate_m
         s[STARTED] = 1.0
 
-        action[i, 0] = _clip(applied1 / tau_max, -1.0, 1.0)
-        action[i, 1] = _clip(applied2 / tau_max, -1.0, 1.0)
-        action[i, 2] = _clip(applied3 / tau_max, -1.0, 1.0)
-        action[i, 3] = _clip(m1 / p[P_MAX_DIPOLE], -1.0, 1.0)
-        action[i, 4] = _clip(m2 / p[P_MAX_DIPOLE], -1.0, 1.0)
-        action[i, 5] = _clip(m3 / p[P_MAX_DIPOLE], -1.0, 1.0)
+        write_action(action, i, applied1, applied2, applied3, m1, m2, m3, tau_max, p[P_MAX_DIPOLE])
 
 
-@njit(cache=True)
-def _first_non_finite(obs):
-    """Row of the first non-finite entry of ``obs`` ``(n, k)``, or -1 (one
-    compiled pass: cheaper than numpy's per-call overhead at small ``n``)."""
-    for i in range(obs.shape[0]):
-        for j in range(obs.shape[1]):
-            if not math.isfinite(obs[i, j]):
-                return i
-    return -1
-
-
-def observation_columns(observation_names, needed, full_state: bool = False) -> tuple:
-    """``(names, index)``: the environment's observation names (default:
-    ``EarthPointing-v0``'s, or the full-state layout's) and the column of
-    each of the ``needed`` names; ``ValueError`` naming any that is missing.
-    A controller reads its inputs by name, so extra entries are ignored."""
-    if observation_names is None:
-        observation_names = ObservationLayout(full_state=full_state).names()
-    names = tuple(observation_names)
-    missing = [k for k in needed if k not in names]
-    if missing:
-        raise ValueError(f"observation_names lack {missing} (got {names})")
-    return names, {k: names.index(k) for k in needed}
-
-
-def validate_observation(observation, obs_dim: int) -> tuple:
-    """``(array (n, obs_dim) float64, batched)``; ``ValueError`` on a wrong
-    shape, a dtype that is not real (complex, bool, string, object) or a
-    non-finite entry."""
-    try:
-        obs = np.asarray(observation)
-    except (TypeError, ValueError):
-        obs = None
-    if obs is None or obs.dtype.kind not in "fiu":
-        kind = type(observation).__name__ if obs is None else f"dtype {obs.dtype}"
-        raise ValueError(f"observation must be a real array of shape (n, {obs_dim}) or "
-                         f"({obs_dim},), got {kind}")
-    obs = obs.astype(np.float64, copy=False)
-    batched = obs.ndim == 2
-    if obs.ndim == 1:
-        obs = obs[None, :]
-    if obs.ndim != 2 or obs.shape[1] != obs_dim or obs.shape[0] < 1:
-        raise ValueError(f"observation must have shape (n, {obs_dim}) or ({obs_dim},), "
-                         f"got {np.shape(observation)}")
-    if _first_non_finite(obs) >= 0:
-        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(obs))[0])
-        raise ValueError(f"observation must be finite, got {obs[bad]!r} at index "
-                         f"{bad if batched else bad[1:]}")
-    return obs, batched
-
-
-def validate_wheel_action(wheel_action, n: int) -> np.ndarray:
-    """``wheel_action`` (``(n, 3)``, or ``(3,)`` for one satellite) as a
-    float64 ``(n, 3)`` array, for a controller's ``set_executed_wheel_action``;
-    ``ValueError`` on another shape or a non-finite entry."""
-    given = wheel_action
-    wheel_action = np.asarray(wheel_action)
-    if wheel_action.dtype.kind not in "fiu":
-        raise ValueError(f"wheel_action must be a real array of shape ({n}, 3), got dtype {wheel_action.dtype}")
-    wheel_action = wheel_action.astype(np.float64, copy=False)
-    if wheel_action.shape == (3,):
-        wheel_action = wheel_action[None]
-    if wheel_action.shape != (n, 3):
-        raise ValueError(f"wheel_action of shape {np.shape(given)}: must be ({n}, 3) (or (3,) for "
-                         "one satellite), the satellites of the last act()")
-    if not np.all(np.isfinite(wheel_action)):
-        raise ValueError(f"wheel_action={given!r}: must be finite")
-    return wheel_action
-
-
-def observation_batch(policy, observation, started: bool) -> tuple:
-    """``(obs, batched)`` for a controller's ``act``: the observation
-    checked by :func:`validate_observation` against ``policy.obs_dim``, the
-    controller reset to its batch size if that changed before it
-    ``started``; a change once started is a ``ValueError`` (it would mix
-    satellites' memories)."""
-    obs, batched = validate_observation(observation, policy.obs_dim)
-    n = obs.shape[0]
-    if n != policy._n:
-        if started:
-            raise ValueError(f"observation batch of {n} satellites, but the policy is running "
-                             f"{policy._n}; call reset(num_envs={n}) first")
-        policy.reset(num_envs=n)
-    return obs, batched
-
-
-class PaperBaseline:
+class PaperBaseline(Controller):
     """The paper's method (stage 2) for ``n`` satellites without a yaw sensor.
 
     Args:
@@ -417,8 +241,7 @@ class PaperBaseline:
             self.name = str(name)
         measured = self._yaw_source == "measured"
         needed = _NEEDED + (("yaw_measured",) if measured else ())
-        self.observation_names, self._index = observation_columns(observation_names, needed, measured)
-        self.obs_dim = len(self.observation_names)
+        self._index = self._read_columns(observation_names, needed, measured)
         self._dt = cfg.control_period
         self._kernel_params = self._make_kernel_params()
         self.reset()
@@ -443,7 +266,7 @@ class PaperBaseline:
         p[P_I_H3] = ix["wheel_momentum_3"]
         p[P_I_COS_U], p[P_I_SIN_U] = ix["cos_orbit_phase"], ix["sin_orbit_phase"]
         p[P_I_YAW] = ix.get("yaw_measured", -1)
-        p[P_YAW_SOURCE] = _YAW_SOURCES[self._yaw_source]
+        p[P_YAW_SOURCE] = YAW_SOURCES[self._yaw_source]
         p[P_DERIVATIVE] = 1.0 if self.rate_filter == "derivative" else 0.0
         p[P_REMOVAL] = 1.0 if self.momentum_removal else 0.0
         p[P_INERTIA_1], p[P_INERTIA_2], p[P_INERTIA_3] = a, b, c
@@ -470,14 +293,8 @@ class PaperBaseline:
 
     # Policy protocol
 
-    def reset(self, seed: Optional[int] = None, num_envs: int = 1) -> None:
-        """Clear every internal state for ``num_envs`` satellites (``seed`` is
-        accepted for the protocol; the controller draws nothing)."""
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs={num_envs!r}: must be an integer >= 1")
-        self._n = int(num_envs)
-        self._state = np.zeros((self._n, STATE_SIZE))
-        self._steps = 0
+    def _reset(self, n: int) -> None:
+        self._state = np.zeros((n, STATE_SIZE))
 
     def diagnostics(self) -> dict:
         """Internal estimates, ``(n,)`` arrays: ``yaw_estimate`` (rad),
@@ -504,15 +321,16 @@ class PaperBaseline:
         view.flags.writeable = False
         return view
 
-    def act(self, observation) -> np.ndarray:
-        """Normalised actions ``(n, 6)`` for observations ``(n, obs_dim)``
-        (or ``(6,)`` for ``(obs_dim,)``)."""
-        obs, batched = observation_batch(self, observation, self._steps > 0)
-        n = obs.shape[0]
-        action = np.empty((n, 6), dtype=np.float32)
+    def _act(self, obs: np.ndarray) -> np.ndarray:
+        action = np.empty((obs.shape[0], 6), dtype=np.float32)
         controller_step(obs, self._state, self._kernel_params, action)
-        self._steps += 1
-        return action if batched else action[0]
+        return action
+
+    def _absorb_wheel_torque(self, torque: np.ndarray) -> None:
+        # The body feels minus the wheel torque: it enters the filters as
+        # known torque (the KNOWN columns), in which the kernel's own wheel
+        # command is already cancelled.
+        self._state[:, KNOWN:KNOWN + 3] -= torque
 
 
 class FullStateBaseline(PaperBaseline):

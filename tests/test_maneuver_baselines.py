@@ -17,6 +17,7 @@ from baselines.maneuver import (MANEUVER_OBSERVATION_NAMES, ManeuverBaseline, de
                                 deviation_yaw_coefficients, one_way_decoupling)
 from baselines.maneuver_lqg import ManeuverLQG, PlanLQG
 from baselines.gains import paper_gains
+from baselines.lqg import LQGBaseline
 from baselines.paper import PaperBaseline, decoupling_torque
 from baselines.registry import CONTROLLERS, make_controller
 from sat_attitude_env.config import SatelliteConfig
@@ -351,3 +352,57 @@ def test_kernel_runs_as_plain_python():
     plain = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     compiled = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert plain.stdout == compiled.stdout
+
+
+BASE_CONTROLLERS = [PaperBaseline, LQGBaseline, ManeuverBaseline, ManeuverLQG, PlanLQG]
+
+
+@pytest.mark.parametrize("cls", BASE_CONTROLLERS, ids=lambda c: c.__name__)
+def test_controller_base_batches_checks_and_resets(cls):
+    from baselines.controller import Controller
+
+    policy = cls()
+    assert isinstance(policy, Controller)
+    env = gym.make(policy.env_id).unwrapped
+    obs, _ = env.reset(seed=1)
+    single = cls().act(obs)
+    assert single.shape == (6,) and single.dtype == np.float32
+    # A fresh controller takes any batch size; each row acts as one satellite alone.
+    batch = policy.act(np.stack([obs, obs, obs]))
+    assert batch.shape == (3, 6)
+    np.testing.assert_array_equal(batch[1], single)
+    with pytest.raises(ValueError, match="call reset\\(num_envs=2\\)"):
+        policy.act(np.stack([obs, obs]))
+    for bad, match in ((obs[:-1], "shape"), (np.where(np.arange(obs.size) == 2, np.nan, obs), "finite"),
+                       (obs.astype(complex), "real array")):
+        with pytest.raises(ValueError, match=match):
+            policy.act(np.stack([bad] * 3))
+    with pytest.raises(ValueError, match="num_envs"):
+        policy.reset(num_envs=0)
+    policy.reset(num_envs=2)
+    np.testing.assert_array_equal(policy.act(np.stack([obs, obs]))[0], single)
+
+
+@pytest.mark.parametrize("cls", [PaperBaseline, LQGBaseline, ManeuverBaseline], ids=lambda c: c.__name__)
+def test_telling_the_returned_wheel_action_changes_nothing(cls):
+    env = gym.make(cls.env_id).unwrapped
+    obs, _ = env.reset(seed=2)
+    told, untold = cls(), cls()
+    with pytest.raises(ValueError, match="before act"):
+        told.set_executed_wheel_action(np.zeros(3))
+    for _ in range(5):
+        a = told.act(obs)
+        np.testing.assert_array_equal(a, untold.act(obs))
+        told.set_executed_wheel_action(a[:3])
+        obs, *_ = env.step(a)
+    # Another wheel action changes what the filters expect next.
+    told.set_executed_wheel_action(-np.ones(3))
+    assert not np.array_equal(told.act(obs), untold.act(obs))
+
+
+def test_controllers_without_the_hook_refuse_an_executed_wheel_action_by_name():
+    policy = ManeuverLQG()
+    obs, _ = gym.make(policy.env_id).unwrapped.reset(seed=0)
+    policy.act(obs)
+    with pytest.raises(ValueError, match="ManeuverLQG does not take an executed wheel action"):
+        policy.set_executed_wheel_action(np.zeros(3))
