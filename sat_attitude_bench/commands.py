@@ -19,7 +19,7 @@ from sat_attitude_env.validation import (comma_list, non_negative_float, non_neg
                                          output_file, positive_float, positive_int)
 
 from .benchmark import BENCHMARK_SCENARIOS, benchmark
-from .figures import require_matplotlib, save_history_figure, save_maneuver_figure, save_stage_figures
+from .figures import require_matplotlib, save_benchmark_figure, save_maneuver_figure, save_stage_figures
 from .policies import AGENTS_EXTRA_HINT, agents_extra_missing, resolve_policy, row_metadata
 from .progress import progress_bar
 from .report import json_rows, markdown_table, to_json
@@ -189,7 +189,7 @@ def _benchmark(args) -> int:
     if args.json:
         to_json(json_rows(rows), args.json)
     if args.figure:
-        save_history_figure(rows, args.figure)
+        save_benchmark_figure(rows, args.figure)
         print(f"wrote {args.figure}", file=sys.stderr)
     if args.maneuver_figure:
         if save_maneuver_figure(rows, args.maneuver_figure):
@@ -285,7 +285,8 @@ def register(sub) -> None:
                          "'local'); needs the distributed extra")
     bm.add_argument("--json", metavar="PATH", type=output_file, default=None, help="write the rows as JSON")
     bm.add_argument("--figure", metavar="PATH", type=output_file, default=None,
-                    help="write a PNG of the angle histories (log scale); needs the plot extra")
+                    help="write a PNG of every row's worst-axis max, one panel per scenario (log scale, "
+                         "yaw-blind floors drawn); needs the plot extra")
     bm.add_argument("--maneuver-figure", metavar="PATH", type=output_file, default=None,
                     help="write a PNG of desired against true angles of seed 0's plan on the maneuver "
                          "scenario; needs the plot extra")

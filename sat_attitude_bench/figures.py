@@ -8,7 +8,10 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["require_matplotlib", "save_history_figure", "save_maneuver_figure", "save_stage_figures"]
+from .report import BELOW_FLOOR, is_learned, mark_below_floor
+
+__all__ = ["controller_styles", "require_matplotlib", "save_benchmark_figure", "save_maneuver_figure",
+           "save_stage_figures"]
 
 _AXES = ("yaw", "roll", "pitch")
 #: Below this |angle| (rad) the log-scale history figure clips (noise floor).
@@ -39,42 +42,102 @@ def require_matplotlib():
     return plt
 
 
-def _tracking(rows, scenario) -> bool:
-    return any(r["scenario"] == scenario and r.get("trace") is not None and "tracking_error" in r["trace"]
-               for r in rows)
+#: Marker shapes cycled against the ten colours: 7 and 10 are coprime, so
+#: the first 70 controllers each get their own (colour, marker) pair.
+_MARKERS = ("o", "s", "^", "D", "v", "P", "X")
 
 
-def save_history_figure(rows: Sequence[dict], path: str) -> None:
-    """Each controller's true |yaw|, |roll|, |pitch| (on the maneuver task:
-    its tracking error) (seed 0; running max over 600 s) on a log scale, one column per scenario, legend outside the
-    axes: controllers a decade apart stay apart (a linear scale sized for
-    the worst row flattens every good controller into one line)."""
+def controller_styles(labels: Sequence[str]) -> dict:
+    """``label -> (colour, marker)``, distinct for the first 70 labels and
+    the same in every panel."""
+    from matplotlib import colormaps
+
+    colours = colormaps["tab10"].colors
+    return {c: (colours[i % len(colours)], _MARKERS[i % len(_MARKERS)]) for i, c in enumerate(labels)}
+
+
+def save_benchmark_figure(rows: Sequence[dict], path: str) -> None:
+    """The benchmark at a glance: one panel per scenario, one line per
+    row, its worst-axis max (mean over seeds, bar: ± std) on a log scale.
+    Each controller keeps its colour and marker in every panel; classical
+    controllers are filled and listed first, learned agents open and
+    below; the scenario's yaw-blind floor is a dashed line where it is
+    known; a row whose max yaw is below it is marked ‡, a row with
+    terminated episodes †."""
     plt = require_matplotlib()
+    rows = mark_below_floor(rows)
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
-    fig, axes = plt.subplots(3, len(scenarios), figsize=(6 * len(scenarios) + 3, 9), sharex="col",
-                             sharey="row", squeeze=False)
-    labels = list(dict.fromkeys(r["controller"] for r in rows))
-    colours = {c: plt.cm.tab10(i % 10) for i, c in enumerate(labels)}
-    for j, scenario in enumerate(scenarios):
-        for r in (r for r in rows if r["scenario"] == scenario):
-            tr = r.get("trace")
-            if tr is None or len(tr["time"]) == 0:
-                continue
-            for i in range(3):
-                envelope = _envelope(tr["time"], tr.get("tracking_error", tr["attitude"])[:, i])
-                axes[i, j].semilogy(tr["time"] / 3600.0, np.maximum(envelope, _FLOOR),
-                                    lw=0.6, color=colours[r["controller"]], label=r["controller"])
-        for i, axis in enumerate(_AXES):
-            what = "tracking error" if _tracking(rows, scenario) else "true"
-            axes[i, j].set_ylabel(f"|{what} {axis}| (rad), {_ENVELOPE_S:.0f} s max")
-            axes[i, j].grid(alpha=0.3, which="both")
-        axes[0, j].set_title(f"scenario {scenario}, seed 0")
-        axes[-1, j].set_xlabel("time (h)")
-    handles = [plt.Line2D([], [], color=colours[c], lw=1.5) for c in labels]
-    fig.legend(handles, labels, loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8, frameon=False)
+    labels = sorted(dict.fromkeys(r["controller"] for r in rows), key=lambda c: not _classical(rows, c))
+    styles = controller_styles(labels)
+    columns = min(3, len(scenarios))
+    panels = len(scenarios) + 1  # one slot for the key
+    lines = max(sum(r["scenario"] == s for r in rows) for s in scenarios)
+    grid_rows = -(-panels // columns)
+    fig, axes = plt.subplots(grid_rows, columns, figsize=(5.6 * columns, (0.26 * lines + 1.4) * grid_rows),
+                             squeeze=False)
+    axes = axes.ravel()
+    for ax, scenario in zip(axes, scenarios):
+        group = sorted((r for r in rows if r["scenario"] == scenario),
+                       key=lambda r: labels.index(r["controller"]))
+        y = np.arange(len(group))[::-1]
+        for yi, r in zip(y, group):
+            colour, marker = styles[r["controller"]]
+            learned = is_learned(r)
+            ax.errorbar(r["worst_axis_max_rad"], yi, xerr=_std_bar(r), fmt=marker, ms=7, color=colour,
+                        mfc="white" if learned else colour, mec=colour, mew=1.6, elinewidth=1.0, capsize=2)
+            flags = ("‡" if r["below_yaw_blind_floor"] else "") + (f" {r['terminated']}/{r['seeds']}†"
+                                                                      if r["terminated"] else "")
+            if flags:
+                ax.annotate(flags.strip(), (r["worst_axis_max_rad"], yi), xytext=(8, -3),
+                            textcoords="offset points", fontsize=9)
+        split = sum(not is_learned(r) for r in group)
+        if 0 < split < len(group):
+            ax.axhline(y[split - 1] - 0.5, color="grey", lw=0.6)
+        floor = group[0]["yaw_blind_floor_rad"]
+        if floor is not None:
+            ax.axvline(floor, color="black", ls="--", lw=1.0, zorder=0)
+        ax.set_yticks(y, [r["controller"] for r in group], fontsize=8)
+        ax.set_ylim(-0.7, len(group) - 0.3)
+        ax.set_xscale("log")
+        ax.grid(alpha=0.3, which="both", axis="x")
+        what = "tracking error" if _is_tracking(group) else "angle"
+        ax.set_xlabel(f"worst-axis max |{what}| (rad)", fontsize=9)
+        ax.set_title(f"{scenario}: {group[0]['seeds']} seeds × {group[0]['orbits']:.3g} orbits", fontsize=10)
+    key = axes[len(scenarios)]
+    key.axis("off")
+    handles = [plt.Line2D([], [], ls="", marker=styles[c][1], ms=7, color=styles[c][0], mew=1.6,
+                          mfc="white" if not _classical(rows, c) else styles[c][0]) for c in labels]
+    handles.append(plt.Line2D([], [], color="black", ls="--", lw=1.0))
+    key.legend(handles, labels + ["yaw-blind floor"], loc="upper left", fontsize=8, frameon=False,
+               ncol=1 + (len(labels) > 14), title="filled: classical controllers, open: learned agents",
+               title_fontsize=8)
+    key.text(0.0, 0.0, f"Mean over seeds of each episode's largest per-axis max after the transient;\n"
+                       f"bar: ± std over seeds.  Dashed: the yaw-blind floor (max yaw; it bounds\n"
+                       f"the worst axis too).  ‡: max yaw below it: {BELOW_FLOOR}.\n"
+                       f"†: terminated episodes (they score the attitude limit to the end).",
+             transform=key.transAxes, fontsize=8, va="bottom")
+    for ax in axes[len(scenarios) + 1:]:
+        ax.axis("off")
     fig.tight_layout()
     fig.savefig(path, dpi=90, bbox_inches="tight")
     plt.close(fig)
+
+
+def _classical(rows, label) -> bool:
+    return not is_learned(next(r for r in rows if r["controller"] == label))
+
+
+def _std_bar(row):
+    """The ± std error bar, cut at the log axis' edge (a bar past zero has no end)."""
+    mean = row["worst_axis_max_rad"]
+    std = row.get("worst_axis_max_rad_std")
+    if not std:
+        return None
+    return [[min(std, 0.9 * mean)], [std]]
+
+
+def _is_tracking(group) -> bool:
+    return "worst_axis_max_dwell_rad" in group[0]
 
 
 def save_stage_figures(traces: dict, directory: str, nominal_bias: float) -> list:

@@ -11,6 +11,11 @@ from __future__ import annotations
 import sys
 from typing import Optional
 
+try:
+    from tqdm import tqdm
+except ImportError:  # optional: no bars
+    tqdm = None
+
 __all__ = ["grid_progress", "progress_bar"]
 
 
@@ -40,9 +45,7 @@ def progress_bar(total: float, desc: str = "", unit: str = "it", progress: Optio
     shows it only when ``file`` is a terminal, ``True`` always, ``False``
     never; without tqdm a silent stand-in.  Use it as a context manager, or
     close it."""
-    try:
-        from tqdm import tqdm
-    except ImportError:
+    if tqdm is None:
         return _NoBar()
     return tqdm(total=total, desc=desc, unit=unit, unit_scale=True, file=sys.stderr if file is None else file,
                 leave=False, disable=None if progress is None else not progress, dynamic_ncols=True)

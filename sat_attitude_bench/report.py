@@ -3,16 +3,35 @@
 Rows are :func:`sat_attitude_env.evaluation.summarize` dictionaries
 (optionally with ``sees_yaw``, ``stage`` and extra columns).  One Markdown
 table per scenario, mean ± standard deviation over seeds.
+
+On a scenario whose yaw-blind floor is known (:func:`yaw_blind_floor_rad`),
+a row whose max yaw is below it is marked (:func:`mark_below_floor`): no
+linear controller that treats the coils as actuators only can guarantee
+that without a yaw sensor, so the row relies on the one disturbance of the
+scenario (memorised against the orbit phase) or on the exact field model
+(the coils used as a yaw sensor, docs/limits.md).  Such a row is not
+reported as the best learned row.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import itertools
 import json
 from typing import Optional, Sequence
 
+from baselines.limits import yaw_blind_floor
+from baselines.registry import CONTROLLERS
 from sat_attitude_env.scenarios import SCENARIOS
 
-__all__ = ["markdown_table", "to_json", "json_rows"]
+__all__ = ["BELOW_FLOOR", "BELOW_FLOOR_MARK", "best_learned_row", "is_learned", "json_rows", "mark_below_floor",
+           "markdown_table", "to_json", "yaw_blind_floor_rad"]
+
+#: What a row below the yaw-blind floor relies on (the table's footnote and
+#: the JSON's ``below_yaw_blind_floor`` explanation).
+BELOW_FLOOR = "relies on one disturbance (memorised) or on the exact field model"
+BELOW_FLOOR_MARK = "‡"
 
 _AXES = ("yaw", "roll", "pitch")
 #: The row the ratio column divides by: the paper's method.
@@ -35,6 +54,80 @@ def _settle(row) -> str:
     return text if settled == row["seeds"] else f"{text} ({row['seeds'] - settled}/{row['seeds']} never)"
 
 
+@functools.lru_cache(maxsize=None)
+def yaw_blind_floor_rad(scenario: str) -> Optional[float]:
+    """The max-yaw floor (rad) of ``scenario``
+    (:func:`baselines.limits.yaw_blind_floor`), or None where no single
+    floor is known.
+
+    Known: Earth pointing in the configured non-tilted dipole (the field
+    the limits model and the controllers use), with the disturbance on and
+    the same in every episode up to a fixed scale.  Where the scenario
+    draws the inertia or the bias, the least floor over the corners of the
+    drawn box that are valid satellites (so that a marked row is below
+    the floor of every satellite it flew).  None: another task, another
+    field, a disturbance drawn per episode (``generalization``), or none."""
+    sc = SCENARIOS.get(scenario)
+    if sc is None or sc.env_id is not None:
+        return None
+    cfg = sc.config()
+    dr = cfg.randomization
+    if not cfg.disturbance or cfg.magnetic_field != "dipole":
+        return None
+    if dr is not None and (dr.disturbance_coefficients > 0 or dr.field_tilt_deg is not None
+                           or dr.disturbance_scale[0] != dr.disturbance_scale[1]):
+        return None
+    scale = cfg.disturbance_scale * (1.0 if dr is None else dr.disturbance_scale[0])
+    inertia_spread = 0.0 if dr is None else dr.inertia
+    bias_spread = 0.0 if dr is None else dr.bias_momentum
+    floors = []
+    for corner in itertools.product(*[(-1.0, 1.0) if inertia_spread else (0.0,)] * 3,
+                                    (-1.0, 1.0) if bias_spread else (0.0,)):
+        inertia = tuple(x * (1.0 + inertia_spread * c) for x, c in zip(cfg.inertia, corner[:3]))
+        try:
+            one = dataclasses.replace(cfg, randomization=None, disturbance_scale=scale, inertia=inertia,
+                                      bias_momentum=cfg.bias_momentum * (1.0 + bias_spread * corner[3]))
+        except ValueError:  # no satellite (e.g. moments that break the triangle inequality)
+            continue
+        floors.append(yaw_blind_floor(one)["yaw"])
+    floor = min(floors)
+    return floor if floor > 0 else None
+
+
+def mark_below_floor(rows: Sequence[dict]) -> list:
+    """``rows`` (copies) with ``yaw_blind_floor_rad`` (the scenario's
+    :func:`yaw_blind_floor_rad`, or None) and ``below_yaw_blind_floor``:
+    :data:`BELOW_FLOOR` when the row's max yaw (mean over seeds) is below
+    the floor, else False; None where there is no floor, for a row that
+    measures yaw (``sees_yaw``: the floor is for yaw-blind controllers), or
+    when the episodes were shorter than the scenario's (a max over part of
+    the periodic motion says nothing about the floor)."""
+    out = []
+    for r in rows:
+        floor = yaw_blind_floor_rad(r["scenario"])
+        sc = SCENARIOS.get(r["scenario"])
+        below = None
+        if floor is not None and not r.get("sees_yaw") and r["orbits"] >= sc.config().episode_orbits - 1e-6:
+            below = BELOW_FLOOR if r["max_abs_rad"]["yaw"] < floor else False
+        out.append(dict(r, yaw_blind_floor_rad=floor, below_yaw_blind_floor=below))
+    return out
+
+
+def is_learned(row: dict) -> bool:
+    """Whether ``row`` is a learned agent's: its label is no registered
+    controller's row label."""
+    return row["controller"] not in {spec.row_label for spec in CONTROLLERS.values()}
+
+
+def best_learned_row(rows: Sequence[dict], scenario: str) -> Optional[dict]:
+    """The learned row (:func:`is_learned`) of ``scenario`` with the least
+    worst-axis max among those with no terminated episode and not below
+    the yaw-blind floor (:func:`mark_below_floor`); None if there is none."""
+    candidates = [r for r in mark_below_floor(rows) if r["scenario"] == scenario and is_learned(r)
+                  and not r["terminated"] and not r["below_yaw_blind_floor"]]
+    return min(candidates, key=lambda r: r["worst_axis_max_rad"], default=None)
+
+
 def markdown_table(rows: Sequence[dict], extra_columns: Sequence[tuple] = (),
                    note: Optional[str] = None) -> str:
     """One Markdown table per scenario of ``rows``.
@@ -47,9 +140,12 @@ def markdown_table(rows: Sequence[dict], extra_columns: Sequence[tuple] = (),
     A ``worst axis / stage 2`` column appears when the scenario has a stage-2
     row; a yaw-estimate settling column on scenarios that report it.
     Terminated episodes are marked: they score ``attitude_limit`` from the
-    termination to the end of the window.
+    termination to the end of the window.  Where the scenario's yaw-blind
+    floor is known, a max yaw below it is marked (:func:`mark_below_floor`)
+    and the best learned row that is neither terminated nor marked is named.
     """
     out = []
+    rows = mark_below_floor(rows)
     for scenario in dict.fromkeys(r["scenario"] for r in rows):
         group = [r for r in rows if r["scenario"] == scenario]
         sc = SCENARIOS.get(scenario)
@@ -79,6 +175,8 @@ def markdown_table(rows: Sequence[dict], extra_columns: Sequence[tuple] = (),
             sees = r.get("sees_yaw")
             cells = [r["controller"], "-" if sees is None else ("yes" if sees else "no")]
             cells += [_pm(m[a], ms[a]) for a in _AXES] + [_pm(q[a], qs[a]) for a in _AXES]
+            if r["below_yaw_blind_floor"]:
+                cells[2] += " " + BELOW_FLOOR_MARK
             if phases:
                 cells += [f"{r['worst_axis_max_dwell_rad']:.3g}", f"{r['worst_axis_max_slew_rad']:.3g}"]
             cells += [_pm(r["yaw_estimate_rms_deg"], r["yaw_estimate_rms_deg_std"]),
@@ -111,6 +209,18 @@ def markdown_table(rows: Sequence[dict], extra_columns: Sequence[tuple] = (),
         if any_terminated:
             text += ("  † terminated episodes: from the termination to the end of the window every angle "
                      "counts as the attitude limit.")
+        floor = first["yaw_blind_floor_rad"]
+        if floor is not None:
+            text += (f"  Yaw-blind floor of this scenario: max yaw {floor:.4g} rad (`sat-attitude limits`); no "
+                     "linear controller without a yaw sensor that uses its coils only as actuators can "
+                     "guarantee less.")
+            if any(r["below_yaw_blind_floor"] for r in group):
+                text += f"  {BELOW_FLOOR_MARK} below the floor: {BELOW_FLOOR}."
+            best = best_learned_row(group, scenario)
+            if any(is_learned(r) for r in group):
+                text += ("  Best learned row (no termination, not below the floor): "
+                         + (f"{best['controller']}, worst-axis max {best['worst_axis_max_rad']:.3g} rad."
+                            if best is not None else "none."))
         if note:
             text += "  " + note
         out.append(text + "\n")
@@ -118,8 +228,9 @@ def markdown_table(rows: Sequence[dict], extra_columns: Sequence[tuple] = (),
 
 
 def json_rows(rows: Sequence[dict]) -> list:
-    """``rows`` without their traces (arrays)."""
-    return [{k: v for k, v in r.items() if k != "trace"} for r in rows]
+    """``rows`` without their traces (arrays), with the below-floor mark
+    (:func:`mark_below_floor`)."""
+    return [{k: v for k, v in r.items() if k != "trace"} for r in mark_below_floor(rows)]
 
 
 def to_json(obj, path=None) -> str:

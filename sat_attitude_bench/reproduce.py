@@ -16,7 +16,9 @@ from typing import Optional
 
 from baselines.registry import CONTROLLERS, controllers_for, flies_on
 from sat_attitude_env.evaluation import evaluate_many, summarize
-from sat_attitude_env.scenarios import ONE_DAY_ORBITS
+from sat_attitude_env.scenarios import ONE_DAY_ORBITS, get_scenario
+
+from .progress import progress_bar
 
 __all__ = ["PAPER_REPORTED", "PAPER_STAGE2_MAX", "reproduce"]
 
@@ -35,13 +37,16 @@ def reproduce(orbits: float = 100.0, seeds: int = 5, transient_orbits: float = 1
     """Run every registered Earth-pointing controller (stages first) on the ``paper``
     scenario; returns ``(rows, traces)``: summary rows with ``stage``,
     ``sees_yaw`` and ``paper_reported``, and the traces of seed 0 over the
-    first day by stage (for the figures)."""
+    first day by stage (for the figures).  ``progress``: a bar over the
+    satellite-steps on stderr (None: when stderr is a terminal)."""
     names = sorted((n for n, spec in CONTROLLERS.items() if flies_on(spec.env_id, "paper")),
                    key=lambda n: (CONTROLLERS[n].stage is None, CONTROLLERS[n].stage or 0))
     policies = controllers_for("paper", names)
-    results = evaluate_many(policies, "paper", seeds=list(range(seeds)), orbits=orbits,
-                            transient_orbits=transient_orbits, full_state=True, record_every=record_every,
-                            record_orbits=min(orbits, ONE_DAY_ORBITS), progress=progress)
+    total = len(policies) * seeds * get_scenario("paper").config(orbits).episode_steps
+    with progress_bar(total, "reproduce-paper", "sat-step", progress) as bar:
+        results = evaluate_many(policies, "paper", seeds=list(range(seeds)), orbits=orbits,
+                                transient_orbits=transient_orbits, full_state=True, record_every=record_every,
+                                record_orbits=min(orbits, ONE_DAY_ORBITS), progress=bar.update)
     rows, traces = [], {}
     for name, res in zip(names, results):
         spec = CONTROLLERS[name]

@@ -146,14 +146,14 @@ def _yaw_estimate_reader(policy):
 # simulation and the controllers together.
 
 @njit(cache=True)
-def _score_yaw(start, estimate, yaw_true, active, scored, elapsed, threshold, err_sq, true_sq, samples,
+def _score_yaw(estimate, estimated, yaw_true, active, scored, elapsed, threshold, err_sq, true_sq, samples,
                settled_from, last_bad):
-    """Accumulate one policy's yaw-estimate error (rows ``start ...`` of the batch)."""
-    for k in range(estimate.shape[0]):
-        j = start + k
-        if not active[j]:
+    """Accumulate the yaw-estimate error of the running episodes whose
+    policy gave an estimate (``estimated``) this step."""
+    for j in range(estimate.shape[0]):
+        if not (active[j] and estimated[j]):
             continue
-        err = estimate[k] - yaw_true[j]
+        err = estimate[j] - yaw_true[j]
         if scored:
             err_sq[j] += err * err
             true_sq[j] += yaw_true[j] * yaw_true[j]
@@ -329,22 +329,27 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
               for _ in policies] if record_every else None
     action = np.zeros((n, 6), dtype=np.float32)
     yaw_estimates = [_yaw_estimate_reader(p) for p in policies]
+    # This step's yaw estimates, and which rows have one; scored in one call.
+    yaw_estimate = np.zeros(n)
+    estimated = np.zeros(n, dtype=bool)
+    estimates_now = [False] * k
     for step in range(steps):
         # A trace stops with its episode (the simulator autoresets after it).
-        record = ([step % record_every == 0 and step < rec_until and bool(active[sl.start]) for sl in slices]
-                  if traces is not None else None)
+        record = None
+        if traces is not None and step % record_every == 0 and step < rec_until:
+            record = [bool(active[sl.start]) for sl in slices]
         # The observation and info here are at elapsed time step * dt.
-        score_yaw = step * dt > transient
         yaw_true = info[error_key][:, 0]
         for i, (p, sl) in enumerate(zip(policies, slices)):
             o = obs[sl] if columns[i] is None else obs[sl][:, columns[i]]
             action[sl] = p.act(o)
             est = yaw_estimates[i]()
+            if (est is not None) != estimates_now[i]:
+                estimates_now[i] = est is not None
+                estimated[sl] = est is not None
             if est is not None:
                 has_yaw[i] = True
-                _score_yaw(sl.start, np.asarray(est, dtype=np.float64), yaw_true, active, score_yaw,
-                           (step + 1) * dt, YAW_SETTLE_THRESHOLD_RAD, yaw_err_sq, yaw_true_sq, yaw_samples,
-                           settled_from, last_bad)
+                yaw_estimate[sl] = est
             if record is not None and record[i]:
                 j = sl.start
                 traces[i]["time"].append(float(info["time"][j]))
@@ -354,6 +359,9 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
                     traces[i]["desired_attitude"].append(info["desired_attitude"][j].copy())
                 traces[i]["yaw_estimate"].append(np.nan if est is None else float(est[0]))
                 traces[i]["wheel_momentum"].append(info["wheel_momentum"][j].copy())
+        if any(estimates_now):
+            _score_yaw(yaw_estimate, estimated, yaw_true, active, step * dt > transient, (step + 1) * dt,
+                       YAW_SETTLE_THRESHOLD_RAD, yaw_err_sq, yaw_true_sq, yaw_samples, settled_from, last_bad)
         obs, reward, term, trunc, info = env.step(action)
         if tracking:
             _score_phase((step + 1) * dt > transient, info[error_key], info["phase"], active,
@@ -369,7 +377,7 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
         if progress is not None:
             progress(n)
         if not running:
-            if progress is not None:
+            if progress is not None and step + 1 < steps:
                 progress(n * (steps - step - 1))
             break
     env.close()
@@ -431,7 +439,7 @@ def summarize(rows: Sequence[EpisodeResult], **extra) -> dict:
     the mean over seeds of each metric with a ``*_std`` companion (the
     standard deviation over seeds), ``terminated`` (a count),
     ``worst_axis_max_rad`` (the mean over seeds of the largest per-axis
-    max; on the maneuver task also ``max_abs_by_phase_rad`` and
+    max, with its ``_std``; on the maneuver task also ``max_abs_by_phase_rad`` and
     ``worst_axis_max_dwell_rad`` / ``worst_axis_max_slew_rad``),
     ``peak_wheel_excursion`` (the max), ``yaw_estimate_settled``
     (how many episodes' yaw estimates settled; the settle time is the mean
@@ -460,7 +468,8 @@ def summarize(rows: Sequence[EpisodeResult], **extra) -> dict:
             out[f"worst_axis_max_{phase}_rad"] = float(np.mean(
                 [max(r.max_abs_by_phase_rad[phase].values()) for r in rows]))
     out["terminated"] = int(sum(r.terminated for r in rows))
-    out["worst_axis_max_rad"] = float(np.mean([max(r.max_abs_rad.values()) for r in rows]))
+    out["worst_axis_max_rad"], out["worst_axis_max_rad_std"] = _mean_std([max(r.max_abs_rad.values())
+                                                                          for r in rows])
     out["peak_wheel_excursion"] = max(max(r.peak_wheel_excursion) for r in rows)
     out.update(extra)
     return out

@@ -113,3 +113,41 @@ def test_multi_seed_training_grid_on_ray(tmp_path, ray_local):
     assert main(args + ["--out", str(tmp_path / "grid"), "--seeds", "5", "6", "--ray-address", "local"]) == 0
     for s in (5, 6):
         assert (tmp_path / "grid" / f"seed_{s}" / "final" / "model.zip").is_file()
+
+
+def _reporting_job(n):
+    # Announces its total, then reports it one unit at a time.
+    from agents.parallel import report_progress
+
+    report_progress(total=n)
+    for _ in range(n):
+        report_progress(1)
+    return n
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_grid_progress_reaches_the_caller_from_every_worker(workers):
+    done, total = [], []
+    out = run_grid(_reporting_job, [3000, 5000, 7000], workers=workers,
+                   progress=lambda d, change: (done.append(d), total.append(change)), estimates=[1000] * 3)
+    assert out == [3000, 5000, 7000]
+    assert sum(done) == 15000 and sum(total) == 15000 - 3000
+    assert len(done) < 100  # batched, not one message per unit
+
+
+def test_benchmark_bar_sums_the_jobs_of_both_workers(monkeypatch, capsys):
+    pytest.importorskip("tqdm")
+    from sat_attitude_bench import benchmark as bench
+
+    bars = []
+    real = bench.progress_bar
+
+    def keep(*args, **kwargs):
+        bars.append(real(*args, **kwargs))
+        return bars[-1]
+
+    monkeypatch.setattr(bench, "progress_bar", keep)
+    rows = bench.benchmark(["paper", "robust"], seeds=[0], orbits=0.002, agent_names=(), workers=2,
+                           transient_orbits=0.0, progress=True)
+    steps = sum(bench.get_scenario(s).config(0.002).episode_steps for s in ("paper", "robust"))
+    assert bars[0].n == bars[0].total == len(rows) // 2 * steps

@@ -2,7 +2,9 @@
 controller registry (short runs)."""
 
 import dataclasses
+import io
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -216,3 +218,62 @@ def test_a_tracking_task_is_scored_on_its_tracking_error_by_phase():
     summary = summarize([row])
     assert summary["worst_axis_max_dwell_rad"] == max(row.max_abs_by_phase_rad["dwell"].values())
     assert "worst axis, dwells" in markdown_table([summary])
+
+
+def test_progress_counts_every_satellite_step_also_after_an_early_end():
+    steps = get_scenario("paper").config(0.02).episode_steps
+    counts = []
+    evaluate_many([PaperBaseline(), PaperBaseline(name="again")], "paper", seeds=[0, 1], orbits=0.02,
+                  transient_orbits=0.0, progress=counts.append)
+    assert counts == [4] * steps
+    # Open loop every episode terminates (~2600 s): the rest is counted at once.
+    counts = []
+    (r,) = evaluate(ZeroAction(), "paper", seeds=[0], orbits=1.0, transient_orbits=0.0, progress=counts.append)
+    assert r.terminated and len(counts) == r.steps + 1
+    assert sum(counts) == get_scenario("paper").config(1.0).episode_steps
+
+
+class _Stream(io.StringIO):
+    """stderr that says whether it is a terminal."""
+
+    def __init__(self, tty: bool):
+        super().__init__()
+        self.tty = tty
+
+    def isatty(self):
+        return self.tty
+
+
+def test_progress_bar_on_a_terminal_only_unless_forced():
+    pytest.importorskip("tqdm")
+    from sat_attitude_bench.progress import progress_bar
+
+    for tty, forced, shown in ((True, None, True), (False, None, False), (False, True, True), (True, False, False)):
+        out = _Stream(tty)
+        with progress_bar(1000, "job", "sat-step", forced, file=out) as bar:
+            bar.update(500)
+            bar.refresh()
+        text = out.getvalue()
+        assert ("500/1.00k" in text and "sat-step" in text and "<" in text) == shown, (tty, forced, text)
+
+
+@pytest.mark.parametrize("argv", [
+    ["evaluate", "--policy", "paper", "--seeds", "1", "--orbits", "0.01", "--transient-orbits", "0"],
+    ["reproduce-paper", "--seeds", "1", "--orbits", "0.01", "--transient-orbits", "0"],
+    ["benchmark", "--scenario", "paper", "--seeds", "1", "--orbits", "0.01", "--transient-orbits", "0",
+     "--agents", ""],
+])
+def test_long_commands_show_a_bar_over_satellite_steps_on_a_terminal(argv, monkeypatch, capsys):
+    pytest.importorskip("tqdm")
+    from sat_attitude_bench.cli import main
+
+    steps = get_scenario("paper").config(0.01).episode_steps
+    rows = {"evaluate": 1, "reproduce-paper": len(controllers_for("paper", [
+        n for n in CONTROLLERS if flies_on(CONTROLLERS[n].env_id, "paper")])), "benchmark": None}[argv[0]]
+    terminal = _Stream(True)
+    monkeypatch.setattr(sys, "stderr", terminal)
+    assert main(argv) == 0
+    text = terminal.getvalue()
+    assert "sat-step" in text and "<" in text, text
+    if rows is not None:
+        assert f"/{rows * steps}" in text.replace(",", "") or f"/{rows * steps / 1000:.2f}k" in text
