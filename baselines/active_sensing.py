@@ -154,10 +154,16 @@ def format_fragility(rows: list) -> str:
     return "\n".join(lines)
 
 
-def plot_fragility(rows: list, path: str) -> None:
+def plot_fragility(rows: list, path: str, floor: Optional[float] = None) -> None:
     """Max |yaw| against the onboard field-model error, both kinds, both
-    controllers, log-log (the exact model drawn at the left edge); PNG."""
+    controllers, log-log, the exact model's value dotted and the yaw-blind
+    ``floor`` (rad; default the paper satellite's) dashed; PNG."""
     import matplotlib
+
+    from .limits import yaw_blind_floor
+
+    if floor is None:
+        floor = yaw_blind_floor(SatelliteConfig())["yaw"]
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -174,10 +180,11 @@ def plot_fragility(rows: list, path: str) -> None:
         for name, style in (("lqg-dither", "o-"), ("lqg", "s--")):
             ax.loglog(x, [r[name]["max_yaw_rad"] for r in chosen], style, label=name)
             ax.axhline(exact[name]["max_yaw_rad"], color="C0" if name == "lqg-dither" else "C1", lw=0.8, ls=":")
+        ax.axhline(floor, color="0.4", lw=1.0, ls="--")
         ax.set_xlabel(xlabel)
         ax.grid(True, which="both", lw=0.3)
     axes[0].set_ylabel("max |yaw| over the day (rad)")
-    axes[0].legend(title="dotted: exact field model", fontsize=8, title_fontsize=8)
+    axes[0].legend(title="dotted: exact field model\ndashed: yaw-blind LTI floor", fontsize=8, title_fontsize=8)
     fig.suptitle("Active magnetic sensing needs the field: paper scenario, seed 0", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
