@@ -355,7 +355,11 @@ def train(args: TrainArgs):
     run (without ``overwrite``), that holds no run of ours (``overwrite``
     never deletes one), or that has nothing to resume;
     :class:`HyperparamsError` (a ``ValueError``) for a bad hyperparameter
-    file; :class:`TrainingInterrupted` after Ctrl-C or SIGTERM (see the module docstring).
+    file, or one the algorithm or environment refuses; :class:`TrainingInterrupted`
+    after Ctrl-C or SIGTERM (see the module docstring).  All of these come
+    before the run directory is touched.  Any other failure once training
+    has begun marks ``run.json`` ``"failed"`` (with the error in
+    ``progress.error``) and propagates.
     """
     import torch
 
