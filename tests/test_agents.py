@@ -449,24 +449,24 @@ def test_corrupt_files_fail_clearly(tmp_path):
             f.write(b"garbage")
     with pytest.raises(RunDirError, match="no usable checkpoint.*state.pkl does not match its SHA-256"):
         train(tiny_args(tmp_path, "ppo", timesteps=512, eval_freq=0, resume=True, trust_pickles=True))
-    # Corrupt model.
-    with open(run / "final" / "model.zip", "r+b") as f:
+    # Corrupt model (the pickle-free files are what load_policy reads).
+    with open(run / "final" / "policy.safetensors", "r+b") as f:
         f.write(b"garbage")
-    with pytest.raises(AgentLoadError, match="model.zip does not match"):
+    with pytest.raises(AgentLoadError, match="policy.safetensors does not match"):
         load_policy(run)
     # Unverified garbage still fails as one AgentLoadError, not a raw traceback.
-    with pytest.raises(AgentLoadError, match="model.zip could not be loaded"):
+    with pytest.raises(AgentLoadError, match="policy.safetensors does not hold this policy's weights"):
         load_policy(run, verify=False)
     bad = tmp_path / "badnorm"
     shutil.copytree(good, bad)
-    (bad / "final" / "vecnormalize.pkl").write_bytes(b"\x80\x04garbage")
-    with pytest.raises(AgentLoadError, match="vecnormalize.pkl is not a VecNormalize file: UnpicklingError"):
+    (bad / "final" / "normalize.json").write_bytes(b"\x80\x04garbage")
+    with pytest.raises(AgentLoadError, match="normalize.json is not valid JSON"):
         load_policy(bad, verify=False)
     # Missing normalisation statistics.
     bad = tmp_path / "nonorm"
     shutil.copytree(good, bad)
-    (bad / "final" / "vecnormalize.pkl").unlink()
-    with pytest.raises(AgentLoadError, match="vecnormalize.pkl is missing"):
+    (bad / "final" / "normalize.json").unlink()
+    with pytest.raises(AgentLoadError, match="normalize.json is missing"):
         load_policy(bad)
     # No checksums: refuse unless told.
     bad = tmp_path / "nosums"
@@ -476,7 +476,7 @@ def test_corrupt_files_fail_clearly(tmp_path):
         load_policy(bad)
     load_policy(bad, verify=False)
     # A file where a directory is expected.
-    with pytest.raises(AgentLoadError, match="holds no model.zip"):
+    with pytest.raises(AgentLoadError, match="holds no agent"):
         load_policy(good / "checkpoints" / "latest.txt")
     # Made for another observation space.
     manifest = json.loads((good / "run.json").read_text())
