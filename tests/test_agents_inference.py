@@ -31,7 +31,8 @@ SHIPPED = pretrained_names()
 #: predict() runs float32 torch (and is fed the normalised observation
 #: rounded to float32); the compiled actor runs float64.  The largest
 #: difference measured over 300-step episodes of every shipped agent is
-#: 8.7e-7; 1e-5 leaves a factor of ten for other CPUs' float32 kernels.
+#: 2.3e-6 (sac); torch's own differences between CPUs are ~1e-8, so 1e-5
+#: leaves a factor of four on any x86-64 CPU.
 TOLERANCE = 1e-5
 
 
