@@ -1,4 +1,11 @@
-"""The Gymnasium environment: a thin adapter over the pure physics."""
+"""The Gymnasium environment: a thin adapter over the pure physics.
+
+:class:`SatelliteEnv` is the base every task's single environment shares
+(in the spirit of gymnax's ``step``/``step_env``): action checks, the
+compiled step, ``info`` and rendering.  A task environment declares its
+parts (an :class:`~sat_attitude_env.episode.EarthPointingTask`-like
+object) and nothing else.
+"""
 
 from __future__ import annotations
 
@@ -10,42 +17,41 @@ import numpy as np
 from gymnasium import spaces
 
 from .config import SatelliteConfig
-from .episode import OBSERVE, STEP, EpisodeParams, EpisodeState, episode_step
-from .observation import TRUTH, ObservationLayout
+from .episode import INFO_KEYS, OBSERVE, STEP, EarthPointingTask
+from .observation import ObservationLayout
 from .params import describe_satellite
 from .render import strip_chart
-from .task import draw_episode, validate_options
 
-__all__ = ["EarthPointingEnv", "INFO_KEYS", "gym_step", "validate_action", "validate_info_keys", "make_config"]
+__all__ = ["EarthPointingEnv", "SatelliteEnv", "INFO_KEYS", "info_slices", "validate_action",
+           "validate_info_keys", "make_config"]
 
-#: The truth ``info`` can hold (``reward_terms`` a dict of three floats).
-INFO_KEYS = ("attitude", "body_rate", "wheel_momentum", "wheel_torque", "dipole", "magnetic_field",
-             "disturbance_torque", "time", "reward_terms")
+#: Names of the three reward terms in ``info["reward_terms"]``.
+TERM_NAMES = ("attitude", "wheel_effort", "coil_effort")
 
 
-def validate_info_keys(info_keys) -> tuple:
-    """``info_keys`` (``None`` for all of :data:`INFO_KEYS`) as a tuple, checked."""
+def validate_info_keys(info_keys, valid: tuple = INFO_KEYS) -> tuple:
+    """``info_keys`` (``None`` for all of ``valid``) as a tuple, checked."""
     if info_keys is None:
-        return INFO_KEYS
+        return valid
     if isinstance(info_keys, str):
         raise ValueError(f"info_keys={info_keys!r}: must be a sequence of names, not one string")
     if isinstance(info_keys, (bytes, bytearray)):
         raise ValueError(f"info_keys={info_keys!r}: must be a sequence of names (strings)")
     keys = tuple(info_keys)
-    unknown = [k for k in keys if not isinstance(k, str) or k not in INFO_KEYS]
+    unknown = [k for k in keys if not isinstance(k, str) or k not in valid]
     if unknown:
-        raise ValueError(f"info_keys: unknown {unknown}; valid: {list(INFO_KEYS)}")
+        raise ValueError(f"info_keys: unknown {unknown}; valid: {list(valid)}")
     return keys
 
 
-_TERM_NAMES = ("attitude", "wheel_effort", "coil_effort")
-
-
-def _slices(keys) -> list:
-    """``(key, first, stop)`` columns of the vector-valued truth ``info`` keys
-    among ``keys`` (``time`` and ``reward_terms`` are built apart)."""
-    return [(key, TRUTH[key][0], TRUTH[key][0] + TRUTH[key][1]) for key in keys
-            if key not in ("time", "reward_terms")]
+def info_slices(keys, task) -> tuple:
+    """``(vectors, scalars)`` of the truth ``info`` keys among ``keys`` in the
+    ``task``'s truth columns: ``(key, first, stop)`` of each vector and
+    ``(key, column)`` of each scalar (``reward_terms`` is built apart)."""
+    vectors = [(key, task.truth[key][0], task.truth[key][0] + task.truth[key][1]) for key in keys
+               if key not in task.scalars and key != "reward_terms"]
+    scalars = [(key, task.truth[key][0]) for key in task.scalars if key in keys]
+    return vectors, scalars
 
 
 def make_config(config: Optional[SatelliteConfig], fields: dict) -> SatelliteConfig:
@@ -77,29 +83,109 @@ def validate_action(action, batch: Optional[int] = None) -> np.ndarray:
     return np.asarray(a, dtype=np.float64)
 
 
-def gym_step(env, step_fn, action) -> tuple:
-    """Gymnasium's ``step`` of a single environment over its compiled
-    episode step ``step_fn`` (:func:`~sat_attitude_env.episode.episode_step`
-    or the maneuver task's): checks, one satellite stepped, ``info``
-    assembled by the environment's ``_finish``, the end flags."""
-    if not env._started:
-        raise RuntimeError("call reset() before step()")
-    if env._ended:
-        gym.logger.warn("step() called after the episode ended (terminated or truncated); "
-                        "call reset() first: the state keeps evolving past the end")
-    a = validate_action(action)
-    obs, reward, flags, truth, (ended, not_finite) = step_fn(env._params, env._state, a[None], env._step_mode)
-    obs, info = env._finish(obs, truth, True)
-    if not_finite:
-        info["state_finite"] = False
-    if ended:
-        info["is_success"] = bool(flags[2, 0])
-        env._ended = True
-        return obs, float(reward[0]), bool(flags[0, 0]), bool(flags[1, 0]), info
-    return obs, float(reward[0]), False, False, info
+class SatelliteEnv(gym.Env):
+    """The single environment of a task (see the module docstring).
+
+    Subclasses call :meth:`_setup` with their task's parts; the base holds
+    the spaces, ``reset``, ``step``, ``info`` and ``render``.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def _setup(self, task, render_mode: Optional[str], info_keys) -> None:
+        modes = self.metadata["render_modes"]
+        if render_mode is not None and render_mode not in modes:
+            raise ValueError(f"render_mode={render_mode!r}: must be one of {[None] + modes}")
+        self.render_mode = render_mode
+        self._task = task
+        self.config, self.layout = task.config, task.layout
+        self.info_keys = validate_info_keys(info_keys, task.info_keys)
+        self._params = task.params
+        self.observation_names = task.params.names
+        self.observation_space = spaces.Box(task.params.low, task.params.high, dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(6,), dtype=np.float32)
+        self._state = task.empty_state(1)
+        self._vectors, self._scalars = info_slices(self.info_keys, task)
+        self._terms = "reward_terms" in self.info_keys
+        self._time_column = task.truth["time"][0]
+        self._terms_column = task.truth["reward_terms"][0]
+        self._step_mode = np.array([STEP], dtype=np.int8)
+        self._observe_mode = np.array([OBSERVE], dtype=np.int8)
+        self._started = False
+        self._ended = False
+        self._drawn = None
+        self._history = collections.deque(maxlen=2000)
+
+    # Gymnasium API
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        opts = self._task.options(options)
+        super().reset(seed=seed)
+        self._drawn = self._task.begin(self._state, 0, self.np_random, opts)
+        self._history.clear()
+        self._started = True
+        self._ended = False
+        obs, _, _, truth, _ = self._task.step(self._params, self._state, self._state.last_action,
+                                              self._observe_mode)
+        return self._finish(obs, truth, False)
+
+    def step(self, action):
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        if self._ended:
+            gym.logger.warn("step() called after the episode ended (terminated or truncated); "
+                            "call reset() first: the state keeps evolving past the end")
+        a = validate_action(action)
+        obs, reward, flags, truth, (ended, not_finite) = self._task.step(self._params, self._state, a[None],
+                                                                          self._step_mode)
+        obs, info = self._finish(obs, truth, True)
+        if not_finite:
+            info["state_finite"] = False
+        if ended:
+            info["is_success"] = bool(flags[2, 0])
+            self._ended = True
+            return obs, float(reward[0]), bool(flags[0, 0]), bool(flags[1, 0]), info
+        return obs, float(reward[0]), False, False, info
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without render_mode; pass render_mode='rgb_array'")
+            return None
+        return strip_chart(self._history, self.config)
+
+    # Internals
+
+    @property
+    def time(self) -> float:
+        """Simulation time since the ascending node, s."""
+        return float(self._state.episode.time(self._params.episode)[0])
+
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the physical state ``(q (4), w (3), h (3))`` (:mod:`sat_attitude_env.dynamics`)."""
+        return self._state.x[0].copy()
+
+    @property
+    def satellite(self) -> dict:
+        """This episode's satellite as drawn at reset (domain randomisation
+        included): :func:`sat_attitude_env.params.describe_satellite`."""
+        return describe_satellite(self._state.episode.sat[0])
+
+    def _finish(self, obs, truth, stepped):
+        row = truth[0]
+        info = {key: row[lo:hi] for key, lo, hi in self._vectors}
+        for key, k in self._scalars:
+            info[key] = float(row[k])
+        if stepped and self._terms:
+            k = self._terms_column
+            info["reward_terms"] = dict(zip(TERM_NAMES, row[k:k + 3].tolist()))
+        if self.render_mode is not None:
+            self._history.append((float(row[self._time_column]), tuple(row[0:3]),
+                                  (obs[0, 0], obs[0, 1]), tuple(self._state.x[0, 7:10])))
+        return obs[0], info
 
 
-class EarthPointingEnv(gym.Env):
+class EarthPointingEnv(SatelliteEnv):
     """Earth-pointing bias-momentum satellite without a yaw sensor.
 
     ## Description
@@ -207,8 +293,6 @@ class EarthPointingEnv(gym.Env):
     * v0: first release.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
-
     def __init__(
         self,
         render_mode: Optional[str] = None,
@@ -219,75 +303,6 @@ class EarthPointingEnv(gym.Env):
         info_keys: Optional[Sequence[str]] = None,
         **config_fields: Any,
     ):
-        self.config = make_config(config, config_fields)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode={render_mode!r}: must be None or 'rgb_array'")
-        self.render_mode = render_mode
-        self.layout = ObservationLayout.from_flags(full_state, observe_last_action, observe_magnetometer)
-        self.observation_names = self.layout.names()
-        self.info_keys = validate_info_keys(info_keys)
-        self._params = EpisodeParams.build(self.config, self.layout)
-        self.observation_space = spaces.Box(self._params.low, self._params.high, dtype=np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(6,), dtype=np.float32)
-        self._state = EpisodeState.empty(self._params, 1)
-        self._slices = _slices(self.info_keys)
-        self._info_time = "time" in self.info_keys
-        self._terms = "reward_terms" in self.info_keys
-        self._step_mode = np.array([STEP], dtype=np.int8)
-        self._observe_mode = np.array([OBSERVE], dtype=np.int8)
-        self._started = False
-        self._ended = False
-        self._history = collections.deque(maxlen=2000)
-
-    # Gymnasium API
-
-    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
-        opts = validate_options(options, self.config)
-        super().reset(seed=seed)
-        self._state.start(0, draw_episode(self.np_random, self.config, opts), self.np_random)
-        self._history.clear()
-        self._started = True
-        self._ended = False
-        obs, _, _, truth, _ = episode_step(self._params, self._state, self._state.last_action,
-                                           self._observe_mode)
-        return self._finish(obs, truth, False)
-
-    def step(self, action):
-        return gym_step(self, episode_step, action)
-
-    def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() called without render_mode; pass render_mode='rgb_array'")
-            return None
-        return strip_chart(self._history, self.config)
-
-    # Internals
-
-    @property
-    def time(self) -> float:
-        """Simulation time since the ascending node, s."""
-        return float(self._state.time(self._params)[0])
-
-    @property
-    def state(self) -> np.ndarray:
-        """A copy of the physical state ``(q (4), w (3), h (3))`` (:mod:`sat_attitude_env.dynamics`)."""
-        return self._state.x[0].copy()
-
-    @property
-    def satellite(self) -> dict:
-        """This episode's satellite as drawn at reset (domain randomisation
-        included): :func:`sat_attitude_env.params.describe_satellite`."""
-        return describe_satellite(self._state.sat[0])
-
-    def _finish(self, obs, truth, stepped):
-        row = truth[0]
-        info = {key: row[lo:hi] for key, lo, hi in self._slices}
-        if self._info_time:
-            info["time"] = float(row[TRUTH["time"][0]])
-        if stepped and self._terms:
-            k = TRUTH["reward_terms"][0]
-            info["reward_terms"] = dict(zip(_TERM_NAMES, row[k:k + 3].tolist()))
-        if self.render_mode is not None:
-            self._history.append((float(row[TRUTH["time"][0]]), tuple(row[0:3]),
-                                  (obs[0, 0], obs[0, 1]), tuple(self._state.x[0, 7:10])))
-        return obs[0], info
+        config = make_config(config, config_fields)
+        layout = ObservationLayout.from_flags(full_state, observe_last_action, observe_magnetometer)
+        self._setup(EarthPointingTask(config, layout), render_mode, info_keys)

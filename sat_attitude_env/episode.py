@@ -31,13 +31,18 @@ from .observation import N_TRUTH, TRUTH, ObservationLayout, measure
 from .params import (N_SAT, P_CONTROL_PERIOD, S_BIAS, T_ATTITUDE_LIMIT, T_EPISODE_STEPS,
                      T_SETTLE_TIME, T_SUCCESS_TOLERANCE, igrf_array, shared_physics)
 from .sensors import NoiseBlocks
-from .task import Episode, out_of_bounds, reward_terms
+from .task import Episode, draw_episode, out_of_bounds, reward_terms, validate_options
 
-__all__ = ["EpisodeParams", "EpisodeState", "SKIP", "STEP", "OBSERVE", "episode_step", "state_valid"]
+__all__ = ["EpisodeParams", "EpisodeState", "EarthPointingTask", "INFO_KEYS", "SKIP", "STEP", "OBSERVE",
+           "episode_step", "state_valid"]
 
 #: Per-satellite modes of :func:`episode_step`: leave it alone; step it;
 #: only measure it (its first observation after a reset).
 SKIP, STEP, OBSERVE = 0, 1, 2
+
+#: The truth ``info`` can hold (``reward_terms`` a dict of three floats).
+INFO_KEYS = ("attitude", "body_rate", "wheel_momentum", "wheel_torque", "dipole", "magnetic_field",
+             "disturbance_torque", "time", "reward_terms")
 
 _TORQUE = TRUTH["wheel_torque"][0]
 _DIPOLE = TRUTH["dipole"][0]
@@ -80,6 +85,16 @@ class EpisodeParams:
     def obs_dim(self) -> int:
         return self.low.shape[0]
 
+    @property
+    def names(self) -> tuple:
+        """The observation's names."""
+        return self.layout.names()
+
+    @property
+    def episode(self) -> "EpisodeParams":
+        """The Earth-pointing parameters (these; a task's own wrap them)."""
+        return self
+
 
 @dataclass(frozen=True)
 class EpisodeState:
@@ -112,6 +127,11 @@ class EpisodeState:
     @property
     def num_envs(self) -> int:
         return self.x.shape[0]
+
+    @property
+    def episode(self) -> "EpisodeState":
+        """The Earth-pointing state (this; a task's own state wraps one)."""
+        return self
 
     def start(self, index: int, episode: Episode, rng: np.random.Generator) -> None:
         """Begin satellite ``index``'s new episode (drawn by
@@ -251,3 +271,41 @@ def episode_step(params: EpisodeParams, state: EpisodeState, action: np.ndarray,
     if exhausted:
         noise.refill()
     return obs, reward, flags, truth, (ended, not_finite)
+
+
+class EarthPointingTask:
+    """What the environments need of the Earth-pointing task: its params,
+    state, compiled step, truth columns, ``info`` keys and reset draws.  A
+    task (the maneuver's: :class:`~sat_attitude_env.maneuver_episode.ManeuverTask`)
+    declares the same parts.
+
+    Attributes:
+        truth: the truth columns, name -> (first column, width).
+        info_keys: the truth ``info`` can hold.
+        scalars: the ``info`` keys reported as one float.
+        step: the compiled step (:func:`episode_step`'s signature).
+    """
+
+    truth = TRUTH
+    info_keys = INFO_KEYS
+    scalars = ("time",)
+    step = staticmethod(episode_step)
+
+    def __init__(self, config: SatelliteConfig, layout: ObservationLayout):
+        self.config = config
+        self.layout = layout
+        self.params = EpisodeParams.build(config, layout)
+
+    def empty_state(self, n: int) -> EpisodeState:
+        return EpisodeState.empty(self.params, n)
+
+    def options(self, options):
+        """``reset`` options checked (``ValueError`` naming a bad one)."""
+        return validate_options(options, self.config)
+
+    def begin(self, state, index: int, rng: np.random.Generator, options):
+        """Start satellite ``index``'s episode from ``rng`` with checked
+        ``options``; returns what the task drew for it besides the state
+        (nothing for Earth pointing)."""
+        state.start(index, draw_episode(rng, self.config, options), rng)
+        return None

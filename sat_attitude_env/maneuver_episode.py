@@ -21,23 +21,26 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 from numba import njit
 
 from .config import SatelliteConfig
 from .dynamics import limit_commands, rk4_step
-from .episode import OBSERVE, SKIP, STEP, EpisodeParams, EpisodeState, state_valid
+from .episode import (INFO_KEYS, OBSERVE, SKIP, STEP, EarthPointingTask, EpisodeParams, EpisodeState,
+                      state_valid)
 from .frames import dcm_components, nadir_angles
-from .maneuver import (HOLD, MAX_SLEWS, PLAN_COLUMNS, ManeuverConfig, desired_dcm_components, desired_rate,
-                       plan_motion_of)
+from .maneuver import (HOLD, MAX_SLEWS, PLAN_COLUMNS, ManeuverConfig, ManeuverPlan, desired_dcm_components,
+                       desired_rate, draw_plan, plan_motion_of)
 from .observation import DESIRED_NAMES, N_TRUTH, TRUTH, VALID_NAME, ObservationLayout, measure
 from .params import (P_CONTROL_PERIOD, P_ORBIT_RATE, S_BIAS, S_SENSOR_SIGMA, T_ATTITUDE_LIMIT,
                      T_EPISODE_STEPS, T_SENSOR_RANGE, T_SETTLE_TIME)
 from .sensors import earth_sensor
-from .task import out_of_bounds, reward_terms
+from .task import RESET_OPTIONS, draw_episode, out_of_bounds, reward_terms, validate_options
 
-__all__ = ["MANEUVER_TRUTH", "N_MANEUVER_TRUTH", "ManeuverParams", "ManeuverState",
+__all__ = ["MANEUVER_TRUTH", "N_MANEUVER_TRUTH", "MANEUVER_INFO_KEYS", "MANEUVER_RESET_OPTIONS", "ManeuverParams",
+           "ManeuverTask", "begin_episode", "split_options", "ManeuverState",
            "maneuver_step", "OBSERVE", "SKIP", "STEP"]
 
 #: The maneuver's truth columns: Earth pointing's
@@ -49,6 +52,11 @@ __all__ = ["MANEUVER_TRUTH", "N_MANEUVER_TRUTH", "ManeuverParams", "ManeuverStat
 MANEUVER_TRUTH = dict(TRUTH, tracking_error=(N_TRUTH, 3), tracking_rate=(N_TRUTH + 3, 3),
                       desired_attitude=(N_TRUTH + 6, 3), phase=(N_TRUTH + 9, 1))
 N_MANEUVER_TRUTH = N_TRUTH + 10
+#: The truth ``info`` can hold: Earth pointing's and the tracking truth
+#: (:data:`~sat_attitude_env.maneuver_episode.MANEUVER_TRUTH`).
+MANEUVER_INFO_KEYS = INFO_KEYS + ("tracking_error", "tracking_rate", "desired_attitude", "phase")
+#: Keys ``reset(options=...)`` accepts: Earth pointing's and ``plan``.
+MANEUVER_RESET_OPTIONS = RESET_OPTIONS + ("plan",)
 _PSI, _PSI_RATE, _BETA, _PHASE = (MANEUVER_TRUTH[k][0] for k in
                                   ("tracking_error", "tracking_rate", "desired_attitude", "phase"))
 _TORQUE = TRUTH["wheel_torque"][0]
@@ -278,8 +286,8 @@ def maneuver_step(params: ManeuverParams, state: ManeuverState, action: np.ndarr
     noise = st.noise
     bad, exhausted, ended, not_finite = _maneuver_step(
         st.x, st.t0, st.steps, st.worst, state.judged, st.last_action, st.sat, noise.buffer, noise.position,
-        ep.phys, ep.igrf, ep.task, params.mtask, params.standin, params.placement, params.columns, state.plans, action, mode, state.scratch, obs, truth,
-        reward, flags)
+        ep.phys, ep.igrf, ep.task, params.mtask, params.standin, params.placement, params.columns, state.plans,
+        action, mode, state.scratch, obs, truth, reward, flags)
     if bad >= 0:
         k = int(np.flatnonzero(~np.isfinite(action[bad]))[0])
         where = f"at index {k}" if n == 1 else f"at index ({bad}, {k})"
@@ -287,3 +295,80 @@ def maneuver_step(params: ManeuverParams, state: ManeuverState, action: np.ndarr
     if exhausted:
         noise.refill()
     return obs, reward, flags, truth, (ended, not_finite)
+
+
+def _maneuver(maneuver) -> ManeuverConfig:
+    if maneuver is None:
+        return ManeuverConfig()
+    if isinstance(maneuver, dict):
+        known = {f.name for f in dataclasses.fields(ManeuverConfig)}
+        unknown = sorted(set(maneuver) - known, key=str)
+        if unknown:
+            raise ValueError(f"maneuver: unknown ManeuverConfig field(s) {unknown}; valid: {sorted(known)}")
+        return ManeuverConfig(**maneuver)
+    if not isinstance(maneuver, ManeuverConfig):
+        raise ValueError(f"maneuver={maneuver!r}: must be a ManeuverConfig, a dict of its fields, or None")
+    return maneuver
+
+
+def split_options(options, config: SatelliteConfig) -> tuple:
+    """``(earth_pointing_options, plan)`` from ``reset`` options: the plan
+    (``None`` if not given) checked with :meth:`ManeuverPlan.validate`, the
+    rest by :func:`~sat_attitude_env.task.validate_options`.  Unknown keys
+    and bad values raise ``ValueError`` naming them."""
+    if options is None:
+        return {}, None
+    if not isinstance(options, dict):
+        raise ValueError(f"reset options must be a dict or None, got {type(options).__name__}")
+    unknown = sorted(set(options) - set(MANEUVER_RESET_OPTIONS), key=str)
+    if unknown:
+        raise ValueError(f"unknown reset option(s) {unknown}; valid options: {list(MANEUVER_RESET_OPTIONS)}")
+    rest = {k: v for k, v in options.items() if k != "plan"}
+    plan = options.get("plan")
+    if "plan" in options:
+        if not isinstance(plan, ManeuverPlan):
+            raise ValueError(f"reset option 'plan' must be a ManeuverPlan, got {plan!r}")
+        plan.validate(config)
+    return validate_options(rest, config), plan
+
+
+def begin_episode(state: ManeuverState, index: int, rng: np.random.Generator, config: SatelliteConfig,
+                  maneuver: ManeuverConfig, options: dict, plan: Optional[ManeuverPlan]) -> ManeuverPlan:
+    """Start satellite ``index``'s episode from ``rng``: the Earth-pointing
+    draws (:func:`~sat_attitude_env.task.draw_episode`) and noise seed, then
+    the plan (drawn even when ``plan`` is given, so an option shifts no
+    other draw).  Returns the plan flown."""
+    state.episode.start(index, draw_episode(rng, config, options), rng)
+    drawn = draw_plan(rng, config, maneuver)
+    flown = drawn if plan is None else plan
+    state.plans[index] = flown.to_array()
+    state.judged[index] = 0
+    return flown
+
+
+class ManeuverTask(EarthPointingTask):
+    """The maneuver task's parts (as :class:`~sat_attitude_env.episode.EarthPointingTask`):
+    :class:`ManeuverParams` and :class:`ManeuverState`, :func:`maneuver_step`,
+    :data:`MANEUVER_TRUTH`; ``reset`` options may hold a ``plan``, and
+    :meth:`begin` returns the plan flown."""
+
+    truth = MANEUVER_TRUTH
+    info_keys = MANEUVER_INFO_KEYS
+    scalars = ("time", "phase")
+    step = staticmethod(maneuver_step)
+
+    def __init__(self, config: SatelliteConfig, layout: ObservationLayout, maneuver=None):
+        self.config = config
+        self.maneuver = _maneuver(maneuver)
+        self.layout = dataclasses.replace(layout, maneuver=True)
+        self.params = ManeuverParams.build(config, self.layout, self.maneuver)
+
+    def empty_state(self, n: int) -> ManeuverState:
+        return ManeuverState.empty(self.params, n)
+
+    def options(self, options):
+        return split_options(options, self.config)
+
+    def begin(self, state, index, rng, options) -> ManeuverPlan:
+        opts, plan = options
+        return begin_episode(state, index, rng, self.config, self.maneuver, opts, plan)

@@ -1,5 +1,9 @@
 """A native vectorised environment: ``n`` satellites stepped by the same
-compiled episode step as the single environment, plus autoreset."""
+compiled episode step as the single environment, plus autoreset.
+
+:class:`SatelliteVectorEnv` is the base every task's vector environment
+shares; a task's declares its parts, as its single environment does.
+"""
 
 from __future__ import annotations
 
@@ -11,79 +15,51 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .env import _slices, make_config, validate_action, validate_info_keys
-from .episode import OBSERVE, SKIP, STEP, EpisodeParams, EpisodeState, episode_step
-from .observation import TRUTH, ObservationLayout
-from .task import draw_episode, validate_options
+from .env import info_slices, make_config, validate_action, validate_info_keys
+from .episode import OBSERVE, SKIP, STEP, EarthPointingTask
+from .observation import ObservationLayout
 
-__all__ = ["EarthPointingVectorEnv"]
+__all__ = ["EarthPointingVectorEnv", "SatelliteVectorEnv"]
 
 
-class EarthPointingVectorEnv(VectorEnv):
-    """``num_envs`` independent copies of
-    :class:`~sat_attitude_env.env.EarthPointingEnv` in one batched simulation.
+class SatelliteVectorEnv(VectorEnv):
+    """``num_envs`` satellites of a task in one batched simulation (see
+    :class:`EarthPointingVectorEnv` for the conventions).  Subclasses call
+    :meth:`_setup` with their task's parts."""
 
-    Sub-environment ``i`` behaves exactly as a single environment reset with
-    seed ``seed + i`` and given the same actions: same draws, same
-    trajectory, same observations (the tests check it).  Observations,
-    rewards and flags are batched along the first axis; ``info`` holds the
-    single environment's keys as ``(num_envs, ...)`` arrays with Gymnasium's
-    ``_key`` masks.
-
-    Autoreset follows Gymnasium 1.x: with ``autoreset_mode="NextStep"``
-    (default) the step after an episode ends resets that sub-environment,
-    ignores its action and returns its first observation with reward 0;
-    ``"SameStep"`` resets at once and puts the last observation and info in
-    ``info["final_obs"]`` and ``info["final_info"]``.
-
-    Arguments: ``num_envs`` plus everything
-    :class:`~sat_attitude_env.env.EarthPointingEnv` takes (except rendering).
-    """
-
-    #: The batched episode step (a task built on this class brings its own).
-    _step = staticmethod(episode_step)
-
-    def __init__(
-        self,
-        num_envs: int = 1,
-        config=None,
-        full_state: bool = False,
-        observe_last_action: bool = False,
-        observe_magnetometer: bool = False,
-        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-        render_mode: Optional[str] = None,
-        info_keys=None,
-        **config_fields: Any,
-    ):
+    def _setup(self, task, num_envs, autoreset_mode, render_mode, info_keys) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r}: must be an integer >= 1")
         if render_mode is not None:
             raise ValueError(f"render_mode={render_mode!r}: the vector environment does not render;"
-                             " render a single EarthPointingEnv instead")
+                             " render a single environment instead")
         try:
             mode = AutoresetMode(autoreset_mode)
         except ValueError:
             raise ValueError(f"autoreset_mode={autoreset_mode!r}: must be 'NextStep' or 'SameStep'") from None
         if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
             raise ValueError(f"autoreset_mode={autoreset_mode!r}: must be 'NextStep' or 'SameStep'")
-        self.config = make_config(config, config_fields)
+        self._task = task
+        self._step = task.step
+        self.config, self.layout = task.config, task.layout
         self.num_envs = n = int(num_envs)
         self.autoreset_mode = mode
         self.metadata = {"autoreset_mode": mode, "render_modes": []}
         self.render_mode = None
-        self.layout = ObservationLayout.from_flags(full_state, observe_last_action, observe_magnetometer)
-        self.observation_names = self.layout.names()
-        self.info_keys = validate_info_keys(info_keys)
-        self._params = EpisodeParams.build(self.config, self.layout)
-        self.single_observation_space = spaces.Box(self._params.low, self._params.high, dtype=np.float32)
+        self.observation_names = task.params.names
+        self.info_keys = validate_info_keys(info_keys, task.info_keys)
+        self._params = task.params
+        self.single_observation_space = spaces.Box(task.params.low, task.params.high, dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(6,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
-        self._state = EpisodeState.empty(self._params, n)
-        self._slices = _slices(self.info_keys)
-        self._info_time = "time" in self.info_keys
+        self._state = task.empty_state(n)
+        self._vectors, self._scalars = info_slices(self.info_keys, task)
         self._terms = "reward_terms" in self.info_keys
+        self._terms_column = task.truth["reward_terms"][0]
+        self._finite_column = task.truth["state_finite"][0]
         self._rngs: list = [None] * n
+        self._drawn: list = [None] * n
         self._all = np.ones(n, dtype=bool)
         self._all.setflags(write=False)  # shared by every info's masks
         # info with its Gymnasium masks laid out once: a step copies the
@@ -96,7 +72,7 @@ class EarthPointingVectorEnv(VectorEnv):
         self._terms_template = {"attitude": None, "wheel_effort": None, "coil_effort": None,
                                 "_attitude": self._all, "_wheel_effort": self._all, "_coil_effort": self._all}
         self._step_all = np.full(n, STEP, dtype=np.int8)
-        self._options: dict = {}
+        self._options = task.options(None)
         self._started = False
         # NextStep autoreset: which sub-environments reset on the next step,
         # and whether any does (the common case, none, costs no array test).
@@ -112,7 +88,7 @@ class EarthPointingVectorEnv(VectorEnv):
         all sub-environments (and to later autoresets)."""
         n = self.num_envs
         seeds = self._seeds(seed)
-        self._options = validate_options(options, self.config)
+        self._options = self._task.options(options)
         if seed is None or isinstance(seed, (int, np.integer)):
             super().reset(seed=None if seed is None else int(seed))
         # As gymnasium.Env.reset: a None seed keeps a sub-environment's
@@ -145,7 +121,7 @@ class EarthPointingVectorEnv(VectorEnv):
         terminated, truncated = flags[0], flags[1]
         info = self._info(truth, self._all if resetting is None else ~resetting)
         if not_finite:
-            finite = truth[:, TRUTH["state_finite"][0]] != 0.0
+            finite = truth[:, self._finite_column] != 0.0
             info["state_finite"], info["_state_finite"] = finite, ~finite
         self._pending = False
         if ended_count:
@@ -184,17 +160,16 @@ class EarthPointingVectorEnv(VectorEnv):
                          f"or None; got {seed!r}")
 
     def _start_episode(self, i: int) -> None:
-        rng = self._rngs[i]
-        self._state.start(i, draw_episode(rng, self.config, self._options), rng)
+        self._drawn[i] = self._task.begin(self._state, i, self._rngs[i], self._options)
 
     def _info(self, truth, mask):
         info = self._template.copy()
-        for key, lo, hi in self._slices:
+        for key, lo, hi in self._vectors:
             info[key] = truth[:, lo:hi]
-        if self._info_time:
-            info["time"] = truth[:, TRUTH["time"][0]]
+        for key, k in self._scalars:
+            info[key] = truth[:, k]
         if mask is not None and self._terms:
-            k = TRUTH["reward_terms"][0]
+            k = self._terms_column
             terms = self._terms_template.copy()
             terms["attitude"], terms["wheel_effort"], terms["coil_effort"] = (
                 truth[:, k], truth[:, k + 1], truth[:, k + 2])
@@ -229,3 +204,41 @@ class EarthPointingVectorEnv(VectorEnv):
         info["final_obs"], info["_final_obs"] = final_obs, ended.copy()
         info["final_info"], info["_final_info"] = final_info, ended.copy()
         return obs, info
+
+
+class EarthPointingVectorEnv(SatelliteVectorEnv):
+    """``num_envs`` independent copies of
+    :class:`~sat_attitude_env.env.EarthPointingEnv` in one batched simulation.
+
+    Sub-environment ``i`` behaves exactly as a single environment reset with
+    seed ``seed + i`` and given the same actions: same draws, same
+    trajectory, same observations (the tests check it).  Observations,
+    rewards and flags are batched along the first axis; ``info`` holds the
+    single environment's keys as ``(num_envs, ...)`` arrays with Gymnasium's
+    ``_key`` masks.
+
+    Autoreset follows Gymnasium 1.x: with ``autoreset_mode="NextStep"``
+    (default) the step after an episode ends resets that sub-environment,
+    ignores its action and returns its first observation with reward 0;
+    ``"SameStep"`` resets at once and puts the last observation and info in
+    ``info["final_obs"]`` and ``info["final_info"]``.
+
+    Arguments: ``num_envs`` plus everything
+    :class:`~sat_attitude_env.env.EarthPointingEnv` takes (except rendering).
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        config=None,
+        full_state: bool = False,
+        observe_last_action: bool = False,
+        observe_magnetometer: bool = False,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        render_mode: Optional[str] = None,
+        info_keys=None,
+        **config_fields: Any,
+    ):
+        config = make_config(config, config_fields)
+        layout = ObservationLayout.from_flags(full_state, observe_last_action, observe_magnetometer)
+        self._setup(EarthPointingTask(config, layout), num_envs, autoreset_mode, render_mode, info_keys)

@@ -475,7 +475,7 @@ def test_kernels_run_as_plain_python():
     code = (
         "import json, numpy as np, sat_attitude_env\n"
         "env = sat_attitude_env.EarthPointingEnv(magnetic_field='tilted_dipole', observe_magnetometer=True,"
-        " randomization=sat_attitude_env.DomainRandomization.generalization_scenario())\n"
+        " randomization=sat_attitude_env.DomainRandomization.generalization_scenario(field_error=False))\n"
         "env.reset(seed=3)\n"
         "rows = [np.r_[o, i['attitude']] for o, _, _, _, i in (env.step(np.full(6, 0.02)) for _ in range(20))]\n"
         "print(json.dumps(np.array(rows).tolist()))\n"
