@@ -130,8 +130,8 @@ class LQGDitherBaseline:
             ``1e-13`` averages to ~1e-8 N m over a 1000-s half period;
             ``1e-18`` lets a disturbance state wander ~1e-7 N m in an orbit
             (the simulated disturbance does not wander at all).  With the
-            LQG's ``1e-10`` and ``1e-16`` the filter's yaw sigma was still
-            9e-4 rad after two orbits on ``paper`` (docs/physics.md §8).
+            LQG's ``1e-10`` and ``1e-16`` the white torque noise of a half
+            period exceeds the yaw signal (docs/physics.md §8).
         field_error: for fragility studies, an onboard field model that is
             wrong: ``(n, 2)`` per satellite of the batch, the factor on the
             dipole strength and the offset of the inclination (degrees) the
