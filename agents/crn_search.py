@@ -89,7 +89,8 @@ class SearchConfig:
     scenario: str = "generalization"
     train_days: int = 16
     val_days: int = 16
-    day_orbits: float = 4.0
+    # Training/validation day length, orbits (None: the scenario's own, one day).
+    day_orbits: Optional[float] = 4.0
     pairs: int = 6
     sigma: float = 0.2
     step: float = 0.4
@@ -111,9 +112,11 @@ class SearchConfig:
             raise ValueError(f"seed={self.seed!r}: must be an int in [0, 40) (seed banks are 1000 apart)")
         for name in ("day_orbits", "sigma", "step", "max_step", "min_step", "budget_s"):
             v = getattr(self, name)
+            if name == "day_orbits" and v is None:
+                continue
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise ValueError(f"{name}={v!r}: must be a finite number > 0")
-        if self.day_orbits <= 1.0:
+        if self.day_orbits is not None and self.day_orbits <= 1.0:
             raise ValueError(f"day_orbits={self.day_orbits!r}: must exceed the 1-orbit transient window")
         get_scenario(self.scenario)
         object.__setattr__(self, "curve_scenarios", tuple(self.curve_scenarios))
@@ -360,7 +363,7 @@ def main(argv=None) -> int:
     t.add_argument("--hyperparams", default=None, help="YAML file of SearchConfig keys (or a name in agents/hyperparams)")
     t.add_argument("--resume", action="store_true")
     for f in fields(SearchConfig):
-        if f.name not in ("curve_scenarios", "curve_orbits"):
+        if f.name not in ("curve_scenarios", "curve_orbits", "day_orbits"):
             t.add_argument("--" + f.name.replace("_", "-"), type=type(f.default), default=None)
     e = sub.add_parser("evaluate", help="evaluate a saved actor (a run directory or an actor directory)")
     e.add_argument("path")
@@ -377,7 +380,7 @@ def main(argv=None) -> int:
     try:
         if args.cmd == "train":
             overrides = {f.name: getattr(args, f.name) for f in fields(SearchConfig)
-                         if f.name not in ("curve_scenarios", "curve_orbits")}
+                         if f.name not in ("curve_scenarios", "curve_orbits", "day_orbits")}
             cfg = _load_config(args.hyperparams, overrides)
             search(cfg, args.out, resume=args.resume, log=lambda s: print(s, flush=True))
         elif args.cmd == "evaluate":
