@@ -79,7 +79,7 @@ def test_vec_env_is_the_maneuver_vector_env_with_sb3_conventions():
     assert slewed
 
 
-@pytest.mark.parametrize("residual", ["", "maneuver"])
+@pytest.mark.parametrize("residual", ["", "paper-maneuver"])
 def test_training_reward_scores_the_tracking_error_on_both_paths(residual):
     """The batched hold (SatVecEnv) and the RL Zoo path (AgentWrapper on one
     ManeuverEnv) give the same rewards: the mean over the held periods of
@@ -142,11 +142,11 @@ def test_privileged_truth_of_the_maneuver_task():
 
 def test_residual_base_controllers_fly_their_own_environment():
     with pytest.raises(ValueError, match="made for sat_attitude_env/Maneuver-v0, not"):
-        agent_sat_vec_env(1, ENV_ID, {}, AgentSpec(residual="maneuver"))
-    with pytest.raises(ValueError, match=r"for sat_attitude_env/Maneuver-v0: \['maneuver'\]"):
+        agent_sat_vec_env(1, ENV_ID, {}, AgentSpec(residual="paper-maneuver"))
+    with pytest.raises(ValueError, match=r"for sat_attitude_env/Maneuver-v0: \['paper-maneuver'\]"):
         agent_sat_vec_env(1, MANEUVER_ENV_ID, ENV_KWARGS, AgentSpec(residual="paper"))
     # A zero correction is the base controller: the maneuver is flown without termination.
-    venv = make_training_env(MANEUVER_ENV_ID, 2, ENV_KWARGS, SPEC | {"residual": "maneuver"}, None, seed=4)
+    venv = make_training_env(MANEUVER_ENV_ID, 2, ENV_KWARGS, SPEC | {"residual": "paper-maneuver"}, None, seed=4)
     venv.reset()
     zero = np.zeros((2, 6), dtype=np.float32)
     while True:
@@ -185,7 +185,7 @@ def tiny_hyperparams(tmp_path, residual: str) -> str:
     return str(path)
 
 
-@pytest.mark.parametrize("residual", ["", "maneuver"])
+@pytest.mark.parametrize("residual", ["", "paper-maneuver"])
 def test_learn_save_load_and_replay_on_the_maneuver_scenario(tmp_path, residual):
     """A short run through the maneuver path: trained, evaluated on the
     ``maneuver`` scenario during training (the best model's recorded score
