@@ -20,6 +20,7 @@ import dataclasses
 import importlib.util
 import json
 import os
+import time
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
@@ -60,6 +61,8 @@ class BenchmarkJob:
         agent_labels: the row names of ``agents`` (None, or None entries: their own).
         record_every: trace seed 0 every this many steps (0: no trace).
         transient_orbits: the window the angle metrics skip.
+        run: the benchmark call the job belongs to: a process reuses the
+            agents it loaded for another job of the same run only.
     """
 
     scenario: str
@@ -70,6 +73,32 @@ class BenchmarkJob:
     agent_labels: Optional[tuple] = None
     record_every: int = 30
     transient_orbits: float = 1.0
+    run: str = ""
+
+
+#: This process's loaded agents for the jobs of one run:
+#: ``{"run": ..., (agents, agent_labels): policies}``.  Loading costs
+#: ~0.5-2 s per agent, paid once per process instead of once per
+#: scenario; the evaluator resets every policy before it flies.
+_LOADED: dict = {}
+
+
+def _job_agents(job: BenchmarkJob) -> list:
+    if _LOADED.get("run") != job.run or not job.run:
+        _LOADED.clear()
+        _LOADED["run"] = job.run
+    key = (job.agents, job.agent_labels)
+    if key not in _LOADED:
+        if job.agent_labels is None:
+            agents = load_agents(job.agents)
+        else:
+            # A labelled agent is a run this benchmark trained a moment ago: its pickles are its own.
+            agents = [load_agents([a], trust_pickles=label is not None)[0]
+                      for a, label in zip(job.agents, job.agent_labels)]
+            for agent, label in zip(agents, job.agent_labels):
+                agent.name = label or agent.name
+        _LOADED[key] = agents
+    return _LOADED[key]
 
 
 def run_scenario(job: BenchmarkJob) -> list:
@@ -79,14 +108,7 @@ def run_scenario(job: BenchmarkJob) -> list:
     sc = get_scenario(job.scenario)
     names = list(CONTROLLERS) if job.controllers is None else list(job.controllers)
     names = [n for n in names if flies_on(CONTROLLERS[n].env_id, sc)]
-    if job.agent_labels is None:
-        agents = load_agents(job.agents)
-    else:
-        # A labelled agent is a run this benchmark trained a moment ago: its pickles are its own.
-        agents = [load_agents([a], trust_pickles=label is not None)[0] for a, label in zip(job.agents, job.agent_labels)]
-        for agent, label in zip(agents, job.agent_labels):
-            agent.name = label or agent.name
-    agents = [a for a in agents if flies_on(a.env_id, sc)]
+    agents = [a for a in _job_agents(job) if flies_on(a.env_id, sc)]
     policies = controllers_for(sc, names) + agents
     report = progress_sink()
     if report is not None:  # the satellite-steps this job simulates
@@ -161,13 +183,24 @@ def benchmark(scenarios: Sequence[str] = BENCHMARK_SCENARIOS, seeds: Sequence[in
     # independently, so splitting a scenario changes no number.
     parts = [part for part in ((names, ()), ((), agents)) if part != ((), ())] if not in_process else [
         (names, agents)]
+    run = f"{os.getpid()}-{time.time_ns()}"
     jobs = [BenchmarkJob(s, tuple(int(x) for x in seeds), orbits, part_agents, part_controllers,
-                         labels if part_agents else None, record_every, transient_orbits)
+                         labels if part_agents else None, record_every, transient_orbits, run)
             for s in scenarios for part_controllers, part_agents in parts]
-    estimates = [_estimated_steps(job) for job in jobs]
-    with progress_bar(sum(estimates), "benchmark", "sat-step", progress) as bar:
-        grid = run_grid(run_scenario, jobs, workers, ray_address, progress=grid_progress(bar),
-                        estimates=estimates)
+    # Longest first (a free worker takes the next job), so that no worker
+    # is left with a long job while the other idles; the rows keep the
+    # scenario order.
+    order = sorted(range(len(jobs)), key=lambda i: -_estimated_cost(jobs[i]))
+    estimates = [_estimated_steps(jobs[i]) for i in order]
+    try:
+        with progress_bar(sum(estimates), "benchmark", "sat-step", progress) as bar:
+            done = run_grid(run_scenario, [jobs[i] for i in order], workers, ray_address,
+                            progress=grid_progress(bar), estimates=estimates)
+    finally:
+        _LOADED.clear()
+    grid = [None] * len(jobs)
+    for i, rows in zip(order, done):
+        grid[i] = rows
     rows = [row for rows in grid for row in rows]
     if agent_names:
         flown = {row["controller"] for row in rows}
@@ -217,11 +250,28 @@ def retrain_agent(name: str, timesteps: int, out: str, overwrite: bool = False) 
     return int(model.num_timesteps)
 
 
-def _estimated_steps(job: BenchmarkJob) -> int:
-    """The satellite-steps of ``job`` if every agent flies its scenario (the
-    job announces the exact count once its agents are loaded)."""
+def _estimated_rows(job: BenchmarkJob) -> tuple:
+    """``(controller rows, agent rows)`` of ``job``, counting every agent
+    as flying its scenario (the job announces the exact count once its
+    agents are loaded)."""
     sc = get_scenario(job.scenario)
     names = list(CONTROLLERS) if job.controllers is None else job.controllers
-    rows = sum(flies_on(CONTROLLERS[n].env_id, sc) for n in names)
-    rows += len(pretrained_names() if job.agents is None else job.agents)
-    return rows * len(job.seeds) * sc.config(job.orbits).episode_steps
+    return (sum(flies_on(CONTROLLERS[n].env_id, sc) for n in names),
+            len(pretrained_names() if job.agents is None else job.agents))
+
+
+def _estimated_steps(job: BenchmarkJob) -> int:
+    """The satellite-steps of ``job`` (:func:`_estimated_rows`)."""
+    return sum(_estimated_rows(job)) * len(job.seeds) * get_scenario(job.scenario).config(job.orbits).episode_steps
+
+
+#: An agent row's cost per satellite-step relative to a controller row's,
+#: roughly (benchmarks/benchmark_row_cost.py): only the order
+#: of the jobs depends on it.
+_AGENT_ROW_COST = 5.0
+
+
+def _estimated_cost(job: BenchmarkJob) -> float:
+    controllers, agents = _estimated_rows(job)
+    steps = get_scenario(job.scenario).config(job.orbits).episode_steps
+    return (controllers + _AGENT_ROW_COST * agents) * len(job.seeds) * steps

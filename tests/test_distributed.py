@@ -151,3 +151,19 @@ def test_benchmark_bar_sums_the_jobs_of_both_workers(monkeypatch, capsys):
                            transient_orbits=0.0, progress=True)
     steps = sum(bench.get_scenario(s).config(0.002).episode_steps for s in ("paper", "robust"))
     assert bars[0].n == bars[0].total == len(rows) // 2 * steps
+
+
+def test_a_worker_reuses_its_agents_within_a_run_with_the_same_rows():
+    pytest.importorskip("torch")
+    from sat_attitude_bench import benchmark as bench
+
+    def rows(scenario, run):
+        job = BenchmarkJob(scenario, (0, 1), 0.02, ("recurrent_ppo", "ppo_lqg_memory4"), (), None, 0, 0.0, run)
+        return _strip(run_scenario(job))
+
+    fresh = rows("paper", "first")
+    loaded = bench._LOADED[(("recurrent_ppo", "ppo_lqg_memory4"), None)]
+    rows("robust", "second")
+    again = rows("paper", "second")
+    assert again == fresh and bench._LOADED[(("recurrent_ppo", "ppo_lqg_memory4"), None)] is not loaded
+    assert bench._LOADED["run"] == "second"
