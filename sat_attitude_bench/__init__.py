@@ -2,13 +2,15 @@
 
 Layers import one way only::
 
-    sat_attitude_env   environment, Policy protocol, scenarios, evaluator, parallel grid
+    sat_attitude_env   environment, Policy protocol, scenarios, evaluator
         ^
     baselines          classical controllers and their registry
         ^
-    agents             learned agents and their algorithm registry
+    agents             learned agents, their algorithm registry, the parallel grid
+                       (local processes or Ray) and the RLlib entry point
         ^
-    sat_attitude_bench benchmark table, paper reproduction, the ``sat-attitude`` command
+    sat_attitude_bench benchmark table and figure, paper reproduction, progress bars,
+                       the ``sat-attitude`` command
 
 :mod:`sat_attitude_bench.benchmark` scores every registered controller and
 shipped agent on the benchmark scenarios; :mod:`sat_attitude_bench.reproduce`
