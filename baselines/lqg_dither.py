@@ -17,7 +17,7 @@ response:
   yaw modes are unobservable (:mod:`baselines.limits`); with it they are
   not.  Discretised each step by a fourth-order Taylor series of the
   matrix exponential (the fastest mode turns 0.013 rad per 1-s step, so the
-  truncation is ~1e-10).
+  truncation is ~3e-10 of an entry).
 * **Filter.** A time-varying Kalman filter (the covariance propagated
   every step, never a steady gain: the model is time-varying), with
   process noise far below the LQG's (the yaw signal is small: see the
@@ -35,7 +35,8 @@ It needs the field: the onboard model is the config's non-tilted dipole.
 An error in that model looks like yaw (a field-direction error about the
 local vertical is exactly the constant-yaw mode), so this controller is a
 demonstration of what exact field knowledge buys, not a flight design.
-Plain numpy, batched over the satellites (not compiled: ~0.2 ms a step).
+The per-step work is one compiled kernel (:func:`dither_step`) looping over
+the satellites, as for the LQG.
 """
 
 from __future__ import annotations
@@ -45,18 +46,18 @@ from typing import Optional, Sequence
 
 import numpy as np
 import scipy.linalg
+from numba import njit
 
 from sat_attitude_env import ENV_ID
 from sat_attitude_env.dynamics import limit_wheel_torque
 from sat_attitude_env.field import dipole_field
-from sat_attitude_env.linear import linear_coefficients
 
 from .gains import check_config
 from .limits import disturbance_coefficients
 from .lqg import design_lqg
 from .paper import observation_batch, observation_columns, removal_dipole, validate_wheel_action
 
-__all__ = ["LQGDitherBaseline", "bilinear_coil_matrix", "dither_dipole", "plant_matrices", "N_STATES"]
+__all__ = ["LQGDitherBaseline", "bilinear_coil_matrix", "dither_dipole", "dither_step", "N_STATES"]
 
 #: Filter state: the plant x (0-5), then (constant, oscillator p, q) torque,
 #: N m, on yaw (6-8), roll (9-11) and pitch (12-14).
@@ -85,29 +86,200 @@ def dither_dipole(t, amplitude: float, period: float) -> np.ndarray:
     return np.where(phase < 0.5 * period, amplitude, -amplitude)
 
 
-def plant_matrices(config, wheel_momentum) -> np.ndarray:
-    """``(n, 6, 6)``: the state matrix ``a`` of
-    :func:`sat_attitude_env.linear.linear_model` at each of the ``(n, 3)``
-    measured wheel momenta (N m s), for the config's inertia, vectorised."""
-    h = np.asarray(wheel_momentum, dtype=float)
-    k = linear_coefficients(config)
-    a, b, c, w = k["A"], k["B"], k["C"], k["Omega"]
-    gg = 1.0 if config.gravity_gradient else 0.0
-    h1, h2, hp = h[:, 0], h[:, 1], h[:, 2]
-    m = np.zeros((h.shape[0], 6, 6))
-    m[:, 0:3, 3:6] = np.eye(3)
-    m[:, 3, 0] = -((c - b) * w * w + w * hp) / a
-    m[:, 3, 4] = -((c - a - b) * w + hp) / a
-    m[:, 3, 5] = h2 / a
-    m[:, 4, 1] = -((3.0 * gg + 1.0) * (c - a) * w * w + w * hp) / b
-    m[:, 4, 3] = -((a + b - c) * w - hp) / b
-    m[:, 4, 5] = -h1 / b
-    m[:, 5, 2] = -3.0 * gg * w * w * (b - a) / c
-    m[:, 5, 3] = -h2 / c
-    m[:, 5, 0] = w * h1 / c
-    m[:, 5, 1] = w * h2 / c
-    m[:, 5, 4] = h1 / c
-    return m
+@njit(cache=True)
+def continuous_into(base, coefficients, h1, h2, h3, coil, out):
+    """Write into ``out`` (15, 15) the continuous state matrix of the filter
+    model: ``base`` (the disturbance states, their oscillators and their
+    torque), plus the plant of docs/physics.md §4 at wheel momenta ``h``
+    (N m s), plus the bilinear coil matrix ``coil`` (3, 3) over the inertia.
+    ``coefficients`` is ``(A, B, C, Omega, gravity gradient 1/0)``.
+    Compiled."""
+    a, b, c, w, gg = coefficients[0], coefficients[1], coefficients[2], coefficients[3], coefficients[4]
+    for r in range(N_STATES):
+        for k in range(N_STATES):
+            out[r, k] = base[r, k]
+    for j in range(3):
+        out[j, 3 + j] = 1.0
+    out[3, 0] = -((c - b) * w * w + w * h3) / a
+    out[3, 4] = -((c - a - b) * w + h3) / a
+    out[3, 5] = h2 / a
+    out[4, 1] = -((3.0 * gg + 1.0) * (c - a) * w * w + w * h3) / b
+    out[4, 3] = -((a + b - c) * w - h3) / b
+    out[4, 5] = -h1 / b
+    out[5, 2] = -3.0 * gg * w * w * (b - a) / c
+    out[5, 3] = -h2 / c
+    out[5, 0] = w * h1 / c
+    out[5, 1] = w * h2 / c
+    out[5, 4] = h1 / c
+    inertia = (a, b, c)
+    for r in range(3):
+        for k in range(3):
+            out[3 + r, k] += coil[r, k] / inertia[r]
+
+
+@njit(cache=True)
+def discretise_into(ac, dt, inertia, f, g, work):
+    """``F`` (15, 15) and ``G`` (15, 3) over ``dt`` (s) of the continuous
+    ``ac``, the known body torque entering the rate rows over ``inertia``
+    (kg m^2): the matrix exponential and its integral by their Taylor
+    series to fourth order (Horner); the fastest mode turns ~0.013 rad per
+    1-s step, so the fifth-order terms are ~3e-10.  Hand-written rather
+    than ``scipy.linalg.expm`` because it runs every step inside the
+    compiled kernel.  ``work`` (3, 15, 15) is scratch.  Compiled."""
+    n = ac.shape[0]
+    t1, t2, psi = work[0], work[1], work[2]
+    for r in range(n):
+        for k in range(n):
+            t1[r, k] = ac[r, k] * dt / 4.0 + (1.0 if r == k else 0.0)
+    for r in range(n):
+        for k in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += ac[r, j] * t1[j, k]
+            t2[r, k] = acc * dt / 3.0 + (1.0 if r == k else 0.0)
+    for r in range(n):
+        for k in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += ac[r, j] * t2[j, k]
+            psi[r, k] = acc * dt / 2.0 + (1.0 if r == k else 0.0)
+    for r in range(n):
+        for k in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += ac[r, j] * psi[j, k]
+            f[r, k] = acc * dt + (1.0 if r == k else 0.0)
+        for a in range(3):
+            g[r, a] = psi[r, 3 + a] * dt / inertia[a]
+
+
+@njit(cache=True)
+def _clip(x, lo, hi):
+    return min(max(x, lo), hi)
+
+
+@njit(cache=True)
+def dither_step(obs, z, cov, f, g, torque_prev, steps, onboard, base, coefficients, feedback, coupling, qd,
+                columns, scalars, action):
+    """One control period of :class:`LQGDitherBaseline` for every satellite.
+
+    ``obs`` ``(n, obs_dim)`` float64, read at ``columns`` (roll, pitch,
+    h1, h2, h3, cos u, sin u); updated in place: the filter state ``z``
+    ``(n, 15)`` and covariance ``cov`` ``(n, 15, 15)`` (posterior of the
+    last step), the last period's model ``f`` ``(n, 15, 15)``, ``g`` ``(n,
+    15, 3)`` and known body torque ``torque_prev`` ``(n, 3)`` (N m), and
+    ``steps`` ``(n,)``.  ``onboard`` ``(n, 3)``: each satellite's onboard
+    dipole (strength T, sin i, cos i).  ``scalars``: sigma^2 (rad^2),
+    bias (N m s), removal time constant (s), max dipole (A m^2), max wheel
+    torque (N m), max wheel momentum (N m s), dt (s), cos and sin of half
+    a period's orbit turn, dither amplitude (A m^2), period (s), axis.
+    ``action`` ``(n, 6)`` float32 is written.  Compiled; plain Python under
+    ``NUMBA_DISABLE_JIT=1``."""
+    n_z = N_STATES
+    r_meas, bias, removal_tc, max_dipole, tau_max, span, dt, c_half, s_half, amp, period, axis = (
+        scalars[0], scalars[1], scalars[2], scalars[3], scalars[4], scalars[5], scalars[6], scalars[7],
+        scalars[8], scalars[9], scalars[10], int(scalars[11]))
+    inertia = (coefficients[0], coefficients[1], coefficients[2])
+    prior = np.empty(n_z)
+    tmp = np.empty((n_z, n_z))
+    gain = np.empty((n_z, 2))
+    m = np.empty(3)
+    coil = np.empty((3, 3))
+    dh = np.empty(3)
+    applied = np.empty(3)
+    ac = np.empty((n_z, n_z))
+    work = np.empty((3, n_z, n_z))
+    for i in range(obs.shape[0]):
+        zi, p, fi, gi = z[i], cov[i], f[i], g[i]
+        # Prediction over the last period with the torque known to have acted.
+        if steps[i] > 0:
+            for r in range(n_z):
+                acc = 0.0
+                for k in range(n_z):
+                    acc += fi[r, k] * zi[k]
+                for k in range(3):
+                    acc += gi[r, k] * torque_prev[i, k]
+                prior[r] = acc
+            for r in range(n_z):
+                for k in range(n_z):
+                    acc = 0.0
+                    for j in range(n_z):
+                        acc += fi[r, j] * p[j, k]
+                    tmp[r, k] = acc
+            for r in range(n_z):
+                for k in range(n_z):
+                    acc = qd[r, k]
+                    for j in range(n_z):
+                        acc += tmp[r, j] * fi[k, j]
+                    p[r, k] = acc
+            for r in range(n_z):
+                zi[r] = prior[r]
+        # Measurement update of roll and pitch, Joseph form.
+        s11, s12, s22 = p[1, 1] + r_meas, p[1, 2], p[2, 2] + r_meas
+        det = s11 * s22 - s12 * s12
+        for r in range(n_z):
+            gain[r, 0] = (p[r, 1] * s22 - p[r, 2] * s12) / det
+            gain[r, 1] = (p[r, 2] * s11 - p[r, 1] * s12) / det
+        e_roll = obs[i, columns[0]] - zi[1]
+        e_pitch = obs[i, columns[1]] - zi[2]
+        for r in range(n_z):
+            zi[r] += gain[r, 0] * e_roll + gain[r, 1] * e_pitch
+        for r in range(n_z):
+            for k in range(n_z):
+                tmp[r, k] = p[r, k] - gain[r, 0] * p[1, k] - gain[r, 1] * p[2, k]
+        for r in range(n_z):
+            for k in range(n_z):
+                p[r, k] = (tmp[r, k] - tmp[r, 1] * gain[k, 0] - tmp[r, 2] * gain[k, 1]
+                           + r_meas * (gain[r, 0] * gain[k, 0] + gain[r, 1] * gain[k, 1]))
+        for r in range(n_z):
+            for k in range(r + 1, n_z):
+                v = 0.5 * (p[r, k] + p[k, r])
+                p[r, k] = v
+                p[k, r] = v
+
+        h1, h2, h3 = obs[i, columns[2]], obs[i, columns[3]], obs[i, columns[4]]
+        dh[0], dh[1], dh[2] = h1, h2, h3 - bias
+        # The field at the middle of the coming period: its mean over the
+        # period to second order.  At the period's start the coil torque of
+        # a 25 A m^2 dither would be off by ~2e-7 N m (the field turns by
+        # Omega dt / 2), the size of the torque of 5e-4 rad of yaw.
+        cos_u, sin_u = obs[i, columns[5]], obs[i, columns[6]]
+        bo1, bo2, bo3 = dipole_field(onboard[i, 0], onboard[i, 1], onboard[i, 2],
+                                     cos_u * c_half - sin_u * s_half, sin_u * c_half + cos_u * s_half)
+        m[0], m[1], m[2], _, _, _ = removal_dipole(h1, h2, h3, bias, zi[0], zi[1], zi[2], bo1, bo2, bo3,
+                                                   removal_tc, max_dipole)
+        t = steps[i] * dt
+        phase = t - period * math.floor(t / period)
+        m[axis] += amp if phase < 0.5 * period else -amp
+        for k in range(3):
+            m[k] = _clip(m[k], -max_dipole, max_dipole)
+        # Coil torque m x B_o + N psi, N = B_o m^T - (m . B_o) I.
+        dot = m[0] * bo1 + m[1] * bo2 + m[2] * bo3
+        bo = (bo1, bo2, bo3)
+        for r in range(3):
+            for k in range(3):
+                coil[r, k] = bo[r] * m[k] - (dot if r == k else 0.0)
+        tc = (m[1] * bo3 - m[2] * bo2, m[2] * bo1 - m[0] * bo3, m[0] * bo2 - m[1] * bo1)
+        for a in range(3):
+            gyro = 0.0
+            for k in range(3):
+                gyro += coupling[a, k] * dh[k]
+            acc = zi[_D + 3 * a] + zi[_D + 3 * a + 1] + gyro + tc[a]
+            for k in range(6):
+                acc -= feedback[a, k] * zi[k]
+            for k in range(3):
+                acc += coil[a, k] * zi[k]
+            nominal = bias if a == 2 else 0.0
+            h_a = h1 if a == 0 else (h2 if a == 1 else h3)
+            applied[a] = limit_wheel_torque(_clip(acc / tau_max, -1.0, 1.0) * tau_max, h_a, nominal, span, dt)
+            # The known torque of the coming period (the N psi part is in the model).
+            torque_prev[i, a] = -applied[a] + gyro + tc[a]
+        continuous_into(base, coefficients, h1, h2, h3, coil, ac)
+        discretise_into(ac, dt, inertia, fi, gi, work)
+        steps[i] += 1
+        for a in range(3):
+            action[i, a] = _clip(applied[a] / tau_max, -1.0, 1.0)
+            action[i, 3 + a] = _clip(m[a] / max_dipole, -1.0, 1.0)
 
 
 class LQGDitherBaseline:
@@ -177,7 +349,6 @@ class LQGDitherBaseline:
                 raise ValueError(f"field_error strength factors {field_error[:, 0].tolist()} must be > 0")
         self.field_error = field_error
         half = 0.5 * cfg.orbit_rate * cfg.control_period
-        self._half_step = (math.cos(half), math.sin(half))
         n = N_STATES
         inv = 1.0 / np.array(cfg.inertia)
         # The constant part of the continuous model: disturbance states and their oscillators.
@@ -188,12 +359,7 @@ class LQGDitherBaseline:
             base[start + 1, start + 2] = cfg.orbit_rate
             base[start + 2, start + 1] = -cfg.orbit_rate
         self._base = base
-        self._torque_input = np.zeros((n, 3))
-        self._torque_input[3:6] = np.diag(inv)
-        self._inv_inertia = inv
-        self._h = np.zeros((2, n))
-        self._h[0, 1] = self._h[1, 2] = 1.0
-        self._r = cfg.earth_sensor_sigma**2 * np.eye(2)
+        self._coefficients = np.array(list(cfg.inertia) + [cfg.orbit_rate, 1.0 if cfg.gravity_gradient else 0.0])
         if not cfg.earth_sensor_sigma > 0.0:
             raise ValueError("config.earth_sensor_sigma must be > 0 for the Kalman filter")
         # Process noise over one period (Van Loan) on the nominal model.
@@ -210,24 +376,34 @@ class LQGDitherBaseline:
         dist_sigma = 3.0 * largest if largest > 0.0 else 1e-5
         self._p0 = np.diag([cfg.initial_attitude_range**2 / 3.0] * 3 + [cfg.initial_rate_range**2 / 3.0] * 3
                            + [dist_sigma**2] * 9)
+        self._columns = np.array([self._ix[k] for k in _NEEDED], dtype=np.int64)
+        self._scalars = np.array([cfg.earth_sensor_sigma**2, cfg.bias_momentum, self.removal_time_constant,
+                                  cfg.max_dipole, cfg.max_wheel_torque, cfg.max_wheel_momentum, cfg.control_period,
+                                  math.cos(half), math.sin(half), self.dither_amplitude, self.dither_period,
+                                  float(self.dither_axis)])
+        self._feedback = np.ascontiguousarray(self.feedback, dtype=np.float64)
+        self._coupling = np.ascontiguousarray(self.coupling, dtype=np.float64)
         self.reset(num_envs=1 if field_error is None else len(field_error))
 
     def continuous_model(self, h, coil) -> np.ndarray:
         """``(n, 15, 15)`` continuous state matrix at wheel momenta ``h``
-        ``(n, 3)`` with the bilinear coil matrices ``coil`` ``(n, 3, 3)``."""
-        a = np.broadcast_to(self._base, (h.shape[0],) + self._base.shape).copy()
-        a[:, :6, :6] += plant_matrices(self.config, h)
-        a[:, 3:6, 0:3] += self._inv_inertia[None, :, None] * coil
-        return a
+        ``(n, 3)`` (N m s) with the bilinear coil matrices ``coil`` ``(n, 3,
+        3)`` (:func:`continuous_into`)."""
+        h, coil = np.asarray(h, dtype=float), np.ascontiguousarray(coil, dtype=float)
+        out = np.empty((h.shape[0], N_STATES, N_STATES))
+        for i in range(h.shape[0]):
+            continuous_into(self._base, self._coefficients, h[i, 0], h[i, 1], h[i, 2], coil[i], out[i])
+        return out
 
     def discrete_model(self, a):
-        """``(F, G)`` over one control period of the continuous ``a`` (Taylor, fourth order)."""
-        m = a * self.config.control_period
-        eye = np.eye(N_STATES)
-        m2 = m @ m
-        m3 = m2 @ m
-        f = eye + m + m2 / 2.0 + m3 / 6.0 + (m3 @ m) / 24.0
-        g = ((eye + m / 2.0 + m2 / 6.0 + m3 / 24.0) @ self._torque_input) * self.config.control_period
+        """``(F, G)`` over one control period of the continuous ``a`` ``(n,
+        15, 15)`` (:func:`discretise_into`)."""
+        n = a.shape[0]
+        f, g = np.empty((n, N_STATES, N_STATES)), np.empty((n, N_STATES, 3))
+        work = np.empty((3, N_STATES, N_STATES))
+        inertia = tuple(float(x) for x in self.config.inertia)
+        for i in range(n):
+            discretise_into(np.ascontiguousarray(a[i]), self.config.control_period, inertia, f[i], g[i], work)
         return f, g
 
     # Policy protocol
@@ -253,7 +429,7 @@ class LQGDitherBaseline:
                 raise ValueError(f"field_error has {len(self.field_error)} rows for a batch of {n} satellites")
             strength = strength * self.field_error[:, 0]
             inc = inc + np.radians(self.field_error[:, 1])
-        self._onboard = (strength, np.sin(inc), np.cos(inc))
+        self._onboard = np.ascontiguousarray(np.stack([strength, np.sin(inc), np.cos(inc)], axis=1))
 
     def diagnostics(self) -> dict:
         """The filter's estimates after the last observation, ``(n,)``:
@@ -277,65 +453,10 @@ class LQGDitherBaseline:
         """Normalised actions ``(n, 6)`` for observations ``(n, obs_dim)``
         (or ``(6,)`` for ``(obs_dim,)``)."""
         obs, batched = observation_batch(self, observation, bool(self._step_counts.any()))
-        cfg, ix = self.config, self._ix
-        n = obs.shape[0]
-        z, p = self._z, self._p
-        started = self._step_counts > 0
-        if started.any():
-            z[started] = (np.einsum("nij,nj->ni", self._f[started], z[started])
-                          + np.einsum("nij,nj->ni", self._g[started], self._torque[started]))
-            f = self._f[started]
-            p[started] = f @ p[started] @ f.transpose(0, 2, 1) + self._qd
-        # Measurement update (Joseph form: the covariance stays symmetric and positive).
-        e = np.stack([obs[:, ix["roll_measured"]] - z[:, 1], obs[:, ix["pitch_measured"]] - z[:, 2]], axis=1)
-        ph = p[:, :, 1:3]
-        s = p[:, 1:3, 1:3] + self._r
-        gain = np.linalg.solve(s, ph.transpose(0, 2, 1)).transpose(0, 2, 1)
-        z += np.einsum("nij,nj->ni", gain, e)
-        ikh = np.eye(N_STATES) - gain @ self._h
-        p[:] = ikh @ p @ ikh.transpose(0, 2, 1) + gain @ self._r @ gain.transpose(0, 2, 1)
-        p[:] = 0.5 * (p + p.transpose(0, 2, 1))
-
-        h = obs[:, [ix["wheel_momentum_1"], ix["wheel_momentum_2"], ix["wheel_momentum_3"]]]
-        dh = h - np.array(cfg.nominal_wheel_momentum)
-        # The field at the middle of the coming period: its mean over the
-        # period to second order.  At the period's start the coil torque of
-        # a 25 A m^2 dither would be off by ~2e-7 N m (the field turns by
-        # Omega dt / 2), the size of the torque of 5e-4 rad of yaw.
-        cos_u, sin_u = obs[:, ix["cos_orbit_phase"]], obs[:, ix["sin_orbit_phase"]]
-        c, s = self._half_step
-        cos_u, sin_u = cos_u * c - sin_u * s, sin_u * c + cos_u * s
-        b_o = np.stack(dipole_field(*self._onboard, cos_u, sin_u), axis=1)
-        m = np.empty((n, 3))
-        for i in range(n):
-            m[i] = removal_dipole(h[i, 0], h[i, 1], h[i, 2], cfg.bias_momentum, z[i, 0], z[i, 1], z[i, 2],
-                                  b_o[i, 0], b_o[i, 1], b_o[i, 2], self.removal_time_constant,
-                                  cfg.max_dipole)[:3]
-        t = self._step_counts * cfg.control_period
-        k = self.dither_axis
-        m[:, k] += dither_dipole(t, self.dither_amplitude, self.dither_period)
-        m = np.clip(m, -cfg.max_dipole, cfg.max_dipole)
-        coil = bilinear_coil_matrix(m, b_o)
-        coil_torque = np.cross(m, b_o)
-        gyro = dh @ self.coupling.T
-        dist = z[:, _D::3] + z[:, _D + 1::3]
-        wanted = (-z[:, :6] @ self.feedback.T + dist + gyro + coil_torque
-                  + np.einsum("nij,nj->ni", coil, z[:, :3]))
-        tau_max, span, dt = cfg.max_wheel_torque, cfg.max_wheel_momentum, cfg.control_period
-        nominal = cfg.nominal_wheel_momentum
-        applied = np.empty((n, 3))
-        for i in range(n):
-            for a in range(3):
-                applied[i, a] = limit_wheel_torque(min(max(wanted[i, a] / tau_max, -1.0), 1.0) * tau_max,
-                                                   h[i, a], nominal[a], span, dt)
-        # The known torque of the coming period (the N psi part is in the model).
-        self._torque = -applied + gyro + coil_torque
-        self._f, self._g = self.discrete_model(self.continuous_model(h, coil))
-        self._step_counts += 1
-
-        action = np.empty((n, 6), dtype=np.float32)
-        action[:, :3] = np.clip(applied / tau_max, -1.0, 1.0)
-        action[:, 3:] = np.clip(m / cfg.max_dipole, -1.0, 1.0)
+        action = np.empty((obs.shape[0], 6), dtype=np.float32)
+        dither_step(obs, self._z, self._p, self._f, self._g, self._torque, self._step_counts, self._onboard,
+                    self._base, self._coefficients, self._feedback, self._coupling, self._qd, self._columns,
+                    self._scalars, action)
         self._wheel_action = action[:, :3].astype(np.float64)
         return action if batched else action[0]
 

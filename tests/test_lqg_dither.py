@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from baselines.lqg import LQGBaseline
-from baselines.lqg_dither import LQGDitherBaseline, bilinear_coil_matrix, dither_dipole, plant_matrices
+from baselines.lqg_dither import LQGDitherBaseline, bilinear_coil_matrix, dither_dipole
 from baselines.registry import make_controller
 from sat_attitude_env.config import SatelliteConfig
 from sat_attitude_env.evaluation import evaluate_many
@@ -32,12 +32,27 @@ def test_the_bilinear_coil_term_is_the_simulators_torque_to_first_order():
                                [-(m[1] * b[1] + m[2] * b[2]), m[0] * b[1], m[0] * b[2]], rtol=1e-14)
 
 
-def test_the_plant_matrices_are_the_linear_model_at_the_measured_wheel_momenta():
+def test_the_filter_model_is_the_linear_model_at_the_measured_wheel_momenta():
     cfg = SatelliteConfig()
+    policy = LQGDitherBaseline(cfg)
     h = np.array([[0.0, 0.0, 12.0], [0.3, -0.2, 11.5], [-1.0, 0.7, 13.0]])
-    got = plant_matrices(cfg, h)
-    for row, a in zip(h, got):
-        np.testing.assert_allclose(a, linear_model(cfg, wheel_momentum=tuple(row)).a, rtol=1e-13, atol=1e-18)
+    m, b_o = np.array([25.0, 1.0, -2.0]), np.array([-1e-5, 1.4e-5, 8e-6])
+    coil = np.stack([np.zeros((3, 3)), bilinear_coil_matrix(m, b_o), np.zeros((3, 3))])
+    got = policy.continuous_model(h, coil)
+    inertia = np.array(cfg.inertia)
+    for k, (row, a) in enumerate(zip(h, got)):
+        expected = linear_model(cfg, wheel_momentum=tuple(row)).a.copy()
+        expected[3:6, 0:3] += coil[k] / inertia[:, None]
+        np.testing.assert_allclose(a[:6, :6], expected, rtol=1e-13, atol=1e-18)
+        # Each disturbance state's torque (constant + oscillator p) drives its axis.
+        for j in range(3):
+            assert a[3 + j, 6 + 3 * j] == a[3 + j, 7 + 3 * j] == 1.0 / inertia[j]
+    # The discretisation is the matrix exponential (to the Taylor truncation).
+    import scipy.linalg
+    f, g = policy.discrete_model(got)
+    exact = scipy.linalg.expm(got[1] * cfg.control_period)
+    # The fifth-order terms left out are ~0.0134^4 / 120 = 3e-10 (the fastest mode, 1-s step).
+    assert np.abs(f[1] - exact).max() < 1e-9
 
 
 def test_the_dither_is_a_square_wave_starting_positive():
