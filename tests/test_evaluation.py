@@ -147,8 +147,10 @@ def test_igrf_scenario_flies_every_controller_on_its_onboard_dipole():
 
     sc = get_scenario("igrf")
     assert sc.config().magnetic_field == "igrf" and sc.nominal.magnetic_field == "dipole"
+    # lqg-dither uses its coils as a yaw sensor and needs the exact field:
+    # on IGRF it fails by design (docs/physics.md §8, tests/test_lqg_dither.py).
     policies = [make_controller(name, sc.nominal) for name, spec in CONTROLLERS.items()
-                if flies_on(spec.env_id, sc)]
+                if flies_on(spec.env_id, sc) and name != "lqg-dither"]
     for rows in evaluate_many(policies, "igrf", seeds=[0], orbits=1.5):
         (r,) = rows
         assert not r.terminated and max(r.max_abs_rad.values()) < 3e-3, (r.controller, r.max_abs_rad)
