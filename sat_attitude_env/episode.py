@@ -34,7 +34,7 @@ from .sensors import NoiseBlocks
 from .task import Episode, draw_episode, out_of_bounds, reward_terms, validate_options
 
 __all__ = ["EpisodeParams", "EpisodeState", "EarthPointingTask", "INFO_KEYS", "SKIP", "STEP", "OBSERVE",
-           "episode_step", "state_valid"]
+           "episode_step", "first_bad_action", "run_step", "state_valid"]
 
 #: Per-satellite modes of :func:`episode_step`: leave it alone; step it;
 #: only measure it (its first observation after a reset).
@@ -169,24 +169,36 @@ def state_valid(x, i):
     return abs(q2 - 1.0) <= QUATERNION_TOLERANCE
 
 
+# The parts every task's step shares.  The per-satellite halves (clip,
+# limit, RK4; truth, termination, reward) stay written out in each task's
+# kernel: as compiled calls, inlined or not, they cost the Earth-pointing
+# kernel 20-60 % in back-to-back runs (the array arguments' reference
+# counting, per satellite).
+
 @njit(cache=True)
-def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, phys, igrf, task, standin,
-                  action, mode, obs, truth, reward, flags):
-    n = x.shape[0]
-    # Refuse a non-finite command before anything moves.
-    for i in range(n):
+def first_bad_action(action, mode):
+    """The first satellite to be stepped whose command is not finite, or -1."""
+    for i in range(action.shape[0]):
         if mode[i] == STEP:
             for k in range(6):
                 if not math.isfinite(action[i, k]):
-                    return i, 0, 0, 0
+                    return i
+    return -1
+
+
+@njit(cache=True)
+def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, phys, igrf, task, standin,
+                  action, mode, obs, truth, reward, flags):
+    bad = first_bad_action(action, mode)
+    if bad >= 0:
+        return bad, 0, 0, 0
     dt = phys[P_CONTROL_PERIOD]
-    limit = task[T_ATTITUDE_LIMIT]
     block = noise.shape[0]
     exhausted = ended = not_finite = 0
     a = np.empty(6)
     torque = np.empty(3)
     dipole = np.empty(3)
-    for i in range(n):
+    for i in range(x.shape[0]):
         md = mode[i]
         if md == SKIP:
             continue
@@ -203,9 +215,8 @@ def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, 
                 torque[k] = 0.0
                 dipole[k] = 0.0
         finite = state_valid(x, i)
-        t = t0[i] + steps[i] * dt
         p = noise_position[i]
-        measure(i, x, t, sat, phys, igrf, task, noise, p, last_action, obs, truth)
+        measure(i, x, t0[i] + steps[i] * dt, sat, phys, igrf, task, noise, p, last_action, obs, truth)
         noise_position[i] = p + 1
         if p + 1 >= block:
             exhausted += 1
@@ -221,7 +232,7 @@ def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, 
         r1 = r2 = r3 = 0.0
         if md == STEP:
             yaw, roll, pitch = truth[i, 0], truth[i, 1], truth[i, 2]
-            terminated = (not finite) or out_of_bounds(yaw, roll, pitch, limit)
+            terminated = (not finite) or out_of_bounds(yaw, roll, pitch, task[T_ATTITUDE_LIMIT])
             truncated = (not terminated) and steps[i] >= task[T_EPISODE_STEPS]
             if finite:
                 r1, r2, r3 = reward_terms(yaw, roll, pitch, a, task)
@@ -239,6 +250,26 @@ def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, 
     return -1, exhausted, ended, not_finite
 
 
+def run_step(kernel, state, n_obs: int, n_truth: int, action: np.ndarray, args: tuple):
+    """Call a task's compiled step ``kernel(*args, obs, truth, reward,
+    flags)`` on new output arrays; the shared half of every task's Python
+    step (:func:`episode_step`): a non-finite command raises ``ValueError``
+    naming it, an exhausted noise block is refilled."""
+    n = state.num_envs
+    obs = np.empty((n, n_obs), dtype=np.float32)
+    truth = np.empty((n, n_truth))
+    reward = np.zeros(n)
+    flags = np.zeros((3, n), dtype=np.bool_)
+    bad, exhausted, ended, not_finite = kernel(*args, obs, truth, reward, flags)
+    if bad >= 0:
+        k = int(np.flatnonzero(~np.isfinite(action[bad]))[0])
+        where = f"at index {k}" if n == 1 else f"at index ({bad}, {k})"
+        raise ValueError(f"action must be finite, got {action[bad, k]!r} {where}")
+    if exhausted:
+        state.episode.noise.refill()
+    return obs, reward, flags, truth, (ended, not_finite)
+
+
 def episode_step(params: EpisodeParams, state: EpisodeState, action: np.ndarray, mode: np.ndarray):
     """Advance every satellite as ``mode`` says (:data:`STEP`,
     :data:`OBSERVE` or :data:`SKIP` per satellite).
@@ -254,23 +285,10 @@ def episode_step(params: EpisodeParams, state: EpisodeState, action: np.ndarray,
     is something to find.  A non-finite action of a stepped satellite
     raises ``ValueError`` and changes nothing.
     """
-    n = state.num_envs
-    obs = np.empty((n, params.obs_dim), dtype=np.float32)
-    truth = np.empty((n, N_TRUTH))
-    reward = np.zeros(n)
-    flags = np.zeros((3, n), dtype=np.bool_)
     noise = state.noise
-    bad, exhausted, ended, not_finite = _episode_step(
-        state.x, state.t0, state.steps, state.worst, state.last_action, state.sat, noise.buffer,
-        noise.position, params.phys, params.igrf, params.task, params.standin, action, mode, obs, truth,
-        reward, flags)
-    if bad >= 0:
-        k = int(np.flatnonzero(~np.isfinite(action[bad]))[0])
-        where = f"at index {k}" if n == 1 else f"at index ({bad}, {k})"
-        raise ValueError(f"action must be finite, got {action[bad, k]!r} {where}")
-    if exhausted:
-        noise.refill()
-    return obs, reward, flags, truth, (ended, not_finite)
+    return run_step(_episode_step, state, params.obs_dim, N_TRUTH, action, (
+        state.x, state.t0, state.steps, state.worst, state.last_action, state.sat, noise.buffer, noise.position,
+        params.phys, params.igrf, params.task, params.standin, action, mode))
 
 
 class EarthPointingTask:

@@ -29,7 +29,7 @@ from numba import njit
 from .config import SatelliteConfig
 from .dynamics import limit_commands, rk4_step
 from .episode import (INFO_KEYS, OBSERVE, SKIP, STEP, EarthPointingTask, EpisodeParams, EpisodeState,
-                      state_valid)
+                      first_bad_action, run_step, state_valid)
 from .frames import dcm_components, nadir_angles
 from .maneuver import (HOLD, MAX_SLEWS, PLAN_COLUMNS, ManeuverConfig, ManeuverPlan, desired_dcm_components,
                        desired_rate, draw_plan, plan_motion_of)
@@ -158,12 +158,10 @@ class ManeuverState:
 @njit(cache=True)
 def _maneuver_step(x, t0, steps, worst, judged, last_action, sat, noise, noise_position, phys, igrf, task, mtask,
                    standin, placement, columns, plans, action, mode, scratch, obs, truth, reward, flags):
+    bad = first_bad_action(action, mode)
+    if bad >= 0:
+        return bad, 0, 0, 0
     n = x.shape[0]
-    for i in range(n):
-        if mode[i] == STEP:
-            for k in range(6):
-                if not math.isfinite(action[i, k]):
-                    return i, 0, 0, 0
     dt = phys[P_CONTROL_PERIOD]
     omega = phys[P_ORBIT_RATE]
     limit = task[T_ATTITUDE_LIMIT]
@@ -278,23 +276,11 @@ def maneuver_step(params: ManeuverParams, state: ManeuverState, action: np.ndarr
     ``ValueError`` and changes nothing.
     """
     ep, st = params.episode, state.episode
-    n = state.num_envs
-    obs = np.empty((n, params.obs_dim), dtype=np.float32)
-    truth = np.empty((n, N_MANEUVER_TRUTH))
-    reward = np.zeros(n)
-    flags = np.zeros((3, n), dtype=np.bool_)
     noise = st.noise
-    bad, exhausted, ended, not_finite = _maneuver_step(
+    return run_step(_maneuver_step, state, params.obs_dim, N_MANEUVER_TRUTH, action, (
         st.x, st.t0, st.steps, st.worst, state.judged, st.last_action, st.sat, noise.buffer, noise.position,
         ep.phys, ep.igrf, ep.task, params.mtask, params.standin, params.placement, params.columns, state.plans,
-        action, mode, state.scratch, obs, truth, reward, flags)
-    if bad >= 0:
-        k = int(np.flatnonzero(~np.isfinite(action[bad]))[0])
-        where = f"at index {k}" if n == 1 else f"at index ({bad}, {k})"
-        raise ValueError(f"action must be finite, got {action[bad, k]!r} {where}")
-    if exhausted:
-        noise.refill()
-    return obs, reward, flags, truth, (ended, not_finite)
+        action, mode, state.scratch))
 
 
 def _maneuver(maneuver) -> ManeuverConfig:
