@@ -117,3 +117,34 @@ def test_the_limits_command_refuses_mixed_active_sensing_flags(capsys):
     assert "--sensing-bound and --fragility are separate runs" in capsys.readouterr().err
     assert main(["limits", "--fragility", "--set", "bias_momentum=15"]) == 2
     assert "--fragility flies the scenario's satellite" in capsys.readouterr().err
+
+
+def test_the_kernel_runs_as_plain_python():
+    # NUMBA_DISABLE_JIT=1 runs dither_step as the Python it is written in:
+    # the same actions and filter state on a short closed loop.
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import json, numpy as np\n"
+        "from baselines.lqg_dither import LQGDitherBaseline\n"
+        "from sat_attitude_env import EarthPointingVectorEnv\n"
+        "env = EarthPointingVectorEnv(num_envs=2)\n"
+        "pol = LQGDitherBaseline(observation_names=env.observation_names)\n"
+        "obs, _ = env.reset(seed=5)\n"
+        "rows = []\n"
+        "for _ in range(30):\n"
+        "    a = pol.act(obs)\n"
+        "    rows.append(np.r_[a.ravel(), pol.diagnostics()['yaw_estimate'], pol.diagnostics()['yaw_sigma']])\n"
+        "    obs = env.step(a)[0]\n"
+        "print(json.dumps(np.array(rows).tolist()))\n"
+    )
+
+    def run(jit_off):
+        env_vars = dict(os.environ, NUMBA_DISABLE_JIT="1" if jit_off else "0")
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env_vars)
+        return np.array(json.loads(out.stdout))
+
+    np.testing.assert_allclose(run(True), run(False), rtol=1e-9, atol=1e-12)
