@@ -32,11 +32,11 @@ def _time_calls(policy, obs: np.ndarray, calls: int) -> tuple:
     clock = time.perf_counter
     for k in range(calls):
         t0 = clock()
-        a = policy.act(obs[k % len(obs)])
+        policy.act(obs[k % len(obs)])
         dt = clock() - t0
         (decide if k % period == 0 else hold).append(dt)
         if k % period == 0:
-            actions.append(a)
+            actions.append(policy._agent_action.copy())  # the agent's own, before any base controller
     total = sum(decide) + sum(hold)
     return {"per_call_us": 1e6 * total / calls, "decision_us": 1e6 * float(np.mean(decide)),
             "hold_us": 1e6 * float(np.mean(hold)) if hold else float("nan")}, np.array(actions)
@@ -63,8 +63,7 @@ def main(argv=None) -> None:
         # Observations near the operating point (angles ~1e-3 rad, rates ~1e-6 rad/s, momenta ~1 N m s).
         obs = (rng.standard_normal((64, args.n, compiled.env_obs_dim)) * 1e-3).astype(np.float32)
         results = {label: _time_calls(p, obs, args.calls) for label, p in (("predict", slow), ("compiled", compiled))}
-        scale = compiled.spec.action_scale
-        diff = float(np.max(np.abs(results["compiled"][1] - results["predict"][1]) / scale))
+        diff = float(np.max(np.abs(results["compiled"][1] - results["predict"][1])))
         for label, (r, _) in results.items():
             shown = f"{diff:>11.1e}" if label == "compiled" else ""
             print(f"{name:<{width}}{label:<10}{r['per_call_us']:>9.1f}{r['decision_us']:>11.1f}"

@@ -30,9 +30,9 @@ SHIPPED = pretrained_names()
 #: |compiled - predict()| allowed, in agent action units (actions in [-1, 1]).
 #: predict() runs float32 torch (and is fed the normalised observation
 #: rounded to float32); the compiled actor runs float64.  The largest
-#: difference measured over 300-step episodes of every shipped agent is
-#: 2.3e-6 (sac); torch's own differences between CPUs are ~1e-8, so 1e-5
-#: leaves a factor of four on any x86-64 CPU.
+#: difference measured is 3.8e-6 (sac; benchmarks/agent_inference.py's
+#: "max diff"); torch's own differences between CPUs are ~1e-8, so 1e-5
+#: holds on any x86-64 CPU.
 TOLERANCE = 1e-5
 
 
@@ -97,7 +97,9 @@ def test_agent_policy_both_paths_agree_within_tolerance(name):
     scale = fast.spec.action_scale
     for _ in range(45):
         obs = (1e-3 * rng.standard_normal((3, fast.env_obs_dim))).astype(np.float32)
-        np.testing.assert_allclose(fast.act(obs) / scale, slow.act(obs) / scale, rtol=0, atol=TOLERANCE)
+        used = scale > 0  # a zero scale switches the coils off
+        np.testing.assert_allclose(fast.act(obs)[:, used] / scale[used], slow.act(obs)[:, used] / scale[used],
+                                   rtol=0, atol=TOLERANCE)
 
 
 @pytest.mark.parametrize("name", [n for n in ("ppo_lqg_memory", "recurrent_ppo", "sac", "ppo_maneuver_bc")
