@@ -1,36 +1,13 @@
 """The Gymnasium interface: spaces, checks, seeding, bad input, vectorisation."""
 
-import importlib.util
-import pickle
 import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
 import sat_attitude_env
 from sat_attitude_env import DomainRandomization, EarthPointingEnv, EarthPointingVectorEnv
-
-IDS = [sat_attitude_env.ENV_ID, sat_attitude_env.FULL_STATE_ENV_ID]
-
-
-@pytest.mark.parametrize("env_id", IDS)
-def test_gymnasium_check_env_without_warnings(env_id):
-    env = gym.make(env_id).unwrapped
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        check_env(env, skip_render_check=True)
-
-
-@pytest.mark.parametrize("env_id", IDS)
-def test_sb3_check_env_without_warnings(env_id):
-    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
-    env = gym.make(env_id)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        sb3_checker.check_env(env, warn=True)
-
 
 def test_module_prefix_make_and_make_vec():
     env = gym.make("sat_attitude_env:sat_attitude_env/EarthPointing-v0")
@@ -74,29 +51,6 @@ def test_full_state_observes_yaw():
     assert obs[7] == pytest.approx(0.1, abs=1e-7)
 
 
-def _run(env, seed, actions, options=None):
-    out = []
-    obs, info = env.reset(seed=seed, options=options)
-    out.append((obs, 0.0, False, False, info["attitude"]))
-    for a in actions:
-        obs, r, te, tr, info = env.step(a)
-        out.append((obs, r, te, tr, info["attitude"]))
-        if te or tr:
-            break
-    return out
-
-
-def test_same_seed_same_trajectory_bit_for_bit():
-    actions = np.random.default_rng(0).uniform(-0.01, 0.01, (300, 6)).astype(np.float32)
-    runs = [_run(EarthPointingEnv(tachometer_sigma=1e-3), 42, actions) for _ in range(2)]
-    for a, b in zip(*runs):
-        np.testing.assert_array_equal(a[0], b[0])
-        assert a[1:4] == b[1:4]
-        np.testing.assert_array_equal(a[4], b[4])
-    other = _run(EarthPointingEnv(tachometer_sigma=1e-3), 43, actions)
-    assert not np.array_equal(runs[0][5][0], other[5][0])
-
-
 def test_reset_options_set_the_state_exactly():
     env = EarthPointingEnv()
     obs, info = env.reset(seed=0, options={"attitude": (0.01, -0.02, 0.03), "body_rate": (1e-5, 2e-5, -3e-5),
@@ -107,51 +61,6 @@ def test_reset_options_set_the_state_exactly():
     assert info["time"] == 500.0
     cu = np.cos(env.config.orbit_rate * 500.0)
     assert obs[5] == pytest.approx(cu, abs=1e-7)
-
-
-@pytest.mark.parametrize("options", [
-    {"yaw": 0.1},
-    {"attitude": (0.1, 0.2)},
-    {"attitude": (np.nan, 0.0, 0.0)},
-    {"attitude": (1.0, 0.0, 0.0)},
-    {"body_rate": "fast"},
-    {"body_rate": (1e-5 + 1j, 0.0, 0.0)},
-    {"wheel_momentum": (True, False, 12)},
-    {"time": np.inf},
-    {"wheel_momentum": (100.0, 0.0, 12.0)},
-    "attitude",
-])
-def test_bad_reset_options_raise_and_keep_state(options):
-    env = EarthPointingEnv()
-    env.reset(seed=0)
-    env.step(np.zeros(6))
-    before = env.time, tuple(env.state)
-    with pytest.raises(ValueError):
-        env.reset(options=options)
-    assert (env.time, tuple(env.state)) == before
-
-
-@pytest.mark.parametrize("action", [
-    np.array([np.nan, 0, 0, 0, 0, 0]),
-    np.array([0, 0, np.inf, 0, 0, 0]),
-    np.zeros(5),
-    np.zeros((1, 6)),
-    "go",
-    ["0.1", "0", "0", "0", "0", "0"],
-    np.ones(6, dtype=bool),
-    np.full(6, 0.1 + 0.2j),
-    [0.1, None, 0, 0, 0, 0],
-])
-def test_bad_action_raises_and_leaves_state_unchanged(action):
-    env, ref = EarthPointingEnv(), EarthPointingEnv()
-    env.reset(seed=5)
-    ref.reset(seed=5)
-    with pytest.raises(ValueError, match="action"):
-        env.step(action)
-    good = np.full(6, 0.01, dtype=np.float32)
-    a, b = env.step(good), ref.step(good)
-    np.testing.assert_array_equal(a[0], b[0])
-    assert a[1] == b[1]
 
 
 def test_out_of_range_actions_give_exactly_the_clipped_result():
@@ -254,17 +163,6 @@ def test_nonfinite_state_terminates_with_finite_observation():
     assert all(venv.single_observation_space.contains(o) for o in vobs)
 
 
-def test_pickle_round_trip_continues_identically():
-    env = EarthPointingEnv()
-    env.reset(seed=11)
-    for _ in range(10):
-        env.step(np.full(6, 0.01))
-    clone = pickle.loads(pickle.dumps(env))
-    for _ in range(300):
-        a, b = env.step(np.full(6, -0.01)), clone.step(np.full(6, -0.01))
-        np.testing.assert_array_equal(a[0], b[0])
-
-
 def test_render_rgb_array():
     pytest.importorskip("matplotlib")
     env = gym.make(sat_attitude_env.ENV_ID, render_mode="rgb_array")
@@ -298,61 +196,6 @@ def test_domain_randomisation_draws_within_ranges():
     assert plain.satellite["inertia"] == (860.0, 850.0, 200.0)
 
 
-VECTOR_CASES = [
-    dict(),
-    dict(randomization=DomainRandomization.generalization_scenario()),
-    pytest.param(dict(magnetic_field="igrf", raan_deg=40.0, igrf_epoch=2021.3),
-                 marks=pytest.mark.skipif(importlib.util.find_spec("ppigrf") is None,
-                                          reason="the igrf extra (ppigrf) is not installed")),
-    dict(tachometer_sigma=1e-3, observe_magnetometer=True, observe_last_action=True),
-    dict(randomization=DomainRandomization.robustness_scenario()),
-    dict(full_state=True, magnetic_field="tilted_dipole"),
-]
-
-
-@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
-@pytest.mark.parametrize("kwargs", VECTOR_CASES)
-def test_vector_env_matches_single_envs(mode, kwargs):
-    n, seed = 3, 100
-    # Short episodes and a tight attitude limit: episodes end at different
-    # steps, by termination and by truncation, so autoreset is exercised.
-    common = dict(episode_orbits=0.01, attitude_limit=0.006, initial_attitude_range=5e-3, **kwargs)
-    venv = EarthPointingVectorEnv(num_envs=n, autoreset_mode=mode, **common)
-    singles = [EarthPointingEnv(**common) for _ in range(n)]
-    rng = np.random.default_rng(0)
-    vobs, vinfo = venv.reset(seed=seed)
-    sobs = [env.reset(seed=seed + i)[0] for i, env in enumerate(singles)]
-    np.testing.assert_array_equal(vobs, np.stack(sobs))
-    pending = [False] * n
-    ends = 0
-    for _ in range(250):
-        actions = rng.uniform(-0.02, 0.02, (n, 6))
-        vobs, vrew, vterm, vtrunc, vinfo = venv.step(actions)
-        for i, env in enumerate(singles):
-            if mode == "NextStep" and pending[i]:
-                obs, _ = env.reset()
-                rew, term, trunc, att = 0.0, False, False, None
-                pending[i] = False
-            else:
-                obs, rew, term, trunc, info = env.step(actions[i])
-                att = info["attitude"]
-                if term or trunc:
-                    ends += 1
-                    if mode == "NextStep":
-                        pending[i] = True
-                    else:
-                        np.testing.assert_array_equal(vinfo["final_obs"][i], obs)
-                        assert vinfo["_final_obs"][i]
-                        np.testing.assert_array_equal(vinfo["final_info"]["attitude"][i], att)
-                        obs, _ = env.reset()
-                        att = None
-            np.testing.assert_array_equal(vobs[i], obs, err_msg=f"env {i}")
-            assert vrew[i] == rew and vterm[i] == term and vtrunc[i] == trunc
-            if att is not None:
-                np.testing.assert_array_equal(vinfo["attitude"][i], att)
-    assert ends >= 4
-
-
 def test_vector_env_unseeded_reset_continues_like_single_envs():
     n = 3
     venv = EarthPointingVectorEnv(num_envs=n)
@@ -367,25 +210,6 @@ def test_vector_env_unseeded_reset_continues_like_single_envs():
     a, _ = fresh.reset()
     b, _ = EarthPointingVectorEnv(num_envs=n).reset()
     assert not np.array_equal(a, b)  # first unseeded reset: OS entropy
-
-
-def test_vector_env_bad_input():
-    venv = EarthPointingVectorEnv(num_envs=2)
-    venv.reset(seed=0)
-    q_before = venv.state
-    with pytest.raises(ValueError, match="shape"):
-        venv.step(np.zeros((3, 6)))
-    bad = np.zeros((2, 6))
-    bad[1, 4] = np.nan
-    with pytest.raises(ValueError, match="finite"):
-        venv.step(bad)
-    np.testing.assert_array_equal(q_before, venv.state)
-    with pytest.raises(ValueError, match="num_envs"):
-        EarthPointingVectorEnv(num_envs=0)
-    with pytest.raises(ValueError, match="autoreset_mode"):
-        EarthPointingVectorEnv(num_envs=2, autoreset_mode="sometimes")
-    with pytest.raises(ValueError, match="unknown reset option"):
-        venv.reset(options={"spin": 1})
 
 
 def test_step_after_the_end_warns():

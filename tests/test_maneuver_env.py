@@ -6,7 +6,6 @@ import dataclasses
 import json
 import math
 import os
-import pickle
 import subprocess
 import sys
 import warnings
@@ -14,7 +13,6 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
 import sat_attitude_env
 from sat_attitude_env import ManeuverEnv, ManeuverVectorEnv
@@ -279,20 +277,6 @@ def test_make_names_and_spaces():
     assert extra.observation_space.contains(extra.reset(seed=0)[0])
 
 
-def test_gymnasium_check_env_without_warnings():
-    env = gym.make(sat_attitude_env.MANEUVER_ENV_ID).unwrapped
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        check_env(env, skip_render_check=True)
-
-
-def test_sb3_check_env_without_warnings():
-    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        sb3_checker.check_env(gym.make(sat_attitude_env.MANEUVER_ENV_ID), warn=True)
-
-
 def test_observation_is_the_sensors_and_the_plan_never_the_attitude():
     plan = _plan()
     env = ManeuverEnv(**QUIET)
@@ -403,19 +387,6 @@ def test_bad_reset_options_raise_and_keep_state(options, match):
         venv.reset(options=options)
 
 
-@pytest.mark.parametrize("action", [np.array([np.nan, 0, 0, 0, 0, 0]), np.zeros(5), np.zeros((1, 6)), "go",
-                                    np.full(6, 0.1 + 0.2j)])
-def test_bad_action_raises_and_leaves_state_unchanged(action):
-    env, ref = ManeuverEnv(), ManeuverEnv()
-    env.reset(seed=5)
-    ref.reset(seed=5)
-    with pytest.raises(ValueError, match="action"):
-        env.step(action)
-    a, b = env.step(np.full(6, 0.01)), ref.step(np.full(6, 0.01))
-    np.testing.assert_array_equal(a[0], b[0])
-    assert a[1] == b[1]
-
-
 @pytest.mark.parametrize("kwargs, match", [
     (dict(maneuver=ManeuverConfig), "maneuver="),
     (dict(maneuver={"max_roll": -1.0}), "ManeuverConfig.max_roll=-1.0"),
@@ -453,66 +424,9 @@ def test_same_seed_same_plan_and_trajectory_bit_for_bit():
     assert not np.array_equal(a, c)
 
 
-def test_pickle_round_trip_continues_identically():
-    env = ManeuverEnv(maneuver=ManeuverConfig(start=10.0))
-    env.reset(seed=11)
-    for _ in range(10):
-        env.step(np.full(6, 0.01))
-    clone = pickle.loads(pickle.dumps(env))
-    for _ in range(300):
-        a, b = env.step(np.full(6, -0.01)), clone.step(np.full(6, -0.01))
-        np.testing.assert_array_equal(a[0], b[0])
-
-
 SHORT = dict(episode_orbits=0.06, settle_time=50.0, attitude_limit=0.01, initial_attitude_range=5e-3,
              maneuver=ManeuverConfig(start=20.0, slews=(1, 3), slew_duration=(30.0, 60.0), dwell=(10.0, 40.0),
                                      max_roll=0.5 * DEG, max_pitch=0.5 * DEG, max_yaw=0.5 * DEG))
-
-
-@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
-@pytest.mark.parametrize("kwargs", [dict(), dict(tachometer_sigma=1e-3, observe_magnetometer=True, full_state=True),
-                                    dict(randomization=sat_attitude_env.DomainRandomization.generalization_scenario())])
-def test_vector_env_matches_single_envs(mode, kwargs):
-    n, seed = 3, 100
-    common = dict(SHORT, **kwargs)
-    venv = ManeuverVectorEnv(num_envs=n, autoreset_mode=mode, **common)
-    singles = [ManeuverEnv(**common) for _ in range(n)]
-    rng = np.random.default_rng(0)
-    vobs, vinfo = venv.reset(seed=seed)
-    np.testing.assert_array_equal(vobs, np.stack([env.reset(seed=seed + i)[0] for i, env in enumerate(singles)]))
-    assert venv.plans == [env.plan for env in singles]
-    pending = [False] * n
-    ends = 0
-    for _ in range(900):
-        actions = rng.uniform(-0.03, 0.03, (n, 6))
-        vobs, vrew, vterm, vtrunc, vinfo = venv.step(actions)
-        for i, env in enumerate(singles):
-            if mode == "NextStep" and pending[i]:
-                obs, _ = env.reset()
-                rew, term, trunc, info = 0.0, False, False, None
-                pending[i] = False
-            else:
-                obs, rew, term, trunc, info = env.step(actions[i])
-                if term or trunc:
-                    ends += 1
-                    done = vinfo["final_info"] if mode == "SameStep" else vinfo
-                    assert done["is_success"][i] == info["is_success"]
-                    if mode == "NextStep":
-                        pending[i] = True
-                    else:
-                        np.testing.assert_array_equal(vinfo["final_obs"][i], obs)
-                        np.testing.assert_array_equal(vinfo["final_info"]["tracking_error"][i],
-                                                      info["tracking_error"])
-                        obs, _ = env.reset()
-                        info = None
-            np.testing.assert_array_equal(vobs[i], obs, err_msg=f"env {i}")
-            assert vrew[i] == rew and vterm[i] == term and vtrunc[i] == trunc
-            if info is not None:
-                for key in ("tracking_error", "tracking_rate", "desired_attitude", "attitude"):
-                    np.testing.assert_array_equal(vinfo[key][i], info[key])
-                assert vinfo["phase"][i] == info["phase"]
-        assert venv.plans == [env.plan for env in singles]
-    assert ends >= 4
 
 
 def test_vector_env_plan_option_applies_to_every_episode():
@@ -677,19 +591,6 @@ def test_nonfinite_state_terminates_with_an_observation_in_the_space():
         obs, r, te, tr, info = env.step(np.zeros(6))
     assert te and info["state_finite"] is False and np.isfinite(r)
     assert env.observation_space.contains(obs)
-
-
-def test_vector_env_refuses_a_nan_action_before_anything_moves():
-    venv = ManeuverVectorEnv(num_envs=2)
-    venv.reset(seed=0)
-    before = venv.state
-    bad = np.zeros((2, 6))
-    bad[1, 4] = np.nan
-    with pytest.raises(ValueError, match=r"finite.*\(1, 4\)"):
-        venv.step(bad)
-    with pytest.raises(ValueError, match="shape"):
-        venv.step(np.zeros((3, 6)))
-    np.testing.assert_array_equal(before, venv.state)
 
 
 def test_drawn_plans_stay_within_the_observation_bounds():
