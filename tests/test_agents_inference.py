@@ -3,6 +3,7 @@ Stable-Baselines3's predict() within a stated tolerance, bit for bit
 against itself; the pickle-free files (agents.artifacts) and what a
 directory of pickles may do; agents.ship's checks."""
 
+import base64
 import io
 import json
 import pickle
@@ -246,11 +247,16 @@ def test_a_rehashed_pickle_payload_runs_nothing_without_the_opt_in(tmp_path):
 def test_pickles_beside_the_safe_files_are_never_opened(tmp_path):
     marker = tmp_path / "payload_ran"
     directory, _ = _agent_dir(tmp_path)
-    # A model.zip whose data entry is a payload, re-hashed with everything else.
+    # A model.zip whose data entry unpickles a payload, re-hashed with everything else.
     buf = io.BytesIO()
     with zipfile.ZipFile(directory / "model.zip") as old, zipfile.ZipFile(buf, "w") as new:
         for item in old.namelist():
-            new.writestr(item, old.read(item))
+            content = old.read(item)
+            if item == "data":
+                data = json.loads(content)
+                data["policy_class"][":serialized:"] = base64.b64encode(pickle.dumps(_Payload(marker))).decode()
+                content = json.dumps(data).encode()
+            new.writestr(item, content)
     (directory / "model.zip").write_bytes(buf.getvalue())
     (directory / "vecnormalize.pkl").write_bytes(pickle.dumps(_Payload(marker)))
     write_checksums(directory)
@@ -259,6 +265,14 @@ def test_pickles_beside_the_safe_files_are_never_opened(tmp_path):
         load_policy(directory)
         load_policy(directory, trust_pickles=True)
     assert not marker.exists()
+    # The payload is real: Stable-Baselines3's own loader runs it.
+    from stable_baselines3 import PPO
+
+    try:
+        PPO.load(directory / "model.zip")
+    except Exception:  # noqa: BLE001  the payload is not a policy class
+        pass
+    assert marker.exists()
 
 
 def test_resume_needs_the_opt_in(tmp_path):
