@@ -63,6 +63,8 @@ class BenchmarkJob:
         transient_orbits: the window the angle metrics skip.
         run: the benchmark call the job belongs to: a process reuses the
             agents it loaded for another job of the same run only.
+        trust_pickles: let an agent directory with only pickled files load
+            (:func:`agents.load_policy`; it runs their code).
     """
 
     scenario: str
@@ -74,6 +76,7 @@ class BenchmarkJob:
     record_every: int = 30
     transient_orbits: float = 1.0
     run: str = ""
+    trust_pickles: bool = False
 
 
 #: This process's loaded agents for the jobs of one run:
@@ -90,7 +93,7 @@ def _job_agents(job: BenchmarkJob) -> list:
     key = (job.agents, job.agent_labels)
     if key not in _LOADED:
         if job.agent_labels is None:
-            agents = load_agents(job.agents)
+            agents = load_agents(job.agents, trust_pickles=job.trust_pickles)
         else:
             # A labelled agent is a run this benchmark trained a moment ago: its pickles are its own.
             agents = [load_agents([a], trust_pickles=label is not None)[0]
@@ -132,7 +135,7 @@ def benchmark(scenarios: Sequence[str] = BENCHMARK_SCENARIOS, seeds: Sequence[in
               train_timesteps: int = 0, train_dir: Optional[str] = None, workers: Optional[int] = None,
               record_every: int = 30, transient_orbits: float = 1.0, ray_address: Optional[str] = None,
               controllers: Optional[Sequence[str]] = None, progress: Optional[bool] = False,
-              overwrite: bool = False) -> list:
+              overwrite: bool = False, trust_pickles: bool = False) -> list:
     """Every row on every scenario; returns the summary rows
     (:func:`sat_attitude_env.evaluation.summarize` plus ``stage``,
     ``sees_yaw`` and seed 0's ``trace``), scenario by scenario.
@@ -148,7 +151,9 @@ def benchmark(scenarios: Sequence[str] = BENCHMARK_SCENARIOS, seeds: Sequence[in
     controller before anything runs, an agent once loaded), as are names
     given twice.  ``train_timesteps`` > 0 first retrains the shipped agents
     (:func:`retrain_agent`) into ``train_dir/<name>``; a run already there
-    is replaced only with ``overwrite``, and only if it is a run of ours."""
+    is replaced only with ``overwrite``, and only if it is a run of ours.
+    ``trust_pickles``: agent directories with only pickled files load
+    (``--trust-pickles``; see :func:`agents.load_policy`)."""
     scenarios = list(scenarios)
     if not scenarios:
         raise ValueError("scenarios is empty: name at least one")
@@ -185,7 +190,7 @@ def benchmark(scenarios: Sequence[str] = BENCHMARK_SCENARIOS, seeds: Sequence[in
         (names, agents)]
     run = f"{os.getpid()}-{time.time_ns()}"
     jobs = [BenchmarkJob(s, tuple(int(x) for x in seeds), orbits, part_agents, part_controllers,
-                         labels if part_agents else None, record_every, transient_orbits, run)
+                         labels if part_agents else None, record_every, transient_orbits, run, trust_pickles)
             for s in scenarios for part_controllers, part_agents in parts]
     # Longest first (a free worker takes the next job), so that no worker
     # is left with a long job while the other idles; the rows keep the

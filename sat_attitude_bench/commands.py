@@ -183,7 +183,8 @@ def _benchmark(args) -> int:
     rows = benchmark(args.scenario, range(args.seeds), args.orbits, args.agents,
                      args.train_timesteps if args.train else 0, args.train_dir, args.workers,
                      transient_orbits=args.transient_orbits, ray_address=args.ray_address,
-                     controllers=args.controllers, progress=None, overwrite=args.overwrite)
+                     controllers=args.controllers, progress=None, overwrite=args.overwrite,
+                     trust_pickles=args.trust_pickles)
     print(markdown_table(rows))
     print(f"wall clock: {time.perf_counter() - start:.0f} s", file=sys.stderr)
     if args.json:
@@ -284,6 +285,7 @@ def register(sub) -> None:
                     help="run the scenarios as Ray tasks on this cluster ('auto', 'ray://host:port', or "
                          "'local'); needs the distributed extra")
     bm.add_argument("--json", metavar="PATH", type=output_file, default=None, help="write the rows as JSON")
+    _trust_pickles_option(bm)
     bm.add_argument("--figure", metavar="PATH", type=output_file, default=None,
                     help="write a PNG of every row's worst-axis max, one panel per scenario (log scale, "
                          "yaw-blind floors drawn); needs the plot extra")
