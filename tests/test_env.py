@@ -37,14 +37,6 @@ def test_spaces_and_names():
     assert extra.observation_space.contains(obs)
 
 
-def test_yaw_is_not_observed():
-    env_a, env_b = EarthPointingEnv(), EarthPointingEnv()
-    oa, ia = env_a.reset(seed=3, options={"attitude": (0.0, 0.0, 0.0)})
-    ob, ib = env_b.reset(seed=3, options={"attitude": (0.2, 0.0, 0.0)})
-    np.testing.assert_array_equal(oa, ob)
-    assert ib["attitude"][0] == pytest.approx(0.2)
-
-
 def test_full_state_observes_yaw():
     env = EarthPointingEnv(full_state=True, earth_sensor_sigma=0.0)
     obs, _ = env.reset(seed=0, options={"attitude": (0.1, 0.0, 0.0)})

@@ -93,6 +93,16 @@ def test_vector_env_matches_single_envs(task_variant, mode):
     assert ends >= 4
 
 
+def test_yaw_is_observed_only_where_measured(task):
+    # A yaw about the nadir at the start changes no observed column but
+    # the measured yaw (full-state tasks).
+    a, b = single(task, earth_sensor_sigma=0.0), single(task, earth_sensor_sigma=0.0)
+    oa, _ = a.reset(seed=3, options={"attitude": (0.0, 0.0, 0.0)})
+    ob, _ = b.reset(seed=3, options={"attitude": (0.2, 0.0, 0.0)})
+    differ = [name for name, x, y in zip(a.observation_names, oa, ob) if x != y]
+    assert differ == (["yaw_measured"] if "yaw_measured" in a.observation_names else [])
+
+
 def test_same_seed_same_trajectory_bit_for_bit(task):
     actions = np.random.default_rng(0).uniform(-0.02, 0.02, (300, 6))
 

@@ -298,12 +298,6 @@ def test_observation_is_the_sensors_and_the_plan_never_the_attitude():
         np.testing.assert_allclose(obs[:2], nadir_angles(c_bo[0, 0], c_bo[1, 0], c_bo[2, 0]), atol=1e-7)
         np.testing.assert_array_equal(obs[3:6], info["wheel_momentum"].astype(np.float32))
     assert info["phase"] == 1.0
-    # A yaw about the nadir changes nothing observed.
-    a, b = ManeuverEnv(), ManeuverEnv()
-    oa, _ = a.reset(seed=3, options={"attitude": (0.0, 0.0, 0.0)})
-    ob, ib = b.reset(seed=3, options={"attitude": (0.2, 0.0, 0.0)})
-    np.testing.assert_array_equal(oa, ob)
-    assert ib["tracking_error"][0] == pytest.approx(0.2)
 
 
 def test_earth_sensor_out_of_range_reports_nothing_and_says_so():
