@@ -404,7 +404,8 @@ def main(argv=None) -> int:
                     rows.append(s)
                     print(f"{label:26s} {s['controller']:24s} worst-axis max {s['worst_axis_max_rad']:.4e} rad "
                           f"(yaw/roll/pitch {s['max_abs_rad']['yaw']:.3e} / {s['max_abs_rad']['roll']:.3e} / "
-                          f"{s['max_abs_rad']['pitch']:.3e}), terminated {s['terminated']}/{s['seeds']}", flush=True)
+                          f"{s['max_abs_rad']['pitch']:.3e}), terminated {s['terminated']}/{s['seeds']}, "
+                          f"peak wheel excursion {s['peak_wheel_excursion']:.2f} N m s", flush=True)
             if args.json:
                 Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
         else:
