@@ -57,7 +57,7 @@ STATE_SIZE = 19
 YAW_MEASURED, YAW_PSEUDO, YAW_STEADY_STATE = 0, 1, 2
 YAW_SOURCES = {"measured": YAW_MEASURED, "pseudo": YAW_PSEUDO, "steady_state": YAW_STEADY_STATE}
 
-#: Everything :func:`controller_step` needs besides the observation and the
+#: Everything :func:`~baselines.paper.controller_step` needs besides the observation and the
 #: state, as one float64 array indexed by the ``P_*`` constants (a flat array
 #: is the cheapest argument to pass to a compiled function): observation
 #: columns, the yaw source and filter/removal switches (as floats), nominal
@@ -106,8 +106,9 @@ def write_action(action, i, wheel_torque1, wheel_torque2, wheel_torque3, m1, m2,
 @njit(cache=True)
 def removal_dipole(h1, h2, h3, bias, yaw, roll, pitch, bo1, bo2, bo3, time_constant, max_dipole):
     """Magnetic momentum removal (docs/physics.md §5, item 6), the law of
-    the paper method (:class:`~baselines.paper.PaperBaseline`; :class:`~baselines.lqg.LQGBaseline` uses it too): dipole ``m = k (dh x B_b) /
-    |B_b|^2`` (A m^2), ``dh = h - (0, 0, bias)`` (N m s),
+    the paper method (:class:`~baselines.paper.PaperBaseline`;
+    :class:`~baselines.lqg.LQGBaseline` uses it too): dipole
+    ``m = k (dh x B_b) / |B_b|^2`` (A m^2), ``dh = h - (0, 0, bias)`` (N m s),
     ``k = 1 / time_constant`` (1/s), saturated at ``max_dipole`` per coil
     keeping its direction; ``B_b = B_o - psi x B_o`` is the orbit-frame
     field ``B_o`` (T) in body axes to first order in the estimated attitude
