@@ -17,7 +17,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .config import SatelliteConfig
-from .episode import INFO_KEYS, OBSERVE, STEP, EarthPointingTask
+from .episode import INFO_KEYS, OBSERVE, STEP, EarthPointingTask, state_valid
 from .observation import ObservationLayout
 from .params import describe_satellite
 from .render import strip_chart
@@ -133,6 +133,9 @@ class SatelliteEnv(gym.Env):
         if not self._started:
             raise RuntimeError("call reset() before step()")
         if self._ended:
+            if not state_valid(self._state.x, 0):
+                raise RuntimeError("step() after an episode that ended on an invalid state "
+                                   "(info['state_finite'] was False): call reset() first")
             gym.logger.warn("step() called after the episode ended (terminated or truncated); "
                             "call reset() first: the state keeps evolving past the end")
         a = validate_action(action)

@@ -386,7 +386,7 @@ def test_degenerate_quaternion_is_not_reported_as_a_valid_state():
     # What max_dipole=1e30 did before the config refused it: the step's
     # rates stay finite (~1e254 rad/s) and the renormalised quaternion
     # underflows to zeros.
-    for env in (EarthPointingEnv(), EarthPointingVectorEnv(num_envs=2)):
+    for env in (EarthPointingVectorEnv(num_envs=2), EarthPointingEnv()):
         n = getattr(env, "num_envs", 1)
         env._params.phys[P_MAX_DIPOLE] = 1e30
         env.reset(seed=0)
@@ -397,6 +397,9 @@ def test_degenerate_quaternion_is_not_reported_as_a_valid_state():
         assert np.isfinite(x).all() and (x[:, 0:4] == 0.0).all()
         assert np.all(te) and not np.any(info["state_finite"])
         assert np.isfinite(obs).all() and np.isfinite(r).all()
+    # Stepping on from the invalid state is refused, not divided by zero.
+    with pytest.raises(RuntimeError, match="invalid state.*reset"):
+        env.step(np.ones(6))
 
 
 def test_reset_time_where_the_clock_would_stall_is_refused():
