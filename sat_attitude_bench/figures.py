@@ -87,9 +87,9 @@ def save_benchmark_figure(rows: Sequence[dict], path: str) -> None:
                         mfc="white" if learned else colour, mec=colour, mew=1.6, elinewidth=1.0, capsize=2)
             flags = ("‡" if r["below_yaw_blind_floor"] else "") + (f" {r['terminated']}/{r['seeds']}†"
                                                                       if r["terminated"] else "")
-            if flags:
-                ax.annotate(flags.strip(), (r["worst_axis_max_rad"], yi), xytext=(8, -3),
-                            textcoords="offset points", fontsize=9)
+            if flags:  # right of the error bar
+                right = r["worst_axis_max_rad"] + (r.get("worst_axis_max_rad_std") or 0.0)
+                ax.annotate(flags.strip(), (right, yi), xytext=(6, -3), textcoords="offset points", fontsize=9)
         split = sum(not is_learned(r) for r in group)
         if 0 < split < len(group):
             ax.axhline(y[split - 1] - 0.5, color="grey", lw=0.6)
