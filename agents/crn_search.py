@@ -102,6 +102,8 @@ class SearchConfig:
     curve_scenarios: tuple = ("paper", "generalization")
     # Learning-curve episodes, orbits: the scenarios' own length (one day) unless given.
     curve_orbits: Optional[float] = None
+    # The searched subset of PARAM_NAMES (default all); the others stay at the LQG's values.
+    searched: tuple = PARAM_NAMES
 
     def __post_init__(self):
         for name in ("train_days", "val_days", "pairs", "iterations", "curve_seeds"):
@@ -122,6 +124,10 @@ class SearchConfig:
         object.__setattr__(self, "curve_scenarios", tuple(self.curve_scenarios))
         for s in self.curve_scenarios:
             get_scenario(s)
+        object.__setattr__(self, "searched", tuple(self.searched))
+        bad = [x for x in self.searched if x not in PARAM_NAMES]
+        if bad or not self.searched:
+            raise ValueError(f"searched={self.searched!r}: must be a non-empty subset of {PARAM_NAMES}")
 
     @classmethod
     def from_dict(cls, d: dict) -> "SearchConfig":
@@ -253,6 +259,7 @@ def search(cfg: SearchConfig, out, resume: bool = False, log=print) -> Path:
         it = state["iteration"] + 1
         rng = np.random.default_rng([cfg.seed, it])
         eps = rng.standard_normal((cfg.pairs, theta.size))
+        eps *= np.array([name in cfg.searched for name in PARAM_NAMES], dtype=float)
         cands = [theta] + [theta + cfg.sigma * e for e in eps] + [theta - cfg.sigma * e for e in eps]
         f, terms, steps = _scores(cands, nominal, sc.name, cfg.train_seeds(), cfg.day_orbits)
         diff = f[1:1 + cfg.pairs] - f[1 + cfg.pairs:]
@@ -310,8 +317,9 @@ def _load_config(path: Optional[str], overrides: dict) -> SearchConfig:
         if not isinstance(d, dict):
             raise ValueError(f"{p}: must hold a mapping of search settings")
     d.update({k: v for k, v in overrides.items() if v is not None})
-    if "curve_scenarios" in d:
-        d["curve_scenarios"] = tuple(d["curve_scenarios"])
+    for key in ("curve_scenarios", "searched"):
+        if key in d:
+            d[key] = tuple(d[key])
     return SearchConfig.from_dict(d)
 
 
@@ -363,7 +371,7 @@ def main(argv=None) -> int:
     t.add_argument("--hyperparams", default=None, help="YAML file of SearchConfig keys (or a name in agents/hyperparams)")
     t.add_argument("--resume", action="store_true")
     for f in fields(SearchConfig):
-        if f.name not in ("curve_scenarios", "curve_orbits", "day_orbits"):
+        if f.name not in ("curve_scenarios", "curve_orbits", "day_orbits", "searched"):
             t.add_argument("--" + f.name.replace("_", "-"), type=type(f.default), default=None)
     e = sub.add_parser("evaluate", help="evaluate a saved actor (a run directory or an actor directory)")
     e.add_argument("path")
@@ -380,7 +388,7 @@ def main(argv=None) -> int:
     try:
         if args.cmd == "train":
             overrides = {f.name: getattr(args, f.name) for f in fields(SearchConfig)
-                         if f.name not in ("curve_scenarios", "curve_orbits", "day_orbits")}
+                         if f.name not in ("curve_scenarios", "curve_orbits", "day_orbits", "searched")}
             cfg = _load_config(args.hyperparams, overrides)
             search(cfg, args.out, resume=args.resume, log=lambda s: print(s, flush=True))
         elif args.cmd == "evaluate":

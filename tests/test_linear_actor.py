@@ -139,6 +139,8 @@ def test_bad_inputs(design):
         LinearActor([p], design.config, row_params=[0, 1])
     with pytest.raises(ValueError, match="pairs"):
         SearchConfig(pairs=0)
+    with pytest.raises(ValueError, match="searched"):
+        SearchConfig(searched=("q_bogus",))
     with pytest.raises(ValueError, match="unknown search setting"):
         SearchConfig.from_dict({"pairz": 2})
 
