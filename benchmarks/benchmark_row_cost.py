@@ -41,7 +41,10 @@ def cpu_seconds(policies, scenario: str, orbits: float) -> float:
     """CPU time of one benchmark-like run (5 seeds, traces every 30 steps)."""
     kwargs = dict(seeds=range(5), record_every=30, transient_orbits=0.0,
                   full_state=get_scenario(scenario).env_id is None)
-    evaluate_many(policies, scenario, orbits=min(orbits, 0.02), **kwargs)
+    try:
+        evaluate_many(policies, scenario, orbits=min(orbits, 0.02), **kwargs)
+    except ValueError:  # too short for the scenario (a maneuver plan): warm up on the full run
+        evaluate_many(policies, scenario, orbits=orbits, **kwargs)
     start = time.process_time()
     evaluate_many(policies, scenario, orbits=orbits, **kwargs)
     return time.process_time() - start

@@ -99,6 +99,7 @@ def save_benchmark_figure(rows: Sequence[dict], path: str) -> None:
         ax.set_yticks(y, [r["controller"] for r in group], fontsize=8)
         ax.set_ylim(-0.7, len(group) - 0.3)
         ax.set_xscale("log")
+        ax.margins(x=0.12)  # room for the flags right of the last bar
         ax.grid(alpha=0.3, which="both", axis="x")
         what = "tracking error" if _is_tracking(group) else "angle"
         ax.set_xlabel(f"worst-axis max |{what}| (rad)", fontsize=9)

@@ -54,6 +54,21 @@ def test_ray_grid_on_a_local_cluster_matches_local(ray_local):
     assert [_strip(r) for r in remote] == [_strip(r) for r in local]
 
 
+def test_ray_grid_progress_reaches_the_caller(ray_local):
+    def job(n):  # a closure: Ray ships it by value (the tests are no package its workers import)
+        from agents.parallel import report_progress
+
+        report_progress(total=n)
+        for _ in range(n):
+            report_progress(1)
+        return n
+
+    done, total = [], []
+    out = run_grid(job, [3000, 5000], ray_address="local",
+                   progress=lambda d, change: (done.append(d), total.append(change)), estimates=[0, 0])
+    assert out == [3000, 5000] and sum(done) == 8000 and sum(total) == 8000
+
+
 def test_rllib_env_through_rays_registry_inside_a_task(ray_local):
     from agents.rllib import register_rllib_env
 
