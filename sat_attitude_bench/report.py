@@ -9,7 +9,7 @@ a row whose max yaw is below it is marked (:func:`mark_below_floor`): no
 linear controller that treats the coils as actuators only can guarantee
 that without a yaw sensor, so the row relies on the one disturbance of the
 scenario (memorised against the orbit phase) or on the exact field model
-(the coils used as a yaw sensor, docs/limits.md).  Such a row is not
+(the coils used as a yaw sensor, docs/physics.md §8).  Such a row is not
 reported as the best learned row.
 """
 
