@@ -136,25 +136,6 @@ def test_settle_window_counts_from_the_episode_start():
     assert 1e-3 < env._state.worst[0] < 2e-3
 
 
-def test_nonfinite_state_terminates_with_finite_observation():
-    env = EarthPointingEnv()
-    env.reset(seed=0, options={"body_rate": (1e200, 1e200, 0.0)})
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        obs, r, te, tr, info = env.step(np.zeros(6))
-    assert te and info["state_finite"] is False
-    assert np.all(np.isfinite(obs)) and np.isfinite(r)
-    # The stand-in observation lies in the observation space, as every other does.
-    assert env.observation_space.contains(obs)
-    venv = EarthPointingVectorEnv(num_envs=2)
-    venv.reset(seed=0, options={"body_rate": (1e200, 1e200, 0.0)})
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        vobs, _, vte, _, vinfo = venv.step(np.zeros((2, 6)))
-    assert vte.all() and not vinfo["state_finite"].any()
-    assert all(venv.single_observation_space.contains(o) for o in vobs)
-
-
 def test_render_rgb_array():
     pytest.importorskip("matplotlib")
     env = gym.make(sat_attitude_env.ENV_ID, render_mode="rgb_array")

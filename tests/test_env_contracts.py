@@ -178,6 +178,21 @@ def test_bad_reset_options_raise_and_keep_state(task, options, match):
     assert (env.time, tuple(env.state)) == before
 
 
+def test_nonfinite_state_terminates_with_an_observation_in_the_space(task):
+    env, venv = single(task), vector(task, 2)
+    env.reset(seed=0, options={"body_rate": (1e200, 1e200, 0.0)})
+    venv.reset(seed=0, options={"body_rate": (1e200, 1e200, 0.0)})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        obs, r, te, _, info = env.step(np.zeros(6))
+        vobs, vr, vte, _, vinfo = venv.step(np.zeros((2, 6)))
+    assert te and info["state_finite"] is False and np.isfinite(r)
+    assert vte.all() and not vinfo["state_finite"].any() and np.isfinite(vr).all()
+    # The stand-in observation lies in the observation space, as every other does.
+    assert env.observation_space.contains(obs)
+    assert all(venv.single_observation_space.contains(o) for o in vobs)
+
+
 def test_pickle_round_trip_continues_identically(task):
     env = single(task)
     env.reset(seed=11)

@@ -8,7 +8,6 @@ import math
 import os
 import subprocess
 import sys
-import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -575,16 +574,6 @@ def test_maneuver_scenarios_draw_a_plan_per_seed():
         venv.reset(seed=sc.env_seeds([0, 1]))
         a, b = venv.unwrapped.plans
         assert a != b and a.smooth is smooth and a.start == 2000.0
-
-
-def test_nonfinite_state_terminates_with_an_observation_in_the_space():
-    env = ManeuverEnv()
-    env.reset(seed=0, options={"body_rate": (1e200, 1e200, 0.0)})
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        obs, r, te, tr, info = env.step(np.zeros(6))
-    assert te and info["state_finite"] is False and np.isfinite(r)
-    assert env.observation_space.contains(obs)
 
 
 def test_drawn_plans_stay_within_the_observation_bounds():
