@@ -64,20 +64,26 @@ def _activate(v, code):
 
 
 @njit(cache=True)
-def _affine(weights, w_off, b_off, n_in, n_out, x, out):
-    """``out[i] = sum_j W[i, j] x[j] + b[i]``, the sum in ``j`` order.
-    ``W`` is stored transposed (``n_in`` rows of ``n_out``) so the inner
-    loop runs over outputs: independent sums, vectorisable without
-    reordering any of them."""
-    for i in range(n_out):
-        out[i] = 0.0
-    for j in range(n_in):
-        xj = x[j]
-        row = w_off + j * n_out
+def _affine(weights, w_off, b_off, n_in, n_out, x, out, rows):
+    """``out[r, i] = sum_j W[i, j] x[r, j] + b[i]`` for ``r < rows``, each
+    sum in ``j`` order.  ``W`` is stored transposed (``n_in`` rows of
+    ``n_out``) so the inner loop runs over outputs: independent sums,
+    vectorisable without reordering any of them; each weight row is read
+    once for all satellites (the large layers do not fit in cache)."""
+    for r in range(rows):
         for i in range(n_out):
-            out[i] += weights[row + i] * xj
-    for i in range(n_out):
-        out[i] += weights[b_off + i]
+            out[r, i] = 0.0
+    for j in range(n_in):
+        # Slices (not offsets into ``weights``) let LLVM vectorise the loop: ~3x.
+        w = weights[w_off + j * n_out:w_off + (j + 1) * n_out]
+        for r in range(rows):
+            xj = x[r, j]
+            o = out[r]
+            for i in range(n_out):
+                o[i] += w[i] * xj
+    for r in range(rows):
+        for i in range(n_out):
+            out[r, i] += weights[b_off + i]
 
 
 @njit(cache=True)
@@ -104,11 +110,11 @@ def actor_forward(obs, mean, std, clip_obs, weights, lstm, h, c, starts, layers,
         width = max(width, 4 * lstm[k, 1])
     for k in range(layers.shape[0]):
         width = max(width, layers[k, 0], layers[k, 1])
-    feat = np.empty(width)
-    a = np.empty(width)
-    b = np.empty(width)
-    g1 = np.empty(width)
-    g2 = np.empty(width)
+    feat = np.empty((n, width))
+    a = np.empty((n, width))
+    b = np.empty((n, width))
+    g1 = np.empty((n, width))
+    g2 = np.empty((n, width))
     normalise = mean.shape[0] > 0
     for r in range(n):
         for k in range(d):
@@ -116,44 +122,50 @@ def actor_forward(obs, mean, std, clip_obs, weights, lstm, h, c, starts, layers,
             if normalise:
                 v = (v - mean[k]) / std[k]
                 v = min(max(v, -clip_obs), clip_obs)
-            feat[k] = v
-        nf = d
-        for k in range(lstm.shape[0]):
-            n_in, hid = lstm[k, 0], lstm[k, 1]
+            feat[r, k] = v
+    nf = d
+    for k in range(lstm.shape[0]):
+        n_in, hid = lstm[k, 0], lstm[k, 1]
+        for r in range(n):
             if starts[r]:
                 for i in range(hid):
                     h[k, r, i] = 0.0
                     c[k, r, i] = 0.0
-            _affine(weights, lstm[k, 2], lstm[k, 4], n_in, 4 * hid, feat, g1)
             for i in range(hid):
-                a[i] = h[k, r, i]
-            _affine(weights, lstm[k, 3], lstm[k, 5], hid, 4 * hid, a, g2)
+                a[r, i] = h[k, r, i]
+        _affine(weights, lstm[k, 2], lstm[k, 4], n_in, 4 * hid, feat, g1, n)
+        _affine(weights, lstm[k, 3], lstm[k, 5], hid, 4 * hid, a, g2, n)
+        for r in range(n):
             for i in range(hid):
-                gi = _sigmoid(g1[i] + g2[i])
-                gf = _sigmoid(g1[hid + i] + g2[hid + i])
-                gg = math.tanh(g1[2 * hid + i] + g2[2 * hid + i])
-                go = _sigmoid(g1[3 * hid + i] + g2[3 * hid + i])
+                gi = _sigmoid(g1[r, i] + g2[r, i])
+                gf = _sigmoid(g1[r, hid + i] + g2[r, hid + i])
+                gg = math.tanh(g1[r, 2 * hid + i] + g2[r, 2 * hid + i])
+                go = _sigmoid(g1[r, 3 * hid + i] + g2[r, 3 * hid + i])
                 ci = gf * c[k, r, i] + gi * gg
                 c[k, r, i] = ci
                 h[k, r, i] = go * math.tanh(ci)
             for i in range(hid):
-                feat[i] = h[k, r, i]
-            nf = hid
+                feat[r, i] = h[k, r, i]
+        nf = hid
+    for r in range(n):
         for i in range(nf):
-            a[i] = feat[i]
-        for k in range(layers.shape[0]):
-            n_in, n_out = layers[k, 0], layers[k, 1]
-            if layers[k, 5]:
-                # [features | latent]: the latent moves up behind the features.
+            a[r, i] = feat[r, i]
+    for k in range(layers.shape[0]):
+        n_in, n_out = layers[k, 0], layers[k, 1]
+        if layers[k, 5]:
+            # [features | latent]: the latent moves up behind the features.
+            for r in range(n):
                 for i in range(n_in - nf - 1, -1, -1):
-                    a[nf + i] = a[i]
+                    a[r, nf + i] = a[r, i]
                 for i in range(nf):
-                    a[i] = feat[i]
-            _affine(weights, layers[k, 2], layers[k, 3], n_in, n_out, a, b)
+                    a[r, i] = feat[r, i]
+        _affine(weights, layers[k, 2], layers[k, 3], n_in, n_out, a, b, n)
+        for r in range(n):
             for i in range(n_out):
-                a[i] = _activate(b[i], layers[k, 4])
+                a[r, i] = _activate(b[r, i], layers[k, 4])
+    for r in range(n):
         for i in range(out.shape[1]):
-            v = a[i]
+            v = a[r, i]
             if head == _TANH_UNSCALE:
                 v = low[i] + 0.5 * (math.tanh(v) + 1.0) * (high[i] - low[i])
             else:
