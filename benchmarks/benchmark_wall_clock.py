@@ -1,7 +1,7 @@
 """The default ``sat-attitude benchmark`` against 6e6 ``Pendulum-v1`` steps,
 measured in one run on this machine.
 
-    python benchmarks/benchmark_wall_clock.py [--pendulum-steps N] [--json PATH] [-- BENCHMARK ARGS]
+    python benchmarks/benchmark_wall_clock.py [--pendulum-steps N] [--json PATH] [--output PATH] [-- BENCHMARK ARGS]
 
 Times ``Pendulum-v1`` (one unwrapped environment, zero action, reset by hand
 at truncation) for ``--pendulum-steps`` steps (default 6e6), then the Quick
@@ -41,24 +41,27 @@ def pendulum_seconds(steps: int) -> float:
     return time.perf_counter() - start
 
 
-def benchmark_seconds(extra: list) -> float:
-    """Wall clock of ``sat-attitude benchmark EXTRA`` in a fresh process, s."""
+def benchmark_seconds(extra: list, output=None) -> float:
+    """Wall clock of ``sat-attitude benchmark EXTRA`` in a fresh process, s;
+    its tables go to the file ``output`` (default: discarded)."""
     command = [sys.executable, "-m", "sat_attitude_bench.cli", "benchmark", *extra]
-    start = time.perf_counter()
-    subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
-    return time.perf_counter() - start
+    with open(output or os.devnull, "w") as out:
+        start = time.perf_counter()
+        subprocess.run(command, check=True, stdout=out)
+        return time.perf_counter() - start
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--pendulum-steps", type=int, default=PENDULUM_STEPS)
     parser.add_argument("--json", default=None, help="write the numbers as JSON")
+    parser.add_argument("--output", default=None, help="write the benchmark's tables to this file")
     parser.add_argument("benchmark_args", nargs="*", help="arguments for sat-attitude benchmark (after --)")
     args = parser.parse_args(argv)
     pendulum = pendulum_seconds(args.pendulum_steps)
     print(f"Pendulum-v1: {args.pendulum_steps:,} steps in {pendulum:.1f} s "
           f"({args.pendulum_steps / pendulum:,.0f} steps/s)", flush=True)
-    bench = benchmark_seconds(args.benchmark_args)
+    bench = benchmark_seconds(args.benchmark_args, args.output)
     ratio = bench / (pendulum * PENDULUM_STEPS / args.pendulum_steps)
     print(f"sat-attitude benchmark {' '.join(args.benchmark_args)}: {bench:.1f} s")
     print(f"ratio to {PENDULUM_STEPS:.0e} Pendulum-v1 steps: {ratio:.2f} (target <= 1)")

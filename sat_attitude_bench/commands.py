@@ -22,7 +22,7 @@ from .benchmark import BENCHMARK_SCENARIOS, benchmark
 from .figures import require_matplotlib, save_benchmark_figure, save_maneuver_figure, save_stage_figures
 from .policies import AGENTS_EXTRA_HINT, agents_extra_missing, resolve_policy, row_metadata
 from .progress import progress_bar
-from .report import json_rows, markdown_table, to_json
+from .report import json_rows, markdown_table, summary_table, to_json
 from .reproduce import reproduce
 
 __all__ = ["register"]
@@ -186,6 +186,8 @@ def _benchmark(args) -> int:
                      controllers=args.controllers, progress=None, overwrite=args.overwrite,
                      trust_pickles=args.trust_pickles)
     print(markdown_table(rows))
+    print("### Summary: worst-axis max, relative to stage 2 (Earth pointing) or in rad (maneuver, holds)\n")
+    print(summary_table(rows))
     print(f"wall clock: {time.perf_counter() - start:.0f} s", file=sys.stderr)
     if args.json:
         to_json(json_rows(rows), args.json)

@@ -26,7 +26,7 @@ from baselines.registry import CONTROLLERS
 from sat_attitude_env.scenarios import SCENARIOS
 
 __all__ = ["BELOW_FLOOR", "BELOW_FLOOR_MARK", "best_learned_row", "is_learned", "json_rows", "mark_below_floor",
-           "markdown_table", "to_json", "yaw_blind_floor_rad"]
+           "markdown_table", "summary_table", "to_json", "yaw_blind_floor_rad"]
 
 #: What a row below the yaw-blind floor relies on (the table's footnote and
 #: the JSON's ``below_yaw_blind_floor`` explanation).
@@ -225,6 +225,48 @@ def markdown_table(rows: Sequence[dict], extra_columns: Sequence[tuple] = (),
             text += "  " + note
         out.append(text + "\n")
     return "\n".join(out)
+
+
+def summary_table(rows: Sequence[dict]) -> str:
+    """The compact table: one line per controller, one column per scenario.
+
+    A cell is the worst-axis max (mean over seeds) relative to the paper's
+    method (stage 2) where the scenario has that row, else in rad (the
+    maneuver task: the tracking error during the holds); ``(k/n †)`` marks
+    terminated episodes and ``‡`` a max yaw below the yaw-blind floor.  Two
+    last lines give stage 2's max yaw and the floor, rad."""
+    rows = mark_below_floor(rows)
+    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+    controllers = list(dict.fromkeys(r["controller"] for r in rows))
+    cell = {(r["controller"], r["scenario"]): r for r in rows}
+    reference = {s: next((r for r in rows if r["scenario"] == s and r.get("stage") == _REFERENCE_STAGE), None)
+                 for s in scenarios}
+    out = ["| controller | " + " | ".join(f"`{s}`" for s in scenarios) + " |",
+           "|---|" + "---:|" * len(scenarios)]
+    for c in controllers:
+        cells = []
+        for s in scenarios:
+            r = cell.get((c, s))
+            if r is None:
+                cells.append("–")
+                continue
+            ref = reference[s]
+            if ref is not None and ref["worst_axis_max_rad"] > 0:
+                text = f"{r['worst_axis_max_rad'] / ref['worst_axis_max_rad']:.2f}x"
+            else:
+                text = f"{r.get('worst_axis_max_dwell_rad', r['worst_axis_max_rad']):.3g}"
+            if r["below_yaw_blind_floor"]:
+                text += " " + BELOW_FLOOR_MARK
+            if r["terminated"]:
+                text += f" ({r['terminated']}/{r['seeds']} †)"
+            cells.append(text)
+        out.append(f"| {c} | " + " | ".join(cells) + " |")
+    out.append("| stage 2's max yaw (rad) | " + " | ".join(
+        "–" if reference[s] is None else f"{reference[s]['max_abs_rad']['yaw']:.3g}" for s in scenarios) + " |")
+    floors = {s: next((r["yaw_blind_floor_rad"] for r in rows if r["scenario"] == s), None) for s in scenarios}
+    out.append("| yaw-blind floor, max yaw (rad) | " + " | ".join(
+        "–" if floors[s] is None else f"{floors[s]:.4g}" for s in scenarios) + " |")
+    return "\n".join(out) + "\n"
 
 
 def json_rows(rows: Sequence[dict]) -> list:

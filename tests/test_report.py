@@ -8,7 +8,8 @@ import pytest
 from baselines.limits import yaw_blind_floor
 from baselines.registry import make_controller
 from sat_attitude_bench.report import (BELOW_FLOOR, BELOW_FLOOR_MARK, best_learned_row, json_rows,
-                                       mark_below_floor, markdown_table, to_json, yaw_blind_floor_rad)
+                                       mark_below_floor, markdown_table, summary_table, to_json,
+                                       yaw_blind_floor_rad)
 from sat_attitude_env.evaluation import evaluate, summarize
 from sat_attitude_env.scenarios import get_scenario
 
@@ -115,3 +116,20 @@ def test_benchmark_figure_small_multiples(monkeypatch, tmp_path):
     # Below-floor rows are marked in the figure.
     texts = [t.get_text() for t in panels[0].texts]
     assert texts.count(BELOW_FLOOR_MARK) == 3  # the rows at 1/4, 2/4 and 3/4 of the floor
+
+
+def test_summary_table_is_relative_to_stage_2_and_marks_rows():
+    rows = [_row("stage 2: PaperBaseline", 1.5e-3, 2e-3, stage=2),
+            _row("memoriser", 6e-4, 1e-3),
+            _row("crasher", 0.35, 0.35, terminated=2),
+            _row("stage 2: PaperBaseline", 2e-3, 4e-3, scenario="generalization", stage=2),
+            _row("tracker", 1e-3, 1.5e-3, scenario="maneuver")]
+    rows[-1]["worst_axis_max_dwell_rad"] = 1.2e-3
+    lines = summary_table(rows).splitlines()
+    assert lines[0] == "| controller | `paper` | `generalization` | `maneuver` |"
+    assert lines[2] == "| stage 2: PaperBaseline | 1.00x | 1.00x | – |"
+    assert lines[3] == f"| memoriser | 0.50x {BELOW_FLOOR_MARK} | – | – |"
+    assert lines[4] == "| crasher | 175.00x (2/5 †) | – | – |"
+    assert lines[5] == "| tracker | – | – | 0.0012 |"
+    assert lines[6] == "| stage 2's max yaw (rad) | 0.0015 | 0.002 | – |"
+    assert lines[7] == f"| yaw-blind floor, max yaw (rad) | {yaw_blind_floor_rad('paper'):.4g} | – | – |"
