@@ -53,10 +53,12 @@ from .errors import AgentLoadError, ChecksumError
 from .rundir import find_layer
 from .spec import ACTION_DIM, AgentSpec, HistoryBuffer
 
-__all__ = ["AgentPolicy", "AgentLoadError", "load_policy", "policy_for_model", "PRETRAINED_DIR", "pretrained_names",
-           "is_shipped_name"]
+__all__ = ["AgentPolicy", "AgentLoadError", "load_policy", "policy_for_model", "PRETRAINED_DIR", "ACTOR_FILES",
+           "pretrained_names", "is_shipped_name"]
 
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
+#: A linear actor's files (:func:`agents.linear_actor.save_actor`).
+ACTOR_FILES = ("actor.json", "actor.npz")
 
 
 class AgentPolicy:
@@ -231,8 +233,9 @@ def pretrained_names() -> list:
 
 
 def _is_agent_dir(path: Path) -> bool:
-    """Whether ``path`` holds an agent's files (safe or pickled)."""
-    return has_safe_agent(path) or (path / "model.zip").is_file()
+    """Whether ``path`` holds an agent's files (safe, pickled, or a
+    :mod:`agents.linear_actor` actor)."""
+    return has_safe_agent(path) or (path / "model.zip").is_file() or (path / ACTOR_FILES[0]).is_file()
 
 
 def is_shipped_name(source) -> bool:
@@ -278,8 +281,8 @@ def _resolve(source, which: str):
     if not _is_agent_dir(path) and _is_agent_dir(path / which):
         path = path / which
     if not _is_agent_dir(path):
-        raise AgentLoadError(f"{path} holds no agent ({POLICY_FILE} or model.zip; a run directory has them "
-                             f"in {which}/ once training has finished)")
+        raise AgentLoadError(f"{path} holds no agent ({POLICY_FILE}, {ACTOR_FILES[0]} or model.zip; a run "
+                             f"directory has them in {which}/ once training has finished)")
     # run.json sits beside model.zip, or in the run directory above final/,
     # best/ or checkpoints/step_<N>/.
     run_dir = path if (path / "run.json").is_file() else _run_dir_of(path)
@@ -334,7 +337,7 @@ def policy_for_model(model, spec: AgentSpec, env_id: str, name: str = "agent",
 
 def load_policy(source, name: Optional[str] = None, which: str = "final", verify: bool = True,
                 deterministic: bool = True, trust_pickles: bool = False) -> AgentPolicy:
-    """Load a trained agent as an :class:`AgentPolicy`.
+    """Load a trained agent as an :class:`AgentPolicy` (a linear actor: below).
 
     Args:
         source: a shipped agent's name (``"ppo_residual"``), or a path: a run
@@ -356,12 +359,27 @@ def load_policy(source, name: Optional[str] = None, which: str = "final", verify
             them, and warns (:class:`agents.artifacts.PickleTrustWarning`).
             A directory with the safe files never unpickles anything.
 
+    A directory holding ``actor.json`` is a linear actor
+    (:func:`agents.linear_actor.load_actor`, no pickles, no torch): it is
+    returned as that :class:`~agents.linear_actor.LinearActor`, which has
+    the attributes the harness reads (``name``, ``env_id``,
+    ``observation_names``, ``config``).
+
     Raises :class:`AgentLoadError` (one line, naming the file) for anything
     that cannot be loaded.  See ``docs/agent-files.md``.
     """
     if which not in ("final", "best"):
         raise ValueError(f"which={which!r}: must be 'final' or 'best'")
     model_dir, manifest_path, root, prefix, default_name = _resolve(source, which)
+    if (model_dir / ACTOR_FILES[0]).is_file():
+        from .linear_actor import load_actor
+
+        if root is PRETRAINED_DIR:
+            # Checked against the package's manifest; the directory has none of its own.
+            if verify:
+                _verify(root, prefix, list(ACTOR_FILES) + ["run.json"])
+            return load_actor(model_dir, name=name or default_name, verify=False)
+        return load_actor(model_dir, name=name or default_name, verify=verify)
     if not manifest_path.is_file():
         raise AgentLoadError(f"{manifest_path} is missing: the run manifest says how the agent was trained")
     safe = has_safe_agent(model_dir)

@@ -28,14 +28,15 @@ from pathlib import Path
 
 from .artifacts import NORMALIZE_FILE, SAFE_FILES, convert_pickled_agent, has_safe_agent, warn_trusting_pickles
 from .checksums import SUMS_NAME, sha256, verify_checksums
-from .errors import ChecksumError
-from .hyperparameters import manifest_path
-from .policy import PRETRAINED_DIR, AgentLoadError, is_shipped_name, load_policy
+from .errors import ChecksumError, HyperparamsError
+from .hyperparameters import manifest_path, resolve_hyperparams_file
+from .policy import ACTOR_FILES, PRETRAINED_DIR, AgentLoadError, is_shipped_name, load_policy
 
 __all__ = ["ship", "shipped_hyperparams_file", "portable_manifest", "check_pretrained_dir", "SHIPPED_FILES"]
 
-#: The files a shipped agent's directory holds (``run.json`` always).
-SHIPPED_FILES = SAFE_FILES + (NORMALIZE_FILE, "run.json")
+#: The files a shipped agent's directory holds (``run.json`` always): an
+#: SB3 agent's safe files, or a linear actor's (:mod:`agents.linear_actor`).
+SHIPPED_FILES = SAFE_FILES + (NORMALIZE_FILE,) + ACTOR_FILES + ("run.json",)
 #: The repository the package sits in (paths in shipped manifests are relative to it).
 REPO_ROOT = PRETRAINED_DIR.parent.parent
 
@@ -49,7 +50,7 @@ def ship(run_dir, name: str, which: str = "final", pretrained=PRETRAINED_DIR, tr
     if not source.is_dir():
         raise ValueError(f"{source} does not exist: RUN_DIR must be a run directory holding {which}/")
     sums = verify_checksums(source)
-    safe = has_safe_agent(source)
+    safe = has_safe_agent(source) or (source / ACTOR_FILES[0]).is_file()
     if not safe and not trust_pickles:
         raise ValueError(f"{source} holds only pickled agent files: converting them unpickles them; pass "
                          "--trust-pickles if you trust whoever wrote them")
@@ -60,6 +61,13 @@ def ship(run_dir, name: str, which: str = "final", pretrained=PRETRAINED_DIR, tr
     manifest["shipped_from"] = {"run_dir": _portable(str(run_dir.resolve()), [REPO_ROOT.resolve()]), "which": which}
     if manifest.get("hyperparams_file"):
         manifest["hyperparams_file"] = shipped_hyperparams_file(manifest["hyperparams_file"])
+    elif _option(manifest.get("command"), "--hyperparams") is not None:
+        # A run that records only its command (agents.crn_search).
+        try:
+            given = resolve_hyperparams_file(_option(manifest["command"], "--hyperparams"))
+            manifest["hyperparams_file"] = shipped_hyperparams_file(str(given))
+        except HyperparamsError:
+            pass
 
     if target.exists():
         shutil.rmtree(target)  # a shipped agent: check_pretrained_dir said so
@@ -158,6 +166,12 @@ def portable_manifest(manifest: dict, run_dir: Path) -> dict:
     if words:
         result["command"] = shlex.join(_portable(w, anchors) if w.startswith("/") else w for w in words)
     return result
+
+
+def _option(command, flag: str):
+    """The value of ``flag`` in the shell command ``command``, else ``None``."""
+    words = shlex.split(command) if isinstance(command, str) else []
+    return next((words[i + 1] for i, w in enumerate(words[:-1]) if w == flag), None)
 
 
 def shipped_hyperparams_file(recorded: str) -> str:

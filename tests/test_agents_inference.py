@@ -27,6 +27,11 @@ from agents.policy import PRETRAINED_DIR, load_policy, pretrained_names  # noqa:
 
 #: Every shipped agent: a new one is checked as soon as it is shipped.
 SHIPPED = pretrained_names()
+#: The shipped linear actors (agents.linear_actor: no torch model, no compiled
+#: MLP actor; tests/test_linear_actor_shipped.py checks them); every other
+#: shipped agent is a Stable-Baselines3 agent and must pass every test here.
+LINEAR = [n for n in SHIPPED if (PRETRAINED_DIR / n / "actor.json").is_file()]
+SB3 = [n for n in SHIPPED if n not in LINEAR]
 
 #: |compiled - predict()| allowed, in agent action units (actions in [-1, 1]).
 #: predict() runs float32 torch (and is fed the normalised observation
@@ -48,16 +53,19 @@ def _predict_path(policy, name="predict"):
 
 
 def test_shipped_agents_are_pickle_free():
-    assert SHIPPED
+    assert SB3
     for name in SHIPPED:
         files = sorted(p.name for p in (PRETRAINED_DIR / name).iterdir())
         assert not {"model.zip", "vecnormalize.pkl"} & set(files), (name, files)
-        assert has_safe_agent(PRETRAINED_DIR / name)
+        if name in LINEAR:
+            assert files == ["actor.json", "actor.npz", "run.json"], (name, files)
+        else:
+            assert has_safe_agent(PRETRAINED_DIR / name)
     listed = (PRETRAINED_DIR / "SHA256SUMS").read_text()
     assert ".pkl" not in listed and ".zip" not in listed
 
 
-@pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.parametrize("name", SB3)
 def test_compiled_actor_equals_predict_within_tolerance(name):
     model = load_policy(name).model
     actor = extract_actor(model)
@@ -85,7 +93,7 @@ def test_compiled_actor_equals_predict_within_tolerance(name):
         assert np.ptp(got, axis=0).max() > 0.1
 
 
-@pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.parametrize("name", SB3)
 def test_agent_policy_both_paths_agree_within_tolerance(name):
     """A stretch of act() calls: the compiled actor's actions (raw
     observations, normalised inside) against the predict path's."""
