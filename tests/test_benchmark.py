@@ -22,9 +22,11 @@ STAGE_LABELS = [s.row_label for s in CONTROLLERS.values() if flies_on(s.env_id, 
 
 def _shipped():
     pytest.importorskip("stable_baselines3")
-    from agents.policy import pretrained_names
+    from agents.policy import PRETRAINED_DIR, pretrained_names
 
-    names = pretrained_names()
+    # Stable-Baselines3 agents first: the tests that take the first name fly
+    # the torch-trained path (the linear actor has its own tests).
+    names = sorted(pretrained_names(), key=lambda n: (PRETRAINED_DIR / n / "actor.json").is_file())
     if not names:
         pytest.skip("no agent shipped")
     return names
