@@ -30,6 +30,7 @@ from .dynamics import limit_commands, rk4_step
 from .observation import N_TRUTH, TRUTH, ObservationLayout, measure
 from .params import (N_SAT, P_CONTROL_PERIOD, S_BIAS, T_ATTITUDE_LIMIT, T_EPISODE_STEPS,
                      T_SETTLE_TIME, T_SUCCESS_TOLERANCE, igrf_array, shared_physics)
+from .field import DRAWN_FIELD
 from .sensors import NoiseBlocks
 from .task import Episode, draw_episode, out_of_bounds, reward_terms, validate_options
 
@@ -79,7 +80,11 @@ class EpisodeParams:
         low, high = layout.bounds(config)
         standin = (0.5 * (low.astype(np.float64) + high)).astype(np.float32)
         phys = shared_physics(config)
-        return cls(config, layout, phys, igrf_array(phys), layout.task(config), low, high, standin)
+        igrf = igrf_array(phys)
+        drawn = config.randomization is not None and config.randomization.field_tilt_deg is not None
+        if drawn and igrf is None:
+            igrf = DRAWN_FIELD
+        return cls(config, layout, phys, igrf, layout.task(config), low, high, standin)
 
     @property
     def obs_dim(self) -> int:

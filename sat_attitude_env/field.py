@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from numba import njit
 
 from .igrf import igrf_field_orbit
@@ -20,7 +22,12 @@ from .params import (FIELD_DIPOLE, FIELD_IGRF, FIELD_TILTED_DIPOLE, P_COS_INC, P
                      P_ROTATION_ANGLE, P_SIN_INC, P_SIN_RAAN, P_SIN_TILT, S_FIELD_COS_TILT, S_FIELD_ERROR,
                      S_FIELD_RIGHT_ASCENSION, S_FIELD_SCALE, S_FIELD_SIN_TILT)
 
-__all__ = ["dipole_field", "field_orbit", "tilted_dipole_field", "true_field"]
+__all__ = ["DRAWN_FIELD", "dipole_field", "field_orbit", "tilted_dipole_field", "true_field"]
+
+#: The kernels' ``igrf`` argument where satellites draw their own true field
+#: (``DomainRandomization.field_tilt_deg``): an empty model, so that
+#: :func:`true_field` reads the satellite rows only then.
+DRAWN_FIELD = np.zeros((0, 0, 0))
 
 
 @njit(cache=True)
@@ -63,9 +70,10 @@ def field_orbit(t, cos_u, sin_u, phys, igrf):
     its array gives NaN, which the episode step reports as a non-finite
     state, rather than a wrong field."""
     if igrf is not None:
-        return igrf_field_orbit(t, phys[P_ORBIT_RADIUS], phys[P_ORBIT_RATE], phys[P_COS_INC],
-                                phys[P_SIN_INC], phys[P_COS_RAAN], phys[P_SIN_RAAN],
-                                phys[P_ROTATION_ANGLE], phys[P_EARTH_RATE], igrf)
+        if igrf.shape[0] > 0:  # not DRAWN_FIELD
+            return igrf_field_orbit(t, phys[P_ORBIT_RADIUS], phys[P_ORBIT_RATE], phys[P_COS_INC],
+                                    phys[P_SIN_INC], phys[P_COS_RAAN], phys[P_SIN_RAAN],
+                                    phys[P_ROTATION_ANGLE], phys[P_EARTH_RATE], igrf)
     model = phys[P_FIELD_MODEL]
     k = phys[P_FIELD_STRENGTH]
     if model == FIELD_DIPOLE:
@@ -85,9 +93,15 @@ def true_field(t, cos_u, sin_u, sat, i, phys, igrf):
     (``DomainRandomization.field_tilt_deg``: strength ``S_FIELD_SCALE``
     times ``M_e / a^3``, axis right ascension ``S_FIELD_RIGHT_ASCENSION``
     at ``t = 0``, turning with the Earth), else :func:`field_orbit`
-    unchanged."""
-    if sat[i, S_FIELD_ERROR] == 0.0:
-        return field_orbit(t, cos_u, sin_u, phys, igrf)
-    return tilted_dipole_field(phys[P_FIELD_STRENGTH] * sat[i, S_FIELD_SCALE], phys[P_SIN_INC], phys[P_COS_INC],
-                               sat[i, S_FIELD_SIN_TILT], sat[i, S_FIELD_COS_TILT],
-                               sat[i, S_FIELD_RIGHT_ASCENSION] + phys[P_EARTH_RATE] * t, cos_u, sin_u)
+    unchanged.
+
+    The rows are read only when ``igrf`` is :data:`DRAWN_FIELD`, so the
+    kernels of scenarios without the draw are compiled without the branch
+    (with it, the vector env at n = 4096 stepped 1.9 M instead of 2.7 M
+    satellites per second)."""
+    if igrf is not None:
+        if igrf.shape[0] == 0 and sat[i, S_FIELD_ERROR] != 0.0:
+            return tilted_dipole_field(phys[P_FIELD_STRENGTH] * sat[i, S_FIELD_SCALE], phys[P_SIN_INC],
+                                       phys[P_COS_INC], sat[i, S_FIELD_SIN_TILT], sat[i, S_FIELD_COS_TILT],
+                                       sat[i, S_FIELD_RIGHT_ASCENSION] + phys[P_EARTH_RATE] * t, cos_u, sin_u)
+    return field_orbit(t, cos_u, sin_u, phys, igrf)

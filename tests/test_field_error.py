@@ -9,7 +9,7 @@ import pytest
 
 from sat_attitude_env import EarthPointingEnv, EarthPointingVectorEnv
 from sat_attitude_env.config import DomainRandomization, SatelliteConfig
-from sat_attitude_env.field import dipole_field, field_orbit, true_field
+from sat_attitude_env.field import DRAWN_FIELD, dipole_field, field_orbit, true_field
 from sat_attitude_env.params import params_from_config, satellite_row
 from sat_attitude_env.scenarios import get_scenario
 
@@ -71,7 +71,10 @@ def test_the_true_field_is_the_drawn_tilted_dipole_and_the_onboard_model_is_not(
         c, s = math.cos(omega * t), math.sin(omega * t)
         onboard = np.array(dipole_field(k, math.sin(inc), math.cos(inc), c, s))
         # No error: exactly the configured field.
-        np.testing.assert_array_equal(true_field(t, c, s, sat, 0, params.phys, None),
+        np.testing.assert_array_equal(true_field(t, c, s, sat, 0, params.phys, DRAWN_FIELD),
+                                      field_orbit(t, c, s, params.phys, None))
+        # Kernels of scenarios without the draw (igrf None) never read the rows.
+        np.testing.assert_array_equal(true_field(t, c, s, sat, 1, params.phys, None),
                                       field_orbit(t, c, s, params.phys, None))
         # The error: the dipole -M_e d, d tilted by `tilt` at right ascension ra + earth t,
         # as B = (M / r^3) (3 r (r.d) - d) from first principles, in orbit axes.
@@ -82,7 +85,7 @@ def test_the_true_field_is_the_drawn_tilted_dipole_and_the_onboard_model_is_not(
         normal = np.array([0.0, -math.sin(inc), math.cos(inc)])
         b_inertial = -scale * k * (3.0 * r_hat * (r_hat @ d) - d)
         expected = np.array([b_inertial @ r_hat, b_inertial @ along, b_inertial @ normal])
-        got = np.array(true_field(t, c, s, sat, 1, params.phys, None))
+        got = np.array(true_field(t, c, s, sat, 1, params.phys, DRAWN_FIELD))
         np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12 * k)
         angles.append(math.degrees(math.acos(got @ onboard / np.linalg.norm(got) / np.linalg.norm(onboard))))
     # A flight-sized model error: up to ~2 tilts in direction along the day.
@@ -91,7 +94,7 @@ def test_the_true_field_is_the_drawn_tilted_dipole_and_the_onboard_model_is_not(
     plain = np.stack([satellite_row(cfg, field_error=(1.0, 0.0, 2.0))])
     for t in (0.0, 1234.5, 40000.0):
         c, s = math.cos(omega * t), math.sin(omega * t)
-        np.testing.assert_allclose(true_field(t, c, s, plain, 0, params.phys, None),
+        np.testing.assert_allclose(true_field(t, c, s, plain, 0, params.phys, DRAWN_FIELD),
                                    field_orbit(t, c, s, params.phys, None), rtol=1e-15, atol=1e-22)
 
 
@@ -107,7 +110,7 @@ def test_the_satellite_flies_through_and_measures_the_true_field():
         _, _, _, _, info = env.step(np.zeros(6))
     t = info["time"]
     u = cfg.orbit_rate * t
-    b_o = np.array(true_field(t, math.cos(u), math.sin(u), row, 0, params.phys, None))
+    b_o = np.array(true_field(t, math.cos(u), math.sin(u), row, 0, params.phys, DRAWN_FIELD))
     # |B| is frame-free: the truth's body field has the drawn dipole's magnitude.
     assert np.linalg.norm(info["magnetic_field"]) == pytest.approx(np.linalg.norm(b_o), rel=1e-12)
     onboard = np.array(field_orbit(t, math.cos(u), math.sin(u), params.phys, None))
@@ -129,3 +132,12 @@ def test_single_and_vector_envs_draw_and_fly_the_same_field_error_bit_for_bit():
         vobs = venv.step(a)[0]
         sobs = np.stack([env.step(a[i])[0] for i, env in enumerate(singles)])
         np.testing.assert_array_equal(vobs, sobs)
+
+
+def test_only_environments_that_draw_the_field_compile_its_branch():
+    from sat_attitude_env.episode import EpisodeParams
+    from sat_attitude_env.observation import ObservationLayout
+
+    layout = ObservationLayout()
+    assert EpisodeParams.build(SatelliteConfig(randomization=GEN), layout).igrf is DRAWN_FIELD
+    assert EpisodeParams.build(SatelliteConfig(), layout).igrf is None
