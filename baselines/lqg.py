@@ -380,6 +380,26 @@ def predict_state(transition, zi, torque_input, torque_prev, i, prior):
 
 
 @njit(cache=True)
+def propagate_covariance(transition, p, process_noise, tmp):
+    """The filter's covariance over one period, in place:
+    ``p = transition @ p @ transition.T + process_noise``; ``tmp`` is
+    scratch of ``p``'s shape.  Explicit loops; compiled."""
+    n = p.shape[0]
+    for r in range(n):
+        for c in range(n):
+            acc = 0.0
+            for m in range(n):
+                acc += transition[r, m] * p[m, c]
+            tmp[r, c] = acc
+    for r in range(n):
+        for c in range(n):
+            acc = process_noise[r, c]
+            for m in range(n):
+                acc += tmp[r, m] * transition[c, m]
+            p[r, c] = acc
+
+
+@njit(cache=True)
 def lqg_step(obs, z, torque_prev, steps, transition, torque_input, schedule, kalman_gain, feedback,
              disturbance_torque, coupling, p, action):
     """One control period of the LQG for every satellite.

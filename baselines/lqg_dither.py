@@ -54,7 +54,7 @@ from sat_attitude_env.field import dipole_field
 
 from .gains import check_config
 from .limits import disturbance_coefficients
-from .lqg import design_lqg
+from .lqg import design_lqg, predict_state, propagate_covariance
 from .paper import observation_batch, observation_columns, removal_dipole, validate_wheel_action
 
 __all__ = ["LQGDitherBaseline", "bilinear_coil_matrix", "dither_dipole", "dither_step", "N_STATES"]
@@ -118,6 +118,19 @@ def continuous_into(base, coefficients, h1, h2, h3, coil, out):
 
 
 @njit(cache=True)
+def _horner_step(ac, inner, dt, order, out):
+    """One Horner step of the exponential series: ``out = I + ac @ inner
+    dt / order`` (``order`` 1 leaves ``dt`` exact).  Compiled."""
+    n = ac.shape[0]
+    for r in range(n):
+        for k in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += ac[r, j] * inner[j, k]
+            out[r, k] = acc * dt / order + (1.0 if r == k else 0.0)
+
+
+@njit(cache=True)
 def discretise_into(ac, dt, inertia, f, g, work):
     """``F`` (15, 15) and ``G`` (15, 3) over ``dt`` (s) of the continuous
     ``ac``, the known body torque entering the rate rows over ``inertia``
@@ -131,24 +144,10 @@ def discretise_into(ac, dt, inertia, f, g, work):
     for r in range(n):
         for k in range(n):
             t1[r, k] = ac[r, k] * dt / 4.0 + (1.0 if r == k else 0.0)
+    _horner_step(ac, t1, dt, 3.0, t2)
+    _horner_step(ac, t2, dt, 2.0, psi)
+    _horner_step(ac, psi, dt, 1.0, f)
     for r in range(n):
-        for k in range(n):
-            acc = 0.0
-            for j in range(n):
-                acc += ac[r, j] * t1[j, k]
-            t2[r, k] = acc * dt / 3.0 + (1.0 if r == k else 0.0)
-    for r in range(n):
-        for k in range(n):
-            acc = 0.0
-            for j in range(n):
-                acc += ac[r, j] * t2[j, k]
-            psi[r, k] = acc * dt / 2.0 + (1.0 if r == k else 0.0)
-    for r in range(n):
-        for k in range(n):
-            acc = 0.0
-            for j in range(n):
-                acc += ac[r, j] * psi[j, k]
-            f[r, k] = acc * dt + (1.0 if r == k else 0.0)
         for a in range(3):
             g[r, a] = psi[r, 3 + a] * dt / inertia[a]
 
@@ -193,25 +192,8 @@ def dither_step(obs, z, cov, f, g, torque_prev, steps, onboard, base, coefficien
         zi, p, fi, gi = z[i], cov[i], f[i], g[i]
         # Prediction over the last period with the torque known to have acted.
         if steps[i] > 0:
-            for r in range(n_z):
-                acc = 0.0
-                for k in range(n_z):
-                    acc += fi[r, k] * zi[k]
-                for k in range(3):
-                    acc += gi[r, k] * torque_prev[i, k]
-                prior[r] = acc
-            for r in range(n_z):
-                for k in range(n_z):
-                    acc = 0.0
-                    for j in range(n_z):
-                        acc += fi[r, j] * p[j, k]
-                    tmp[r, k] = acc
-            for r in range(n_z):
-                for k in range(n_z):
-                    acc = qd[r, k]
-                    for j in range(n_z):
-                        acc += tmp[r, j] * fi[k, j]
-                    p[r, k] = acc
+            predict_state(fi, zi, gi, torque_prev, i, prior)
+            propagate_covariance(fi, p, qd, tmp)
             for r in range(n_z):
                 zi[r] = prior[r]
         # Measurement update of roll and pitch, Joseph form.

@@ -57,7 +57,7 @@ from sat_attitude_env.observation import (DESIRED_NAMES, PHASE_NAMES, SENSOR_NAM
 from sat_attitude_env.params import S_GRAVITY_GRADIENT, satellite_row
 
 from .controller import Controller
-from .lqg import LQGBaseline, LQGDesign, _discretise, predict_state
+from .lqg import LQGBaseline, LQGDesign, _discretise, predict_state, propagate_covariance
 from .maneuver import MANEUVER_OBSERVATION_NAMES, _with_impulse, deviation_column, one_way_decoupling
 from .paper_method import removal_dipole
 
@@ -305,18 +305,7 @@ def plan_lqg_step(obs, columns, z, cov, torque_prev, steps, rates, impulses, q, 
             predict_state(f, zi, torque_input, torque_prev, i, prior)
             for a in range(3):
                 prior[3 + a] -= jump[a]
-            for r in range(n_z):
-                for c in range(n_z):
-                    acc = 0.0
-                    for m in range(n_z):
-                        acc += f[r, m] * p[m, c]
-                    tmp[r, c] = acc
-            for r in range(n_z):
-                for c in range(n_z):
-                    acc = qd[r, c]
-                    for m in range(n_z):
-                        acc += tmp[r, m] * f[c, m]
-                    p[r, c] = acc
+            propagate_covariance(f, p, qd, tmp)
         else:
             for r in range(n_z):
                 prior[r] = zi[r]
