@@ -41,10 +41,11 @@ __all__ = ["BENCHMARK_SCENARIOS", "BenchmarkJob", "benchmark", "run_scenario"]
 
 #: The default scenarios: the paper's, the robustness scenario, randomised
 #: disturbances on unseen seeds, the yaw-observable start, the IGRF field
-#: (when the igrf extra is installed), and the maneuver task's day-long
-#: plans, smooth and constant-rate.
+#: (when the igrf extra is installed), the maneuver task's day-long
+#: plans, smooth and constant-rate, and the paper's day with a failed
+#: wheel, sensor outages and biased sensors.
 BENCHMARK_SCENARIOS = tuple(s for s in ("paper", "robust", "generalization", "yaw_observable", "igrf", "maneuver",
-                                        "maneuver_nonsmooth")
+                                        "maneuver_nonsmooth", "wheel_failure", "sensor_outage", "biased_sensors")
                             if s in SCENARIOS and (s != "igrf" or importlib.util.find_spec("ppigrf")))
 
 

@@ -14,6 +14,8 @@ import numbers
 from dataclasses import dataclass, field, fields
 from typing import Optional
 
+from .faults import MAX_OUTAGES, SensorOutages, WheelFailure
+
 __all__ = [
     "DomainRandomization",
     "SatelliteConfig",
@@ -33,6 +35,8 @@ EARTH_ROTATION_RATE = 7.2921159e-5
 ONE_DAY = 86400.0
 
 FIELD_MODELS = ("dipole", "tilted_dipole", "igrf", None)
+#: The ``DomainRandomization`` ranges drawn from the episode's fault stream.
+FAULT_RANGES = ("earth_sensor_bias", "tachometer_bias", "tachometer_scale_error", "residual_dipole")
 #: Largest orbit radius accepted, m (beyond it the Earth-pointing model has no meaning).
 MAX_ORBIT_RADIUS = 1.0e9
 #: Largest number of RK4 steps per control period.
@@ -86,6 +90,16 @@ def _vector3(name, value):
     return tuple(out)
 
 
+def _pair(name, value):
+    try:
+        items = tuple(value)
+    except TypeError:
+        items = None
+    if items is None or len(items) != 2:
+        raise _bad(name, value, "must be a pair (roll, pitch) of real numbers")
+    return _vector3(name, items + (0.0,))[:2]
+
+
 def _flag(name, value):
     if not isinstance(value, bool):
         raise _bad(name, value, "must be True or False")
@@ -126,6 +140,18 @@ class DomainRandomization:
         field_strength: relative half-range ``r`` of the true dipole's
             strength with ``field_tilt_deg``: a factor uniform in
             ``[1 - r, 1 + r]`` of ``earth_magnetic_moment``.
+        earth_sensor_bias: half-range, rad, of each earth-sensor axis' bias,
+            drawn uniformly about the configured ``earth_sensor_bias``.
+        tachometer_bias: half-range, N m s, of each tachometer's bias,
+            about the configured one.
+        tachometer_scale_error: half-range of each tachometer's relative
+            scale error, about the configured one.
+        residual_dipole: half-range, A m^2, of each axis of the coils'
+            residual dipole, about the configured one.
+
+    The sensor biases and the residual dipole are drawn from the episode's
+    fault stream (:func:`sat_attitude_env.task.draw_faults`), so turning
+    them on shifts no other draw.
     """
 
     inertia: float = 0.0
@@ -135,8 +161,16 @@ class DomainRandomization:
     disturbance_coefficients: float = 0.0
     field_tilt_deg: Optional[tuple] = None
     field_strength: float = 0.0
+    earth_sensor_bias: float = 0.0
+    tachometer_bias: float = 0.0
+    tachometer_scale_error: float = 0.0
+    residual_dipole: float = 0.0
 
     def __post_init__(self):
+        for name in FAULT_RANGES:
+            object.__setattr__(self, name, _non_negative(f"randomization.{name}", getattr(self, name)))
+        if self.tachometer_scale_error >= 1.0:
+            raise _bad("randomization.tachometer_scale_error", self.tachometer_scale_error, "must be < 1")
         factor = _non_negative("randomization.disturbance_coefficients", self.disturbance_coefficients)
         if factor > 1000.0:
             raise _bad("randomization.disturbance_coefficients", factor,
@@ -177,6 +211,11 @@ class DomainRandomization:
         if not lo <= hi <= 90.0:
             raise _bad("randomization.field_tilt_deg", self.field_tilt_deg, "needs 0 <= lo <= hi <= 90 degrees")
         object.__setattr__(self, "field_tilt_deg", (lo, hi))
+
+    @property
+    def draws_faults(self) -> bool:
+        """Whether any sensor bias or residual dipole range is drawn."""
+        return any(getattr(self, name) > 0.0 for name in FAULT_RANGES)
 
     @classmethod
     def robustness_scenario(cls) -> "DomainRandomization":
@@ -275,6 +314,21 @@ class SatelliteConfig:
             relative to the orbit frame); initial_wheel_range: N m s about the
             nominal wheel momenta.
 
+    Faults and sensor realism (all off by default; docs/faults.md):
+        wheel_failure: a :class:`~sat_attitude_env.faults.WheelFailure` or
+            ``None``.
+        earth_sensor_outages: a :class:`~sat_attitude_env.faults.SensorOutages`
+            or ``None``.  With either of these the observation ends with the
+            validity flags (:data:`~sat_attitude_env.observation.VALIDITY_NAMES`).
+        earth_sensor_bias: ``(roll, pitch)`` constant bias of the earth
+            sensor's readings, rad.
+        tachometer_bias: per wheel, N m s; tachometer_scale_error: per
+            wheel: each tachometer reads ``(1 + scale_error) h + bias``.
+        residual_dipole: the coils' constant residual dipole, body axes,
+            A m^2: it acts with the commanded one and is not cancelled.
+        command_delay: the commands act one control period late (the
+            first period of an episode acts a zero command).
+
     Randomization:
         randomization: a :class:`DomainRandomization` or ``None`` (off).
     """
@@ -314,6 +368,13 @@ class SatelliteConfig:
     initial_attitude_range: float = 5e-3
     initial_rate_range: float = 1e-5
     initial_wheel_range: float = 0.1
+    wheel_failure: Optional[WheelFailure] = None
+    earth_sensor_outages: Optional[SensorOutages] = None
+    earth_sensor_bias: tuple = (0.0, 0.0)
+    tachometer_bias: tuple = (0.0, 0.0, 0.0)
+    tachometer_scale_error: tuple = (0.0, 0.0, 0.0)
+    residual_dipole: tuple = (0.0, 0.0, 0.0)
+    command_delay: bool = False
     randomization: Optional[DomainRandomization] = field(default=None)
 
     def __post_init__(self):
@@ -396,6 +457,7 @@ class SatelliteConfig:
             else:
                 raise _bad("randomization", self.randomization,
                            "must be a DomainRandomization, a dict of its fields, or None")
+        self._check_faults()
         step = self.control_period / self.substeps
         rate = self.fastest_rate
         if step * rate > MAX_STEP_ANGLE:
@@ -408,6 +470,68 @@ class SatelliteConfig:
                        f"control_period / substeps <= {MAX_STEP_ANGLE / rate:.3g} s "
                        f"(substeps >= {need})")
         self._check_torques(step)
+
+    def _check_faults(self) -> None:
+        """Validate the fault fields (``ValueError`` naming a bad one)."""
+        s = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
+        for name, kind in (("wheel_failure", WheelFailure), ("earth_sensor_outages", SensorOutages)):
+            value = getattr(self, name)
+            if isinstance(value, dict):
+                value = kind(**value)
+                s(name, value)
+            if value is not None and not isinstance(value, kind):
+                raise _bad(name, value, f"must be a {kind.__name__}, a dict of its fields, or None")
+        pair = _pair("earth_sensor_bias", self.earth_sensor_bias)
+        for k, bias in enumerate(pair):
+            if abs(bias) >= self.earth_sensor_range:
+                raise _bad("earth_sensor_bias", self.earth_sensor_bias,
+                           f"component {k} must be within +-earth_sensor_range={self.earth_sensor_range} rad")
+        s("earth_sensor_bias", pair)
+        for name in ("tachometer_bias", "tachometer_scale_error", "residual_dipole"):
+            s(name, _vector3(name, getattr(self, name)))
+        if any(abs(v) >= 1.0 for v in self.tachometer_scale_error):
+            raise _bad("tachometer_scale_error", self.tachometer_scale_error, "each must be within (-1, 1)")
+        _flag("command_delay", self.command_delay)
+        duration = self.episode_steps * self.control_period
+        failure = self.wheel_failure
+        if failure is not None:
+            if failure.time[1] >= duration:
+                raise _bad("wheel_failure", failure,
+                           f"time={failure.time[1]:g} s is after the episode ends ({duration:g} s: "
+                           f"episode_orbits={self.episode_orbits:g})")
+            if abs(failure.stuck_torque) > self.max_wheel_torque:
+                raise _bad("wheel_failure", failure, f"stuck_torque={failure.stuck_torque:g} N m exceeds "
+                           f"max_wheel_torque={self.max_wheel_torque:g} N m")
+            if failure.friction_time_constant < self.control_period:
+                raise _bad("wheel_failure", failure, f"friction_time_constant={failure.friction_time_constant:g} "
+                           f"s is shorter than control_period={self.control_period:g} s")
+        outages = self.earth_sensor_outages
+        if outages is not None:
+            for k, (start, _) in enumerate(outages.intervals):
+                if start >= duration:
+                    raise _bad("earth_sensor_outages", outages,
+                               f"intervals[{k}] starts at {start:g} s, after the episode ends ({duration:g} s)")
+            if outages.per_day * duration / ONE_DAY > MAX_OUTAGES / 2:
+                raise _bad("earth_sensor_outages", outages,
+                           f"per_day={outages.per_day:g} expects {outages.per_day * duration / ONE_DAY:.3g} "
+                           f"outages in this {duration:g} s episode; an episode holds at most {MAX_OUTAGES}: "
+                           f"keep the expectation <= {MAX_OUTAGES // 2}")
+
+    @property
+    def has_faults(self) -> bool:
+        """Whether any fault or sensor imperfection is on (else the kernels
+        skip every fault branch)."""
+        dr = self.randomization
+        return (self.wheel_failure is not None or self.earth_sensor_outages is not None or self.command_delay
+                or any(v != 0.0 for v in self.earth_sensor_bias + self.tachometer_bias
+                       + self.tachometer_scale_error + self.residual_dipole)
+                or (dr is not None and dr.draws_faults))
+
+    @property
+    def has_validity_flags(self) -> bool:
+        """Whether the observation carries validity flags (outages or a
+        wheel failure configured)."""
+        return self.wheel_failure is not None or self.earth_sensor_outages is not None
 
     def _check_torques(self, step: float) -> None:
         """Refuse a torque that RK4 steps of ``step`` s cannot integrate: from

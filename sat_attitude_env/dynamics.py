@@ -39,12 +39,15 @@ from .field import true_field
 from .frames import dcm_components
 from .params import (P_CONTROL_PERIOD, P_DISTURBANCE, P_FIELD_MODEL, P_GRAVITY_GRADIENT,
                      P_MAX_DIPOLE, P_MAX_WHEEL_MOMENTUM, P_MAX_WHEEL_TORQUE, P_ORBIT_RATE,
-                     P_SUBSTEPS, S_BIAS, S_INERTIA, S_INVERSE_INERTIA, PhysicsParams)
+                     P_SUBSTEPS, S_BIAS, S_FAILED_WHEEL, S_FAILURE_TIME, S_FRICTION_DECAY, S_INERTIA,
+                     S_INVERSE_INERTIA, S_RESIDUAL_DIPOLE, S_STUCK_END, S_STUCK_TORQUE, T_COMMAND_DELAY,
+                     PhysicsParams)
 from .torques import disturbance_torque, gravity_gradient_torque, magnetic_torque
 
 __all__ = [
     "derivatives",
     "derivatives_array",
+    "fault_commands",
     "limit_commands",
     "limit_wheel_torque",
     "rk4_step",
@@ -84,6 +87,43 @@ def limit_commands(action, h1, h2, h3, bias, phys, torque, dipole):
     torque[2] = min(max(limit_wheel_torque(action[2] * tau_max, h3, bias, span, dt), -tau_max), tau_max)
     for k in range(3):
         dipole[k] = action[3 + k] * m
+
+
+@njit(cache=True)
+def fault_commands(a, last_action, i, t, x, sat, phys, task, applied, torque, dipole, acting):
+    """:func:`limit_commands` for satellite ``i`` with its faults
+    (docs/faults.md): the wheel torque (N m) and coil dipole (A m^2) the
+    step reports into ``torque`` and ``dipole``, and the dipole that acts
+    into ``acting`` (the coils' plus the residual dipole).
+
+    ``a`` is the clipped action of this step and ``last_action[i]`` the
+    previous one; with a command delay the previous one acts.  From the
+    failure time ``S_FAILURE_TIME`` on, the failed wheel gives the stuck
+    torque (within its momentum limits) until ``S_STUCK_END``, then the
+    friction torque that makes its momentum decay by ``S_FRICTION_DECAY``
+    per period exactly: ``h (decay - 1) / dt``, held like every command.
+    ``applied`` is scratch for six.  ``t`` is the step's start time, s.
+    """
+    if task[T_COMMAND_DELAY] != 0.0:
+        for k in range(6):
+            applied[k] = last_action[i, k]
+    else:
+        for k in range(6):
+            applied[k] = a[k]
+    limit_commands(applied, x[i, 7], x[i, 8], x[i, 9], sat[i, S_BIAS], phys, torque, dipole)
+    wheel = int(sat[i, S_FAILED_WHEEL])
+    if wheel >= 0 and t >= sat[i, S_FAILURE_TIME]:
+        dt = phys[P_CONTROL_PERIOD]
+        h = x[i, 7 + wheel]
+        if t < sat[i, S_STUCK_END]:
+            tau_max = phys[P_MAX_WHEEL_TORQUE]
+            nominal = sat[i, S_BIAS] if wheel == 2 else 0.0
+            torque[wheel] = min(max(limit_wheel_torque(sat[i, S_STUCK_TORQUE], h, nominal,
+                                                       phys[P_MAX_WHEEL_MOMENTUM], dt), -tau_max), tau_max)
+        else:
+            torque[wheel] = h * (sat[i, S_FRICTION_DECAY] - 1.0) / dt
+    for k in range(3):
+        acting[k] = dipole[k] + sat[i, S_RESIDUAL_DIPOLE + k]
 
 
 @njit(cache=True)

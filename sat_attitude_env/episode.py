@@ -26,13 +26,13 @@ import numpy as np
 from numba import njit
 
 from .config import SatelliteConfig
-from .dynamics import limit_commands, rk4_step
+from .dynamics import fault_commands, limit_commands, rk4_step
 from .observation import N_TRUTH, TRUTH, ObservationLayout, measure
-from .params import (N_SAT, P_CONTROL_PERIOD, S_BIAS, T_ATTITUDE_LIMIT, T_EPISODE_STEPS,
+from .params import (N_SAT, P_CONTROL_PERIOD, P_FAULTS, S_BIAS, T_ATTITUDE_LIMIT, T_EPISODE_STEPS,
                      T_SETTLE_TIME, T_SUCCESS_TOLERANCE, igrf_array, shared_physics)
 from .field import DRAWN_FIELD
 from .sensors import NoiseBlocks
-from .task import Episode, draw_episode, out_of_bounds, reward_terms, validate_options
+from .task import Episode, draw_episode, draw_faults, fault_stream, out_of_bounds, reward_terms, validate_options
 
 __all__ = ["EpisodeParams", "EpisodeState", "EarthPointingTask", "INFO_KEYS", "SKIP", "STEP", "OBSERVE",
            "episode_step", "first_bad_action", "run_step", "state_valid"]
@@ -111,8 +111,11 @@ class EpisodeState:
         steps: ``(n,)`` control steps taken in the episode.
         worst: ``(n,)`` largest true angle after ``settle_time``, rad.
         last_action: ``(n, 6)`` the previous clipped action.
-        sat: ``(n, N_SAT)`` each satellite's (possibly randomised) parameters.
+        sat: ``(n, N_SAT)`` each satellite's (possibly randomised)
+            parameters, its faults included.
         noise: the sensors' :class:`~sat_attitude_env.sensors.NoiseBlocks`.
+        held: ``(n, 2)`` the last valid earth-sensor reading (roll, pitch),
+            rad: what an outage reports.
     """
 
     x: np.ndarray
@@ -122,12 +125,13 @@ class EpisodeState:
     last_action: np.ndarray
     sat: np.ndarray
     noise: NoiseBlocks
+    held: np.ndarray
 
     @classmethod
     def empty(cls, params: EpisodeParams, n: int) -> "EpisodeState":
         return cls(np.zeros((n, 10)), np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n),
                    np.zeros((n, 6)), np.zeros((n, N_SAT)),
-                   NoiseBlocks(n, params.layout.noise_groups(params.config)))
+                   NoiseBlocks(n, params.layout.noise_groups(params.config)), np.zeros((n, 2)))
 
     @property
     def num_envs(self) -> int:
@@ -138,10 +142,12 @@ class EpisodeState:
         """The Earth-pointing state (this; a task's own state wraps one)."""
         return self
 
-    def start(self, index: int, episode: Episode, rng: np.random.Generator) -> None:
+    def start(self, index: int, episode: Episode, rng: np.random.Generator, config: SatelliteConfig) -> None:
         """Begin satellite ``index``'s new episode (drawn by
         :func:`~sat_attitude_env.task.draw_episode` from ``rng``, which then
-        seeds its noise stream)."""
+        seeds its noise stream; with ``config.has_faults`` the faults are
+        drawn from the :func:`~sat_attitude_env.task.fault_stream` of that
+        seed)."""
         self.x[index, 0:4] = episode.quaternion
         self.x[index, 4:7] = episode.body_rate
         self.x[index, 7:10] = episode.wheel_momentum
@@ -150,7 +156,10 @@ class EpisodeState:
         self.worst[index] = 0.0
         self.last_action[index] = 0.0
         self.sat[index] = episode.sat
-        self.noise.restart(index, rng)
+        self.held[index] = 0.0
+        seed = self.noise.restart(index, rng)
+        if config.has_faults:
+            draw_faults(fault_stream(seed), config, episode.time, self.sat[index])
 
     def time(self, params: EpisodeParams) -> np.ndarray:
         """``(n,)`` simulation time since the ascending node, s."""
@@ -192,17 +201,20 @@ def first_bad_action(action, mode):
 
 
 @njit(cache=True)
-def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, phys, igrf, task, standin,
+def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, held, phys, igrf, task, standin,
                   action, mode, obs, truth, reward, flags):
     bad = first_bad_action(action, mode)
     if bad >= 0:
         return bad, 0, 0, 0
     dt = phys[P_CONTROL_PERIOD]
+    faulty = phys[P_FAULTS] != 0.0
     block = noise.shape[0]
     exhausted = ended = not_finite = 0
     a = np.empty(6)
+    applied = np.empty(6)
     torque = np.empty(3)
     dipole = np.empty(3)
+    acting = np.empty(3)
     for i in range(x.shape[0]):
         md = mode[i]
         if md == SKIP:
@@ -210,8 +222,13 @@ def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, 
         if md == STEP:
             for k in range(6):
                 a[k] = min(1.0, max(-1.0, action[i, k]))
-            limit_commands(a, x[i, 7], x[i, 8], x[i, 9], sat[i, S_BIAS], phys, torque, dipole)
-            rk4_step(x, i, torque, dipole, t0[i] + steps[i] * dt, sat, phys, igrf)
+            t = t0[i] + steps[i] * dt
+            if faulty:
+                fault_commands(a, last_action, i, t, x, sat, phys, task, applied, torque, dipole, acting)
+                rk4_step(x, i, torque, acting, t, sat, phys, igrf)
+            else:
+                limit_commands(a, x[i, 7], x[i, 8], x[i, 9], sat[i, S_BIAS], phys, torque, dipole)
+                rk4_step(x, i, torque, dipole, t, sat, phys, igrf)
             steps[i] += 1
             for k in range(6):
                 last_action[i, k] = a[k]
@@ -221,7 +238,7 @@ def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, 
                 dipole[k] = 0.0
         finite = state_valid(x, i)
         p = noise_position[i]
-        measure(i, x, t0[i] + steps[i] * dt, sat, phys, igrf, task, noise, p, last_action, obs, truth)
+        measure(i, x, t0[i] + steps[i] * dt, sat, phys, igrf, task, noise, p, last_action, held, obs, truth)
         noise_position[i] = p + 1
         if p + 1 >= block:
             exhausted += 1
@@ -293,7 +310,7 @@ def episode_step(params: EpisodeParams, state: EpisodeState, action: np.ndarray,
     noise = state.noise
     return run_step(_episode_step, state, params.obs_dim, N_TRUTH, action, (
         state.x, state.t0, state.steps, state.worst, state.last_action, state.sat, noise.buffer, noise.position,
-        params.phys, params.igrf, params.task, params.standin, action, mode))
+        state.held, params.phys, params.igrf, params.task, params.standin, action, mode))
 
 
 class EarthPointingTask:
@@ -317,6 +334,7 @@ class EarthPointingTask:
     def __init__(self, config: SatelliteConfig, layout: ObservationLayout):
         self.config = config
         self.layout = layout
+        self.layout = layout = layout.for_config(config)
         self.params = EpisodeParams.build(config, layout)
 
     def empty_state(self, n: int) -> EpisodeState:
@@ -330,5 +348,5 @@ class EarthPointingTask:
         """Start satellite ``index``'s episode from ``rng`` with checked
         ``options``; returns what the task drew for it besides the state
         (nothing for Earth pointing)."""
-        state.start(index, draw_episode(rng, self.config, options), rng)
+        state.start(index, draw_episode(rng, self.config, options), rng, self.config)
         return None

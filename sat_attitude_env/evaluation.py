@@ -70,6 +70,9 @@ METRICS = {
     "terminated": "the episode ended by termination (attitude limit / non-finite state)",
     "terminated_at_s": "time of the termination, s (None if none)",
     "steps": "control steps flown",
+    "faults": "what the episode's faults were, as drawn (sat_attitude_env.params.describe_faults: the failed "
+              "wheel and its failure time, outages as (start, end), biases; times in s since the ascending "
+              "node); None on a scenario without faults",
 }
 
 
@@ -94,6 +97,7 @@ class EpisodeResult:
     terminated: bool
     terminated_at_s: Optional[float]
     steps: int
+    faults: Optional[dict] = None
     trace: Optional[dict] = field(default=None, repr=False)
 
     def as_dict(self) -> dict:
@@ -103,7 +107,7 @@ class EpisodeResult:
                                            "yaw_estimate_settle_time_s", "wheel_effort", "coil_effort",
                                            "peak_wheel_excursion")}
         d.update({"return": self.ret, "terminated": self.terminated,
-                  "terminated_at_s": self.terminated_at_s, "steps": self.steps})
+                  "terminated_at_s": self.terminated_at_s, "steps": self.steps, "faults": self.faults})
         return d
 
 
@@ -303,6 +307,7 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
     slices = [slice(i * s, (i + 1) * s) for i in range(k)]
 
     obs, info = env.reset(seed=sc.env_seeds(seeds) * k, options=dict(sc.reset_options) or None)
+    faults = ([row.get("faults", {}) for row in env.unwrapped.satellites] if cfg.has_faults else [None] * n)
     for p in policies:
         p.reset(seed=seeds[0], num_envs=s)
     active = np.ones(n, dtype=bool)
@@ -421,7 +426,7 @@ def evaluate_many(policies: Sequence, scenario_name="paper", seeds: Sequence[int
                 peak_wheel_excursion=[float(x) for x in excursion[j]], ret=float(ret[j]),
                 terminated=bool(terminated[j]),
                 terminated_at_s=float(n_steps[j] * dt) if terminated[j] else None,
-                steps=int(n_steps[j]), trace=trace,
+                steps=int(n_steps[j]), faults=faults[j], trace=trace,
             ))
         results.append(rows)
     return results
@@ -443,7 +448,8 @@ def summarize(rows: Sequence[EpisodeResult], **extra) -> dict:
     ``worst_axis_max_dwell_rad`` / ``worst_axis_max_slew_rad``),
     ``peak_wheel_excursion`` (the max), ``yaw_estimate_settled``
     (how many episodes' yaw estimates settled; the settle time is the mean
-    over those), plus the ``extra`` keys."""
+    over those), on a scenario with faults ``faults`` (each seed's, in seed
+    order), plus the ``extra`` keys."""
     rows = list(rows)
     if not rows:
         raise ValueError("summarize needs at least one episode")
@@ -471,5 +477,7 @@ def summarize(rows: Sequence[EpisodeResult], **extra) -> dict:
     out["worst_axis_max_rad"], out["worst_axis_max_rad_std"] = _mean_std([max(r.max_abs_rad.values())
                                                                           for r in rows])
     out["peak_wheel_excursion"] = max(max(r.peak_wheel_excursion) for r in rows)
+    if rows[0].faults is not None:
+        out["faults"] = [r.faults for r in rows]
     out.update(extra)
     return out

@@ -2,18 +2,19 @@
 physics and sensors, scored against the desired frame of each satellite's
 plan.
 
-The step calls the shared pieces unchanged: :func:`~sat_attitude_env.dynamics.limit_commands`,
+The step calls the shared pieces unchanged: :func:`~sat_attitude_env.dynamics.limit_commands`
+(or :func:`~sat_attitude_env.dynamics.fault_commands` with faults),
 :func:`~sat_attitude_env.dynamics.rk4_step`,
-:func:`~sat_attitude_env.observation.measure` (the tachometers, the orbit
-phase, the optional observations and the truth), the noise streams of
+:func:`~sat_attitude_env.observation.measure` (the sensors with their
+faults, the optional observations and the truth), the noise streams of
 :class:`~sat_attitude_env.sensors.NoiseBlocks`,
-:func:`~sat_attitude_env.sensors.earth_sensor`,
 :func:`~sat_attitude_env.task.reward_terms` and
 :func:`~sat_attitude_env.task.out_of_bounds`.  What it adds: the desired
 motion of the plan (:func:`~sat_attitude_env.maneuver.plan_motion`), the
 tracking error ``psi`` (angles of ``C_bd = C_bo C_do^T``) that the reward,
 termination and success are scored on, and an earth sensor that reports no
-measurement outside its field of view.
+measurement outside its field of view (flagged in ``earth_sensor_valid``,
+as an outage is).
 """
 
 from __future__ import annotations
@@ -27,16 +28,15 @@ import numpy as np
 from numba import njit
 
 from .config import SatelliteConfig
-from .dynamics import limit_commands, rk4_step
+from .dynamics import fault_commands, limit_commands, rk4_step
 from .episode import (INFO_KEYS, OBSERVE, SKIP, STEP, EarthPointingTask, EpisodeParams, EpisodeState,
                       first_bad_action, run_step, state_valid)
 from .frames import dcm_components, nadir_angles
 from .maneuver import (HOLD, MAX_SLEWS, PLAN_COLUMNS, ManeuverConfig, ManeuverPlan, desired_dcm_components,
                        desired_rate, draw_plan, plan_motion_of)
-from .observation import DESIRED_NAMES, N_TRUTH, TRUTH, VALID_NAME, ObservationLayout, measure
-from .params import (P_CONTROL_PERIOD, P_ORBIT_RATE, S_BIAS, S_SENSOR_SIGMA, T_ATTITUDE_LIMIT,
+from .observation import DESIRED_NAMES, N_TRUTH, TRUTH, VALID_NAME, ObservationLayout, in_outage, measure
+from .params import (P_CONTROL_PERIOD, P_FAULTS, P_ORBIT_RATE, S_BIAS, T_ATTITUDE_LIMIT,
                      T_EPISODE_STEPS, T_SENSOR_RANGE, T_SETTLE_TIME)
-from .sensors import earth_sensor
 from .task import RESET_OPTIONS, draw_episode, out_of_bounds, reward_terms, validate_options
 
 __all__ = ["MANEUVER_TRUTH", "N_MANEUVER_TRUTH", "MANEUVER_INFO_KEYS", "MANEUVER_RESET_OPTIONS", "ManeuverParams",
@@ -156,13 +156,14 @@ class ManeuverState:
 
 
 @njit(cache=True)
-def _maneuver_step(x, t0, steps, worst, judged, last_action, sat, noise, noise_position, phys, igrf, task, mtask,
-                   standin, placement, columns, plans, action, mode, scratch, obs, truth, reward, flags):
+def _maneuver_step(x, t0, steps, worst, judged, last_action, sat, noise, noise_position, held, phys, igrf, task,
+                   mtask, standin, placement, columns, plans, action, mode, scratch, obs, truth, reward, flags):
     bad = first_bad_action(action, mode)
     if bad >= 0:
         return bad, 0, 0, 0
     n = x.shape[0]
     dt = phys[P_CONTROL_PERIOD]
+    faulty = phys[P_FAULTS] != 0.0
     omega = phys[P_ORBIT_RATE]
     limit = task[T_ATTITUDE_LIMIT]
     sensor_range = task[T_SENSOR_RANGE]
@@ -171,8 +172,10 @@ def _maneuver_step(x, t0, steps, worst, judged, last_action, sat, noise, noise_p
     valid_column, desired_column = columns[0], columns[1]
     exhausted = ended = not_finite = 0
     a = np.empty(6)
+    applied = np.empty(6)
     torque = np.empty(3)
     dipole = np.empty(3)
+    acting = np.empty(3)
     for i in range(n):
         md = mode[i]
         if md == SKIP:
@@ -180,8 +183,13 @@ def _maneuver_step(x, t0, steps, worst, judged, last_action, sat, noise, noise_p
         if md == STEP:
             for k in range(6):
                 a[k] = min(1.0, max(-1.0, action[i, k]))
-            limit_commands(a, x[i, 7], x[i, 8], x[i, 9], sat[i, S_BIAS], phys, torque, dipole)
-            rk4_step(x, i, torque, dipole, t0[i] + steps[i] * dt, sat, phys, igrf)
+            t = t0[i] + steps[i] * dt
+            if faulty:
+                fault_commands(a, last_action, i, t, x, sat, phys, task, applied, torque, dipole, acting)
+                rk4_step(x, i, torque, acting, t, sat, phys, igrf)
+            else:
+                limit_commands(a, x[i, 7], x[i, 8], x[i, 9], sat[i, S_BIAS], phys, torque, dipole)
+                rk4_step(x, i, torque, dipole, t, sat, phys, igrf)
             steps[i] += 1
             for k in range(6):
                 last_action[i, k] = a[k]
@@ -192,7 +200,7 @@ def _maneuver_step(x, t0, steps, worst, judged, last_action, sat, noise, noise_p
         finite = state_valid(x, i)
         elapsed = steps[i] * dt
         p = noise_position[i]
-        measure(i, x, t0[i] + elapsed, sat, phys, igrf, task, noise, p, last_action, scratch, truth)
+        measure(i, x, t0[i] + elapsed, sat, phys, igrf, task, noise, p, last_action, held, scratch, truth)
         noise_position[i] = p + 1
         if p + 1 >= block:
             exhausted += 1
@@ -221,19 +229,21 @@ def _maneuver_step(x, t0, steps, worst, judged, last_action, sat, noise, noise_p
         truth[i, _BETA], truth[i, _BETA + 1], truth[i, _BETA + 2] = m[0], m[1], m[2]
         truth[i, _PHASE] = m[9]
 
-        # The earth sensor sees the Earth when the nadir is ahead of it
-        # (r1 > 0) and within its range on both axes; otherwise it gives no
-        # reading, as a horizon sensor that has lost the horizon.
-        nadir_roll, nadir_pitch = nadir_angles(c[0], c[3], c[6])
-        valid = c[0] > 0.0 and abs(nadir_roll) <= sensor_range and abs(nadir_pitch) <= sensor_range
-        if valid:
-            obs[i, placement[0]], obs[i, placement[1]] = earth_sensor(
-                nadir_roll, nadir_pitch, noise[p, i, 0], noise[p, i, 1], sat[i, S_SENSOR_SIGMA], sensor_range)
-            obs[i, valid_column] = 1.0
-        else:
-            obs[i, placement[0]] = obs[i, placement[1]] = obs[i, valid_column] = 0.0
         for k in range(2, n_measured):
             obs[i, placement[k]] = scratch[i, k]
+        # The earth sensor sees the Earth when the nadir is ahead of it
+        # (r1 > 0) and within its range on both axes; otherwise it gives no
+        # reading, as a horizon sensor that has lost the horizon.  In view,
+        # the reading is measure()'s (the same arithmetic, biases included);
+        # in an outage, measure() holds the last reading.
+        nadir_roll, nadir_pitch = nadir_angles(c[0], c[3], c[6])
+        in_view = c[0] > 0.0 and abs(nadir_roll) <= sensor_range and abs(nadir_pitch) <= sensor_range
+        outage = faulty and in_outage(sat, i, t0[i] + elapsed)
+        if in_view or outage:
+            obs[i, placement[0]], obs[i, placement[1]] = scratch[i, 0], scratch[i, 1]
+            obs[i, valid_column] = 0.0 if outage else 1.0
+        else:
+            obs[i, placement[0]] = obs[i, placement[1]] = obs[i, valid_column] = 0.0
         for k in range(9):
             obs[i, desired_column + k] = m[k]
         if not finite:
@@ -279,7 +289,7 @@ def maneuver_step(params: ManeuverParams, state: ManeuverState, action: np.ndarr
     noise = st.noise
     return run_step(_maneuver_step, state, params.obs_dim, N_MANEUVER_TRUTH, action, (
         st.x, st.t0, st.steps, st.worst, state.judged, st.last_action, st.sat, noise.buffer, noise.position,
-        ep.phys, ep.igrf, ep.task, params.mtask, params.standin, params.placement, params.columns, state.plans,
+        st.held, ep.phys, ep.igrf, ep.task, params.mtask, params.standin, params.placement, params.columns, state.plans,
         action, mode, state.scratch))
 
 
@@ -324,7 +334,7 @@ def begin_episode(state: ManeuverState, index: int, rng: np.random.Generator, co
     draws (:func:`~sat_attitude_env.task.draw_episode`) and noise seed, then
     the plan (drawn even when ``plan`` is given, so an option shifts no
     other draw).  Returns the plan flown."""
-    state.episode.start(index, draw_episode(rng, config, options), rng)
+    state.episode.start(index, draw_episode(rng, config, options), rng, config)
     drawn = draw_plan(rng, config, maneuver)
     flown = drawn if plan is None else plan
     state.plans[index] = flown.to_array()
@@ -346,7 +356,7 @@ class ManeuverTask(EarthPointingTask):
     def __init__(self, config: SatelliteConfig, layout: ObservationLayout, maneuver=None):
         self.config = config
         self.maneuver = _maneuver(maneuver)
-        self.layout = dataclasses.replace(layout, maneuver=True)
+        self.layout = dataclasses.replace(layout, maneuver=True).for_config(config)
         self.params = ManeuverParams.build(config, self.layout, self.maneuver)
 
     def empty_state(self, n: int) -> ManeuverState:

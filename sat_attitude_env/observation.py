@@ -18,14 +18,16 @@ from .config import SatelliteConfig
 from .field import true_field
 from .frames import attitude_and_nadir_angles, dcm_components
 from .maneuver import MAX_DESIRED_ACCELERATION, MAX_DESIRED_RATE
-from .params import (P_DISTURBANCE, P_MAX_WHEEL_MOMENTUM, P_ORBIT_RATE, S_BIAS, S_SENSOR_SIGMA,
-                     T_FIELD_RANGE, T_FULL_STATE, T_LAST_ACTION, T_MAGNETOMETER, T_MAGNETOMETER_SIGMA,
-                     T_SENSOR_RANGE, T_TACHOMETER_SIGMA, task_array)
+from .params import (P_DISTURBANCE, P_FAULTS, P_MAX_WHEEL_MOMENTUM, P_ORBIT_RATE, S_BIAS, S_FAILED_WHEEL,
+                     S_FAILURE_TIME, S_OUTAGE_COUNT, S_OUTAGES, S_SENSOR_BIAS, S_SENSOR_SIGMA, S_TACHOMETER_BIAS,
+                     S_TACHOMETER_GAIN, T_FIELD_RANGE, T_FULL_STATE, T_LAST_ACTION, T_MAGNETOMETER,
+                     T_MAGNETOMETER_SIGMA, T_SENSOR_RANGE, T_TACHOMETER_SIGMA, T_VALIDITY, task_array)
 from .sensors import earth_sensor
 from .torques import disturbance_torque
 
 __all__ = ["ObservationLayout", "TRUTH", "measure", "SENSOR_NAMES", "VALID_NAME", "WHEEL_NAMES", "PHASE_NAMES",
-           "DESIRED_NAMES", "YAW_NAME", "LAST_ACTION_NAMES", "FIELD_NAMES"]
+           "DESIRED_NAMES", "YAW_NAME", "LAST_ACTION_NAMES", "FIELD_NAMES", "VALIDITY_NAMES", "WHEEL_VALID_NAMES",
+           "in_outage", "wheel_failed"]
 
 #: Columns of a satellite's row of truth (what ``info`` reports): name ->
 #: (first column, width).  ``reward_terms`` are (attitude, wheel effort,
@@ -60,6 +62,10 @@ DESIRED_NAMES = ("desired_yaw", "desired_roll", "desired_pitch",
 YAW_NAME = "yaw_measured"  # full_state, rad
 LAST_ACTION_NAMES = tuple(f"last_action_{i}" for i in range(6))
 FIELD_NAMES = ("field_body_1", "field_body_2", "field_body_3")  # magnetometer, T
+#: With outages or a wheel failure configured: 1 healthy, 0 not (an
+#: earth-sensor outage: the reading is the last valid one; a failed wheel).
+WHEEL_VALID_NAMES = ("wheel_valid_1", "wheel_valid_2", "wheel_valid_3")
+VALIDITY_NAMES = (VALID_NAME,) + WHEEL_VALID_NAMES
 
 
 @dataclass(frozen=True)
@@ -71,14 +77,22 @@ class ObservationLayout:
     and sin of the orbit phase ``Omega t``, [maneuver: the desired motion,
     :data:`DESIRED_NAMES`]; then ``full_state`` appends the measured yaw
     (rad), ``last_action`` the previous normalised action (6),
-    ``magnetometer`` the measured body-frame field (T, 3).  Everything else
-    reads columns by name (:meth:`index`, :meth:`columns`).
+    ``magnetometer`` the measured body-frame field (T, 3), ``validity`` the
+    validity flags (:data:`VALIDITY_NAMES`; the maneuver's
+    ``earth_sensor_valid`` keeps its place).  Everything else reads columns
+    by name (:meth:`index`, :meth:`columns`).
     """
 
     full_state: bool = False
     last_action: bool = False
     magnetometer: bool = False
     maneuver: bool = False
+    validity: bool = False
+
+    def for_config(self, config: SatelliteConfig) -> "ObservationLayout":
+        """This layout with the validity flags when ``config`` has outages or
+        a wheel failure (:attr:`SatelliteConfig.has_validity_flags`)."""
+        return dataclasses.replace(self, validity=config.has_validity_flags)
 
     @classmethod
     def from_flags(cls, full_state, observe_last_action, observe_magnetometer,
@@ -100,6 +114,8 @@ class ObservationLayout:
             names += LAST_ACTION_NAMES
         if self.magnetometer:
             names += FIELD_NAMES
+        if self.validity:
+            names += WHEEL_VALID_NAMES if self.maneuver else VALIDITY_NAMES
         return names
 
     def index(self, name: str) -> int:
@@ -152,6 +168,10 @@ class ObservationLayout:
             b = self.field_range(config)
             low += [-b] * 3
             high += [b] * 3
+        if self.validity:
+            flags = len(WHEEL_VALID_NAMES if self.maneuver else VALIDITY_NAMES)
+            low += [0.0] * flags
+            high += [1.0] * flags
         return np.array(low, dtype=np.float32), np.array(high, dtype=np.float32)
 
     @staticmethod
@@ -175,7 +195,7 @@ class ObservationLayout:
     def task(self, config: SatelliteConfig) -> np.ndarray:
         """The episode step's ``task`` array (:func:`sat_attitude_env.params.task_array`)."""
         return task_array(config, self.full_state, self.last_action, self.magnetometer,
-                          self.field_range(config))
+                          self.field_range(config), self.validity)
 
 
 @njit(cache=True)
@@ -184,7 +204,23 @@ def _clip(x, lo, hi):
 
 
 @njit(cache=True)
-def measure(i, x, t, sat, phys, igrf, task, noise, p, last_action, obs, truth):
+def in_outage(sat, i, t):
+    """True when satellite ``i``'s earth sensor has no valid reading at
+    ``t`` (s): ``t`` in one of its outages ``[start, end)``."""
+    for k in range(int(sat[i, S_OUTAGE_COUNT])):
+        if sat[i, S_OUTAGES + 2 * k] <= t < sat[i, S_OUTAGES + 2 * k + 1]:
+            return True
+    return False
+
+
+@njit(cache=True)
+def wheel_failed(sat, i, wheel, t):
+    """True when satellite ``i``'s wheel ``wheel`` has failed by ``t`` (s)."""
+    return int(sat[i, S_FAILED_WHEEL]) == wheel and t >= sat[i, S_FAILURE_TIME]
+
+
+@njit(cache=True)
+def measure(i, x, t, sat, phys, igrf, task, noise, p, last_action, held, obs, truth):
     """Measure satellite ``i`` of a batch at time ``t`` (s): its observation
     into ``obs[i]`` and its truth into ``truth[i]`` (the :data:`TRUTH`
     columns ``attitude``, ``body_rate``, ``wheel_momentum``,
@@ -194,8 +230,11 @@ def measure(i, x, t, sat, phys, igrf, task, noise, p, last_action, obs, truth):
     satellites' parameter rows, ``igrf`` the IGRF model or ``None``; ``noise[p, i]`` is the satellite's row of
     standard-normal draws in the order of
     :meth:`ObservationLayout.noise_groups`; ``last_action[i]`` its previous
-    clipped action.  Every observed component saturates at its sensor's
-    range, so it lies in the observation space.  (Whole arrays and an index
+    clipped action, ``held[i]`` its last valid earth-sensor reading
+    (updated here).  With faults (``phys[P_FAULTS]``) the readings carry
+    their biases and scale errors, an outage reports ``held[i]``, and the
+    validity flags are written (docs/faults.md).  Every observed component
+    saturates at its sensor's range, so it lies in the observation space.  (Whole arrays and an index
     rather than row views: a view costs reference counting in compiled
     code, as much as the measurement itself.)
     """
@@ -222,7 +261,17 @@ def measure(i, x, t, sat, phys, igrf, task, noise, p, last_action, obs, truth):
 
     r = task[T_SENSOR_RANGE]
     sigma = sat[i, S_SENSOR_SIGMA]
-    obs[i, 0], obs[i, 1] = earth_sensor(nadir_roll, nadir_pitch, noise[p, i, 0], noise[p, i, 1], sigma, r)
+    faults = phys[P_FAULTS] != 0.0
+    sensor_valid = True
+    if faults:
+        nadir_roll += sat[i, S_SENSOR_BIAS]
+        nadir_pitch += sat[i, S_SENSOR_BIAS + 1]
+        sensor_valid = not in_outage(sat, i, t)
+    if sensor_valid:
+        obs[i, 0], obs[i, 1] = earth_sensor(nadir_roll, nadir_pitch, noise[p, i, 0], noise[p, i, 1], sigma, r)
+        held[i, 0], held[i, 1] = obs[i, 0], obs[i, 1]
+    else:
+        obs[i, 0], obs[i, 1] = held[i, 0], held[i, 1]
     k = 2
     yaw_m = 0.0
     if task[T_FULL_STATE] != 0.0:
@@ -231,6 +280,11 @@ def measure(i, x, t, sat, phys, igrf, task, noise, p, last_action, obs, truth):
     span = phys[P_MAX_WHEEL_MOMENTUM]
     bias = sat[i, S_BIAS]
     h1, h2, h3 = x[i, 7], x[i, 8], x[i, 9]
+    if faults:
+        g, b = S_TACHOMETER_GAIN, S_TACHOMETER_BIAS
+        h1 = sat[i, g] * h1 + sat[i, b]
+        h2 = sat[i, g + 1] * h2 + sat[i, b + 1]
+        h3 = sat[i, g + 2] * h3 + sat[i, b + 2]
     s = task[T_TACHOMETER_SIGMA]
     if s > 0.0:
         h1, h2, h3 = h1 + s * noise[p, i, k], h2 + s * noise[p, i, k + 1], h3 + s * noise[p, i, k + 2]
@@ -252,3 +306,8 @@ def measure(i, x, t, sat, phys, igrf, task, noise, p, last_action, obs, truth):
         obs[i, j] = _clip(fb1 + s * noise[p, i, k], -b, b)
         obs[i, j + 1] = _clip(fb2 + s * noise[p, i, k + 1], -b, b)
         obs[i, j + 2] = _clip(fb3 + s * noise[p, i, k + 2], -b, b)
+        j += 3
+    if task[T_VALIDITY] != 0.0:
+        obs[i, j] = 1.0 if sensor_valid else 0.0
+        for w in range(3):
+            obs[i, j + 1 + w] = 0.0 if wheel_failed(sat, i, w, t) else 1.0

@@ -21,9 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import EARTH_ROTATION_RATE, SatelliteConfig
+from .faults import MAX_OUTAGES
 from .igrf import earth_rotation_angle, igrf_model
 
-__all__ = ["FIELD_MODEL_CODES", "PhysicsParams", "describe_satellite", "igrf_array", "params_from_config",
+__all__ = ["FIELD_MODEL_CODES", "PhysicsParams", "describe_faults", "describe_satellite", "igrf_array", "params_from_config",
            "satellite_row", "shared_physics", "task_array"]
 
 #: ``SatelliteConfig.magnetic_field`` values in the order of their code ``phys[P_FIELD_MODEL]`` (0: no field).
@@ -44,7 +45,20 @@ S_FIELD_SCALE = 21  # its strength over M_e / a^3
 S_FIELD_SIN_TILT = 22  # sine and cosine of its axis' tilt from the spin axis
 S_FIELD_COS_TILT = 23
 S_FIELD_RIGHT_ASCENSION = 24  # its axis' right ascension at t = 0, rad
-N_SAT = 25
+# Faults (SatelliteConfig.wheel_failure, earth_sensor_outages, the biases;
+# drawn per episode by task.draw_faults; read only when phys[P_FAULTS]).
+S_FAILED_WHEEL = 25  # 0, 1, 2, or -1: no wheel fails
+S_FAILURE_TIME = 26  # when it fails, s since the ascending node
+S_STUCK_END = 27  # a stuck wheel gives S_STUCK_TORQUE (N m) until then, s
+S_STUCK_TORQUE = 28
+S_FRICTION_DECAY = 29  # exp(-control_period / friction_time_constant)
+S_SENSOR_BIAS = 30  # earth-sensor roll, pitch bias, rad
+S_TACHOMETER_BIAS = 32  # N m s (3)
+S_TACHOMETER_GAIN = 35  # 1 + scale error (3)
+S_RESIDUAL_DIPOLE = 38  # body axes, A m^2 (3)
+S_OUTAGE_COUNT = 41
+S_OUTAGES = 42  # (start, end) pairs, s since the ascending node, MAX_OUTAGES of them
+N_SAT = S_OUTAGES + 2 * MAX_OUTAGES
 
 # Entries of the shared ``phys`` array.
 P_ORBIT_RATE = 0  # Omega, rad/s
@@ -67,10 +81,11 @@ P_COS_RAAN = 16
 P_SIN_RAAN = 17
 P_ROTATION_ANGLE = 18  # the Earth's rotation angle at t = 0, rad
 P_IGRF_DEGREE = 19
+P_FAULTS = 20  # 1.0: some fault is configured (SatelliteConfig.has_faults)
 #: Fixed entries of ``phys``; with ``magnetic_field="igrf"`` the IGRF model
 #: (:func:`sat_attitude_env.igrf.igrf_model`, truncated to ``igrf_degree``)
 #: follows, flattened.
-N_PHYS = 20
+N_PHYS = 21
 
 
 @dataclass(frozen=True)
@@ -126,6 +141,9 @@ def satellite_row(config: SatelliteConfig, inertia=None, bias_momentum=None, dis
     row[S_BIAS] = bias
     row[S_DISTURBANCE:S_DISTURBANCE + 9] = [v * scale for vector in coefficients for v in vector]
     row[S_SENSOR_SIGMA] = config.earth_sensor_sigma if sensor_sigma is None else sensor_sigma
+    # No fault until task.draw_faults writes the episode's.
+    row[S_FAILED_WHEEL] = -1.0
+    row[S_TACHOMETER_GAIN:S_TACHOMETER_GAIN + 3] = 1.0
     if field_error is not None:
         scale, tilt, right_ascension = field_error
         row[S_FIELD_ERROR] = 1.0
@@ -141,7 +159,8 @@ def describe_satellite(row: np.ndarray) -> dict:
     ``disturbance_a2`` (N m, as applied: scaled, or drawn),
     ``earth_sensor_sigma`` (rad) and, when the true field is a drawn
     tilted dipole, ``field_error``: its ``strength_factor``, ``tilt_deg``
-    and ``right_ascension_deg`` (degrees, for reports)."""
+    and ``right_ascension_deg`` (degrees, for reports), and its ``faults``
+    when it has any (:func:`describe_faults`)."""
     k = S_DISTURBANCE
     out = {
         "inertia": tuple(row[S_INERTIA:S_INERTIA + 3].tolist()),
@@ -157,6 +176,37 @@ def describe_satellite(row: np.ndarray) -> dict:
             "tilt_deg": math.degrees(math.atan2(row[S_FIELD_SIN_TILT], row[S_FIELD_COS_TILT])),
             "right_ascension_deg": math.degrees(row[S_FIELD_RIGHT_ASCENSION]),
         }
+    faults = describe_faults(row)
+    if faults:
+        out["faults"] = faults
+    return out
+
+
+def describe_faults(row: np.ndarray) -> dict:
+    """The faults in a satellite's ``sat`` row, as named values (empty when
+    it has none): ``wheel_failure`` (``wheel`` 0-2, ``time`` s since the
+    ascending node, ``stuck_until`` s for a stuck wheel),
+    ``earth_sensor_outages`` (``(start, end)`` pairs, s since the ascending
+    node), ``earth_sensor_bias`` (rad), ``tachometer_bias`` (N m s),
+    ``tachometer_scale_error``, ``residual_dipole`` (A m^2), each only when
+    it is not zero."""
+    out = {}
+    if row[S_FAILED_WHEEL] >= 0:
+        failure = {"wheel": int(row[S_FAILED_WHEEL]), "time": float(row[S_FAILURE_TIME])}
+        if row[S_STUCK_END] > row[S_FAILURE_TIME]:
+            failure["stuck_until"] = float(row[S_STUCK_END])
+        out["wheel_failure"] = failure
+    count = int(row[S_OUTAGE_COUNT])
+    if count:
+        out["earth_sensor_outages"] = [(float(row[S_OUTAGES + 2 * k]), float(row[S_OUTAGES + 2 * k + 1]))
+                                       for k in range(count)]
+    for name, column, width, offset in (("earth_sensor_bias", S_SENSOR_BIAS, 2, 0.0),
+                                        ("tachometer_bias", S_TACHOMETER_BIAS, 3, 0.0),
+                                        ("tachometer_scale_error", S_TACHOMETER_GAIN, 3, 1.0),
+                                        ("residual_dipole", S_RESIDUAL_DIPOLE, 3, 0.0)):
+        values = [float(v - offset) for v in row[column:column + width]]
+        if any(values):
+            out[name] = values
     return out
 
 
@@ -186,6 +236,7 @@ def shared_physics(config: SatelliteConfig) -> np.ndarray:
     phys[P_ORBIT_RADIUS] = config.orbit_radius
     raan = math.radians(config.raan_deg)
     phys[P_COS_RAAN], phys[P_SIN_RAAN] = math.cos(raan), math.sin(raan)
+    phys[P_FAULTS] = 1.0 if config.has_faults else 0.0
     if config.magnetic_field == "igrf":
         degree = config.igrf_degree
         phys[P_ROTATION_ANGLE] = earth_rotation_angle(config.igrf_epoch)
@@ -218,11 +269,13 @@ T_EPISODE_STEPS = 10
 T_FULL_STATE = 11  # 1.0: the measured yaw is observed
 T_LAST_ACTION = 12  # 1.0: the previous action is observed
 T_MAGNETOMETER = 13  # 1.0: the body field is observed
-N_TASK = 14
+T_COMMAND_DELAY = 14  # 1.0: commands act one control period late
+T_VALIDITY = 15  # 1.0: the validity flags are observed
+N_TASK = 16
 
 
 def task_array(config: SatelliteConfig, full_state: bool, last_action: bool, magnetometer: bool,
-               field_range: float) -> np.ndarray:
+               field_range: float, validity: bool = False) -> np.ndarray:
     """The ``task`` array of ``config`` and an observation layout."""
     task = np.zeros(N_TASK)
     task[T_SENSOR_RANGE] = config.earth_sensor_range
@@ -239,4 +292,6 @@ def task_array(config: SatelliteConfig, full_state: bool, last_action: bool, mag
     task[T_FULL_STATE] = float(full_state)
     task[T_LAST_ACTION] = float(last_action)
     task[T_MAGNETOMETER] = float(magnetometer)
+    task[T_COMMAND_DELAY] = float(config.command_delay)
+    task[T_VALIDITY] = float(validity)
     return task

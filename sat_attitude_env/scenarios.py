@@ -26,6 +26,7 @@ import gymnasium as gym
 
 from . import ENV_ID, FULL_STATE_ENV_ID
 from .config import ONE_DAY, DomainRandomization, SatelliteConfig
+from .faults import SensorOutages, WheelFailure
 from .maneuver import MANEUVER_ENV_ID, ManeuverConfig
 from .task import validate_options
 from .validation import check_choice, check_finite_positive
@@ -183,6 +184,26 @@ register_scenario(Scenario(
             "Earth turning under the orbit); controllers keep their onboard non-tilted dipole, as in "
             "flight; needs the igrf extra; one day",
     dict(episode_orbits=ONE_DAY_ORBITS, magnetic_field="igrf", igrf_epoch=2025.0)))
+
+# Faults (docs/faults.md): the paper's day with one fault each; the
+# controllers' nominal is the fault-free satellite (they learn of a failure
+# or an outage from the observation's validity flags, never from the config).
+register_scenario(Scenario(
+    "wheel_failure", "the paper's day; the yaw or the roll wheel (drawn) fails off at a time drawn in the first "
+                     "half of the day and coasts down (friction time constant 600 s); the observation's "
+                     "wheel_valid flags say which and when",
+    dict(episode_orbits=ONE_DAY_ORBITS,
+         wheel_failure=WheelFailure(wheels=(0, 1), time=(0.0, 0.5 * ONE_DAY), friction_time_constant=600.0))))
+register_scenario(Scenario(
+    "sensor_outage", "the paper's day with earth-sensor outages (Sun or Moon in view): 4 a day expected "
+                     "(Poisson), each 30-600 s; the reading holds its last valid value, earth_sensor_valid is 0",
+    dict(episode_orbits=ONE_DAY_ORBITS, earth_sensor_outages=SensorOutages(per_day=4.0, duration=(30.0, 600.0)))))
+register_scenario(Scenario(
+    "biased_sensors", "the paper's day with biased sensors, drawn per episode: earth-sensor bias +-0.05 deg per "
+                      "axis, tachometer bias +-0.02 N m s and scale error +-1 % per wheel",
+    dict(episode_orbits=ONE_DAY_ORBITS,
+         randomization=DomainRandomization(earth_sensor_bias=math.radians(0.05), tachometer_bias=0.02,
+                                           tachometer_scale_error=0.01))))
 
 #: The maneuver scenarios' plans: as many slews as the wheel budget allows
 #: to fill most of the day (32 drawn; those past its end are dropped), so

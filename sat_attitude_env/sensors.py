@@ -69,9 +69,10 @@ class NoiseBlocks:
         self.position = np.zeros(n, dtype=np.int64)
         self._rngs: list = [None] * n
 
-    def restart(self, index: int, rng: np.random.Generator) -> None:
+    def restart(self, index: int, rng: np.random.Generator) -> int:
         """Start new noise streams for satellite ``index``, seeded by one draw
-        from ``rng`` (called at each reset, after the reset's other draws):
+        from ``rng`` (called at each reset, after the reset's other draws),
+        and return that seed:
         the earth sensor's generator from that seed, every other sensor's
         from the seed and the sensor's number.
 
@@ -83,6 +84,7 @@ class NoiseBlocks:
         self._rngs[index] = [np.random.Generator(np.random.PCG64(
             seed if sensor == 0 else np.random.SeedSequence([seed, sensor]))) for sensor, _ in self.groups]
         self._fill(index)
+        return seed
 
     def _fill(self, index: int) -> None:
         start = 0

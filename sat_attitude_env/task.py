@@ -11,14 +11,20 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .config import SatelliteConfig
+from .config import ONE_DAY, SatelliteConfig
 from .frames import dcm_components, quaternion_from_angles
-from .params import T_COIL_EFFORT_WEIGHT, T_INVERSE_SCALE_SQUARED, T_WHEEL_EFFORT_WEIGHT, satellite_row
+from .faults import MAX_OUTAGES
+from .params import (S_FAILED_WHEEL, S_FAILURE_TIME, S_FRICTION_DECAY, S_OUTAGE_COUNT, S_OUTAGES,
+                     S_RESIDUAL_DIPOLE, S_SENSOR_BIAS, S_STUCK_END, S_STUCK_TORQUE, S_TACHOMETER_BIAS,
+                     S_TACHOMETER_GAIN, T_COIL_EFFORT_WEIGHT, T_INVERSE_SCALE_SQUARED, T_WHEEL_EFFORT_WEIGHT,
+                     satellite_row)
 
 __all__ = [
     "Episode",
     "RESET_OPTIONS",
     "draw_episode",
+    "draw_faults",
+    "fault_stream",
     "reward_terms",
     "out_of_bounds",
 ]
@@ -191,6 +197,80 @@ def draw_episode(rng: np.random.Generator, config: SatelliteConfig, options: dic
                         disturbance=disturbance, sensor_sigma=sigma, field_error=field_error)
     return Episode(sat=sat, quaternion=q, body_rate=rate, wheel_momentum=tuple(wheel),
                    time=options.get("time", 0.0))
+
+
+#: The key of the faults' generator beside the noise streams' seed
+#: (:func:`fault_stream`).
+FAULT_STREAM = 1000
+
+
+def fault_stream(seed: int) -> np.random.Generator:
+    """The generator of an episode's fault draws, from its noise seed
+    (:meth:`~sat_attitude_env.sensors.NoiseBlocks.restart`): its own stream,
+    so faults shift none of the episode's other draws, and a faulty
+    scenario flies the same initial state, disturbance and noise as its
+    fault-free twin."""
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, FAULT_STREAM])))
+
+
+def _about(rng, centre, half_range):
+    """``centre`` (a tuple) plus a uniform draw in ``+-half_range`` per
+    component, drawn even when the range is 0 so that the order is fixed."""
+    return tuple(float(c + d) for c, d in zip(centre, rng.uniform(-half_range, half_range, size=len(centre))))
+
+
+def draw_faults(rng: np.random.Generator, config: SatelliteConfig, t0: float, row: np.ndarray) -> dict:
+    """Draw one episode's faults (``config.has_faults``) from ``rng`` (its
+    :func:`fault_stream`) into the satellite's ``sat`` ``row`` (in place);
+    the episode starts at ``t0`` s.  Returns what was drawn, as named values
+    (times in s from the episode's start, angles in rad).
+
+    Order of draws (fixed): the sensor biases, tachometer scale errors and
+    residual dipole (each about the configured value, by the
+    randomisation's half-range), the failed wheel and its time, then the
+    number of drawn outages, their starts and lengths.
+    """
+    dr = config.randomization
+    half = (lambda name: getattr(dr, name)) if dr is not None else (lambda name: 0.0)
+    sensor_bias = _about(rng, config.earth_sensor_bias, half("earth_sensor_bias"))
+    tach_bias = _about(rng, config.tachometer_bias, half("tachometer_bias"))
+    tach_scale = _about(rng, config.tachometer_scale_error, half("tachometer_scale_error"))
+    residual = _about(rng, config.residual_dipole, half("residual_dipole"))
+    row[S_SENSOR_BIAS:S_SENSOR_BIAS + 2] = sensor_bias
+    row[S_TACHOMETER_BIAS:S_TACHOMETER_BIAS + 3] = tach_bias
+    row[S_TACHOMETER_GAIN:S_TACHOMETER_GAIN + 3] = [1.0 + v for v in tach_scale]
+    row[S_RESIDUAL_DIPOLE:S_RESIDUAL_DIPOLE + 3] = residual
+    drawn = {"earth_sensor_bias": sensor_bias, "tachometer_bias": tach_bias,
+             "tachometer_scale_error": tach_scale, "residual_dipole": residual}
+
+    failure = config.wheel_failure
+    if failure is not None:
+        wheel = failure.wheels[int(rng.integers(len(failure.wheels)))]
+        when = float(rng.uniform(*failure.time))
+        stuck = failure.stuck_duration if failure.mode == "stuck" else 0.0
+        row[S_FAILED_WHEEL] = wheel
+        row[S_FAILURE_TIME] = t0 + when
+        row[S_STUCK_END] = t0 + when + stuck
+        row[S_STUCK_TORQUE] = failure.stuck_torque
+        row[S_FRICTION_DECAY] = math.exp(-config.control_period / failure.friction_time_constant)
+        drawn["wheel_failure"] = {"wheel": wheel, "time": when, "mode": failure.mode}
+
+    outages = config.earth_sensor_outages
+    if outages is not None:
+        duration = config.episode_steps * config.control_period
+        count = int(rng.poisson(outages.per_day * duration / ONE_DAY))
+        starts = np.sort(rng.uniform(0.0, duration, size=count))
+        lengths = rng.uniform(*outages.duration, size=count)
+        # A drawn outage never covers the episode's first reading.
+        intervals = list(outages.intervals) + [(max(float(a), config.control_period), float(b))
+                                               for a, b in zip(starts, lengths)]
+        intervals = intervals[:MAX_OUTAGES]
+        row[S_OUTAGE_COUNT] = len(intervals)
+        for k, (start, length) in enumerate(intervals):
+            row[S_OUTAGES + 2 * k] = t0 + start
+            row[S_OUTAGES + 2 * k + 1] = t0 + start + length
+        drawn["earth_sensor_outages"] = tuple(intervals)
+    return drawn
 
 
 @njit(cache=True)

@@ -18,6 +18,7 @@ from gymnasium.vector.utils import batch_space
 from .env import info_slices, make_config, validate_action, validate_info_keys
 from .episode import OBSERVE, SKIP, STEP, EarthPointingTask
 from .observation import ObservationLayout
+from .params import describe_satellite
 
 __all__ = ["EarthPointingVectorEnv", "SatelliteVectorEnv"]
 
@@ -139,6 +140,14 @@ class SatelliteVectorEnv(VectorEnv):
     def state(self) -> np.ndarray:
         """A copy of the physical states ``(num_envs, 10)`` (:mod:`sat_attitude_env.dynamics`)."""
         return self._state.x.copy()
+
+    @property
+    def satellites(self) -> list:
+        """Each sub-environment's satellite as its current episode drew it
+        (randomised parameters and faults included), as the single
+        environment's ``satellite``:
+        :func:`sat_attitude_env.params.describe_satellite`."""
+        return [describe_satellite(row) for row in self._state.episode.sat]
 
     # Internals
 

@@ -13,6 +13,7 @@ import pytest
 
 import sat_attitude_env
 from sat_attitude_env import DomainRandomization, ManeuverConfig
+from sat_attitude_env.faults import SensorOutages, WheelFailure
 
 DEG = math.pi / 180.0
 _IGRF = pytest.mark.skipif(importlib.util.find_spec("ppigrf") is None,
@@ -38,6 +39,22 @@ class TaskCase:
     variants: tuple = ()
 
 
+def every_fault(duration: float, mode: str = "off") -> dict:
+    """Config fields that turn every fault on within an episode of
+    ``duration`` s: a wheel failure (drawn wheel and time), fixed and drawn
+    outages, sensor biases and scale errors (fixed and drawn), a residual
+    dipole and the command delay."""
+    return dict(
+        wheel_failure=WheelFailure(wheels=(0, 1, 2), time=(0.1 * duration, 0.5 * duration), mode=mode,
+                                   friction_time_constant=30.0, stuck_torque=0.02, stuck_duration=0.2 * duration),
+        earth_sensor_outages=SensorOutages(per_day=6.0 * 86400.0 / duration, duration=(2.0, 0.1 * duration),
+                                           intervals=((0.05 * duration, 0.05 * duration),)),
+        earth_sensor_bias=(1e-3, -2e-3), tachometer_bias=(0.01, -0.02, 0.03),
+        tachometer_scale_error=(0.01, 0.0, -0.02), residual_dipole=(0.5, -1.0, 2.0), command_delay=True,
+        randomization=DomainRandomization(earth_sensor_bias=1e-3, tachometer_bias=0.01,
+                                          tachometer_scale_error=0.01, residual_dipole=1.0))
+
+
 _EARTH_POINTING_SHORT = dict(episode_orbits=0.01, attitude_limit=0.006, initial_attitude_range=5e-3)
 _EARTH_POINTING_VARIANTS = (
     dict(randomization=DomainRandomization.generalization_scenario()),
@@ -45,6 +62,8 @@ _EARTH_POINTING_VARIANTS = (
     dict(tachometer_sigma=1e-3, observe_magnetometer=True, observe_last_action=True),
     dict(randomization=DomainRandomization.robustness_scenario()),
     dict(full_state=True, magnetic_field="tilted_dipole"),
+    dict(every_fault(69.59)),
+    dict(every_fault(69.59, mode="stuck"), observe_last_action=True),
 )
 
 CASES = {
@@ -58,7 +77,8 @@ CASES = {
                                      max_roll=0.5 * DEG, max_pitch=0.5 * DEG, max_yaw=0.5 * DEG)),
         steps=900,
         variants=(dict(tachometer_sigma=1e-3, observe_magnetometer=True, full_state=True),
-                  dict(randomization=DomainRandomization.generalization_scenario()))),
+                  dict(randomization=DomainRandomization.generalization_scenario()),
+                  dict(every_fault(417.5, mode="stuck")))),
 }
 
 #: Every environment id the package registers.
