@@ -19,14 +19,15 @@ import dataclasses
 import functools
 import itertools
 import json
+import math
 from typing import Optional, Sequence
 
 from baselines.limits import yaw_blind_floor
 from baselines.registry import CONTROLLERS
 from sat_attitude_env.scenarios import SCENARIOS
 
-__all__ = ["BELOW_FLOOR", "BELOW_FLOOR_MARK", "best_learned_row", "is_learned", "json_rows", "mark_below_floor",
-           "markdown_table", "summary_table", "to_json", "yaw_blind_floor_rad"]
+__all__ = ["BELOW_FLOOR", "BELOW_FLOOR_MARK", "best_learned_row", "fault_text", "is_learned", "json_rows",
+           "mark_below_floor", "markdown_table", "summary_table", "to_json", "yaw_blind_floor_rad"]
 
 #: What a row below the yaw-blind floor relies on (the table's footnote and
 #: the JSON's ``below_yaw_blind_floor`` explanation).
@@ -113,6 +114,37 @@ def mark_below_floor(rows: Sequence[dict]) -> list:
     return out
 
 
+_WHEELS = ("yaw", "roll", "pitch")
+
+
+def fault_text(faults: dict) -> str:
+    """One seed's drawn faults (a ``faults`` entry of a summary row) in
+    words, degrees for angles: what failed and when."""
+    parts = []
+    failure = faults.get("wheel_failure")
+    if failure is not None:
+        wheel = failure["wheel"]
+        text = f"wheel {wheel} ({_WHEELS[wheel]}) fails at {failure['time']:.0f} s"
+        if "stuck_until" in failure:
+            text += f", stuck until {failure['stuck_until']:.0f} s"
+        parts.append(text)
+    outages = faults.get("earth_sensor_outages")
+    if outages is not None:
+        parts.append(f"{len(outages)} earth-sensor outage{'s' if len(outages) != 1 else ''} ("
+                     + ", ".join(f"{a:.0f}-{b:.0f} s" for a, b in outages) + ")")
+    bias = faults.get("earth_sensor_bias")
+    if bias is not None:
+        parts.append("earth-sensor bias roll {:+.3f}, pitch {:+.3f} deg".format(*(math.degrees(b) for b in bias)))
+    for key, label, fmt in (("tachometer_bias", "tachometer bias (N m s)", "{:+.3f}"),
+                            ("tachometer_scale_error", "tachometer scale error (%)", "{:+.2f}"),
+                            ("residual_dipole", "residual dipole (A m²)", "{:+.2f}")):
+        values = faults.get(key)
+        if values is not None:
+            scale = 100.0 if key == "tachometer_scale_error" else 1.0
+            parts.append(f"{label} " + ", ".join(fmt.format(v * scale) for v in values))
+    return f"seed {faults['seed']}: " + ("; ".join(parts) if parts else "none")
+
+
 def is_learned(row: dict) -> bool:
     """Whether ``row`` is a learned agent's: its label is no registered
     controller's row label."""
@@ -159,7 +191,7 @@ def markdown_table(rows: Sequence[dict], extra_columns: Sequence[tuple] = (),
         head += ["yaw est. rms (deg)", "yaw est. skill"]
         if settling:
             head.append("yaw est. < 0.1 deg after (s)")
-        head += ["wheel effort (N m s)", "coil effort (A m² s)", "return", "terminated"]
+        head += ["wheel effort (N m s)", "coil effort (A m² s)", "return", "terminated", "worst axis"]
         if reference is not None:
             head.append("worst axis / stage 2")
         head += [h for h, _ in extra_columns]
@@ -189,7 +221,8 @@ def markdown_table(rows: Sequence[dict], extra_columns: Sequence[tuple] = (),
                 any_terminated = True
             cells += [_pm(r["wheel_effort"], r["wheel_effort_std"]),
                       _pm(r["coil_effort"], r["coil_effort_std"]),
-                      _pm(r["return"], r["return_std"], "{:.0f}"), terminated]
+                      _pm(r["return"], r["return_std"], "{:.0f}"), terminated,
+                      _pm(r["worst_axis_max_rad"], r["worst_axis_max_rad_std"])]
             if reference is not None:
                 ref = reference["worst_axis_max_rad"]
                 cells.append(f"{r['worst_axis_max_rad'] / ref:.2f}x" if ref > 0 else "-")
@@ -203,9 +236,9 @@ def markdown_table(rows: Sequence[dict], extra_columns: Sequence[tuple] = (),
             text += ("  The angles are the tracking error (body against the desired frame); 'worst axis, "
                      "dwells / slews': the mean over seeds of the largest per-axis max during the plan's "
                      "dwells / slews.")
+        text += "  'worst axis': the mean ± std over seeds of the largest per-axis max."
         if reference is not None:
-            text += ("  'worst axis / stage 2': the mean over seeds of the largest per-axis max, relative to "
-                     "the paper's method.")
+            text += "  'worst axis / stage 2': that mean relative to the paper's method."
         if any_terminated:
             text += ("  † terminated episodes: from the termination to the end of the window every angle "
                      "counts as the attitude limit.")
@@ -223,6 +256,9 @@ def markdown_table(rows: Sequence[dict], extra_columns: Sequence[tuple] = (),
                             if best is not None else "none."))
         if note:
             text += "  " + note
+        if first.get("faults"):
+            text += ("\n\nFaults as drawn (the same for every row: they come from the seed):\n\n"
+                     + "\n".join(f"* {fault_text(f)}" for f in first["faults"]))
         out.append(text + "\n")
     return "\n".join(out)
 

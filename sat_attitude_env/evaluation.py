@@ -448,8 +448,8 @@ def summarize(rows: Sequence[EpisodeResult], **extra) -> dict:
     ``worst_axis_max_dwell_rad`` / ``worst_axis_max_slew_rad``),
     ``peak_wheel_excursion`` (the max), ``yaw_estimate_settled``
     (how many episodes' yaw estimates settled; the settle time is the mean
-    over those), on a scenario with faults ``faults`` (each seed's, in seed
-    order), plus the ``extra`` keys."""
+    over those), on a scenario with faults ``faults`` (each seed's, with
+    its ``seed``, in seed order), plus the ``extra`` keys."""
     rows = list(rows)
     if not rows:
         raise ValueError("summarize needs at least one episode")
@@ -478,6 +478,6 @@ def summarize(rows: Sequence[EpisodeResult], **extra) -> dict:
                                                                           for r in rows])
     out["peak_wheel_excursion"] = max(max(r.peak_wheel_excursion) for r in rows)
     if rows[0].faults is not None:
-        out["faults"] = [r.faults for r in rows]
+        out["faults"] = [dict(seed=r.seed, **r.faults) for r in rows]
     out.update(extra)
     return out

@@ -234,3 +234,24 @@ def test_bad_fault_settings_are_refused_by_name(fields, match):
 def test_bad_fault_records_are_refused_by_name(build, match):
     with pytest.raises(ValueError, match=match):
         build()
+
+
+def test_the_rows_say_what_failed_and_when():
+    from baselines import LQGBaseline
+    from sat_attitude_bench.report import fault_text, markdown_table
+    from sat_attitude_env.evaluation import evaluate, summarize
+    from sat_attitude_env.scenarios import Scenario
+
+    faulty = Scenario("faulty", "a failed roll wheel at 400 s, an outage", dict(
+        wheel_failure=WheelFailure(wheels=1, time=400.0),
+        earth_sensor_outages=SensorOutages(intervals=((600.0, 50.0),)), earth_sensor_bias=(1e-3, 0.0)))
+    rows = evaluate(LQGBaseline(), faulty, seeds=[3, 4], orbits=0.15, transient_orbits=0.0)
+    assert rows[0].faults == {"wheel_failure": {"wheel": 1, "time": 400.0},
+                              "earth_sensor_outages": [(600.0, 650.0)], "earth_sensor_bias": [1e-3, 0.0]}
+    summary = summarize(rows)
+    assert [f["seed"] for f in summary["faults"]] == [3, 4]
+    assert fault_text(summary["faults"][0]) == ("seed 3: wheel 1 (roll) fails at 400 s; 1 earth-sensor outage "
+                                                "(600-650 s); earth-sensor bias roll +0.057, pitch +0.000 deg")
+    assert "* seed 4: wheel 1 (roll) fails at 400 s" in markdown_table([summary])
+    plain = summarize(evaluate(LQGBaseline(), "paper", seeds=[0], orbits=0.02, transient_orbits=0.0))
+    assert "faults" not in plain
