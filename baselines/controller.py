@@ -3,6 +3,7 @@ SB3's ``predict``/``_predict``: the base checks and batches the
 observation, sizes the memory to the batch, un-batches the action, and
 takes the wheel action a satellite executed; a controller writes only its
 law (:meth:`Controller._act`) and its memory (:meth:`Controller._reset`).
+:func:`fault_columns` finds the optional fault flags of the observation.
 """
 
 from __future__ import annotations
@@ -13,10 +14,10 @@ from typing import Optional
 import numpy as np
 from numba import njit
 
-from sat_attitude_env.observation import ObservationLayout
+from sat_attitude_env.observation import VALID_NAME, WHEEL_VALID_NAMES, ObservationLayout
 
 __all__ = ["Controller", "observation_batch", "observation_columns", "validate_observation",
-           "validate_wheel_action"]
+           "validate_wheel_action", "fault_columns"]
 
 
 @njit(cache=True)
@@ -42,6 +43,20 @@ def observation_columns(observation_names, needed, full_state: bool = False) -> 
     if missing:
         raise ValueError(f"observation_names lack {missing} (got {names})")
     return names, {k: names.index(k) for k in needed}
+
+
+def fault_columns(observation_names) -> tuple:
+    """``(earth_sensor_valid, (wheel_valid_1, wheel_valid_2, wheel_valid_3))``:
+    the columns of the optional validity flags in ``observation_names``
+    (:data:`~sat_attitude_env.observation.VALID_NAME`,
+    :data:`WHEEL_VALID_NAMES`), -1 for each that is absent (absent: always
+    valid).  A flag is read as set when it is >= 0.5."""
+    names = tuple(observation_names)
+
+    def column(name):
+        return names.index(name) if name in names else -1
+
+    return column(VALID_NAME), tuple(column(name) for name in WHEEL_VALID_NAMES)
 
 
 def validate_observation(observation, obs_dim: int) -> tuple:

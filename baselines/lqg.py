@@ -51,6 +51,24 @@ nominal :class:`~sat_attitude_env.config.SatelliteConfig`:
   ``m = k (dh x B_b) / |B_b|^2``, ``k = 1 / removal_time_constant``, with
   the onboard non-tilted dipole and the estimated attitude, saturated at
   ``max_dipole`` keeping its direction.
+* **Faults** (docs/faults.md), from the observation's optional validity
+  flags (absent: always valid, the fault-free actions bit for bit); the
+  controller is told of a fault, it does not detect one.  During an
+  earth-sensor outage the filter skips its measurement update (the
+  posterior is the prediction, the gain schedule's step count runs on) and
+  the control law acts on that estimate.  After a wheel failure the failed
+  wheel gets no command; the coils take the torque the law wants on its
+  axis (:func:`~baselines.paper_method.takeover_dipole`, the arithmetic
+  :class:`~baselines.paper.PaperBaseline` shares), which they give except
+  along the field, where the bias momentum's gyroscopic stiffness holds
+  roll and yaw; the healthy wheels absorb the coil torque; the removal
+  leaves the failed wheel's momentum to its friction; and the torque the
+  failed wheel exerted over a period, read off its tachometer, replaces
+  the commanded one in the filter's known torque.  The LQR gain is the
+  fault-free one: with the coils on the failed axis it flies the day of
+  the ``wheel_failure`` scenario with a worst-axis maximum of 1.3-1.8e-3
+  rad (seeds 0-9, yaw or roll wheel) against 1.3e-3 rad without the
+  fault, so no gain is re-designed per failed wheel.
 
 Default weights (per second of the control period): LQR ``Q = diag(1, 1,
 1, 3e4, 3e4, 0)`` on ``x``, ``R = 1e3`` per wheel; process noise ``1e-10
@@ -79,10 +97,10 @@ from sat_attitude_env.field import dipole_field
 from sat_attitude_env.linear import linear_model
 from sat_attitude_env.observation import PHASE_NAMES, SENSOR_NAMES, WHEEL_NAMES
 
-from .controller import Controller
+from .controller import Controller, fault_columns
 from .gains import check_config
 from .limits import disturbance_coefficients
-from .paper_method import removal_dipole
+from .paper_method import body_field, removal_dipole, takeover_dipole
 
 __all__ = ["LQGDesign", "LQGBaseline", "design_lqg", "disturbance_torque_matrix", "lqg_step",
            "KernelParams", "DISTURBANCE_MODELS", "N_STATES"]
@@ -119,10 +137,12 @@ def disturbance_torque_matrix(model: str = "roll_pitch") -> np.ndarray:
 
 _NEEDED = SENSOR_NAMES + WHEEL_NAMES + PHASE_NAMES
 
-#: The scalars :func:`lqg_step` needs: observation columns, limits, the
-#: removal law and the onboard field model (SI units).
+#: The scalars :func:`lqg_step` needs: observation columns (``i_h`` the
+#: three momenta's, ``i_valid`` and ``i_wheel_valid`` (3) the optional
+#: validity flags', -1 when absent), limits, the removal law and the onboard
+#: field model (SI units).
 KernelParams = namedtuple("KernelParams", [
-    "i_roll", "i_pitch", "i_h1", "i_h2", "i_h3", "i_cos_u", "i_sin_u",
+    "i_roll", "i_pitch", "i_h1", "i_h2", "i_h3", "i_h", "i_cos_u", "i_sin_u", "i_valid", "i_wheel_valid",
     "removal", "removal_time_constant", "field_strength", "sin_inc", "cos_inc",
     "bias_momentum", "max_wheel_torque", "max_wheel_momentum", "max_dipole", "dt",
 ])
@@ -400,56 +420,81 @@ def propagate_covariance(transition, p, process_noise, tmp):
 
 
 @njit(cache=True)
-def lqg_step(obs, z, torque_prev, steps, transition, torque_input, schedule, kalman_gain, feedback,
-             disturbance_torque, coupling, p, action):
+def lqg_step(obs, z, torque_prev, steps, predicted_momentum, transition, torque_input, schedule, kalman_gain,
+             feedback, disturbance_torque, coupling, p, action):
     """One control period of the LQG for every satellite.
 
     ``obs`` ``(n, obs_dim)`` float64 observations (columns in ``p``, a
     :data:`KernelParams`); ``z`` ``(n, 12)`` the filter state (posterior of
     the last step), ``torque_prev`` ``(n, 3)`` the known body torque of the
-    last period (N m) and ``steps`` ``(n,)`` int64 steps taken, all updated
-    in place; the design arrays of :class:`LQGDesign`; ``action`` ``(n,
-    6)`` float32 written with the normalised actions.  Compiled; plain
-    Python under ``NUMBA_DISABLE_JIT=1`` (explicit loops, so both give the
-    same bits).
+    last period (N m), ``steps`` ``(n,)`` int64 steps taken and
+    ``predicted_momentum`` ``(n, 3)`` each wheel's momentum (N m s) at this
+    observation had it executed the last action (kept only with
+    wheel-validity flags), all updated in place; the design arrays of
+    :class:`LQGDesign`; ``action`` ``(n, 6)`` float32 written with the
+    normalised actions.  An earth-sensor outage (flag 0) skips the
+    measurement update: the posterior is the prediction.  A failed wheel
+    (flag 0) gets no command, its axis goes to the coils
+    (:func:`~baselines.paper_method.takeover_dipole`) and the torque it did
+    exert is read off its tachometer.  Compiled; plain Python under
+    ``NUMBA_DISABLE_JIT=1`` (explicit loops, so both give the same bits).
     """
     n_z = transition.shape[0]
     n_sched = schedule.shape[0]
     dt = p.dt
     tau_max = p.max_wheel_torque
     span = p.max_wheel_momentum
+    tracks_wheels = p.i_wheel_valid[0] >= 0 or p.i_wheel_valid[1] >= 0 or p.i_wheel_valid[2] >= 0
     prior = np.empty(n_z)
     wanted = np.empty(3)
     applied = np.empty(3)
     dh = np.empty(3)
+    failed = np.zeros(3, dtype=np.bool_)
     for i in range(obs.shape[0]):
         zi = z[i]
+        h1, h2, h3 = obs[i, p.i_h1], obs[i, p.i_h2], obs[i, p.i_h3]
+        dh[0], dh[1], dh[2] = h1, h2, h3 - p.bias_momentum
+        any_failed = False
+        for a in range(3):
+            failed[a] = p.i_wheel_valid[a] >= 0 and obs[i, p.i_wheel_valid[a]] < 0.5
+            if failed[a]:
+                any_failed = True
+                # The torque a failed wheel did not give (its tachometer
+                # against the last action's prediction) the body did not feel.
+                torque_prev[i, a] += (predicted_momentum[i, a] - obs[i, p.i_h[a]]) / dt
         # Prediction over the last period with the torque known to have acted.
         if steps[i] > 0:
             predict_state(transition, zi, torque_input, torque_prev, i, prior)
         else:
             for r in range(n_z):
                 prior[r] = zi[r]
-        # Measurement update (time-varying gain over the first steps).
-        e_roll = obs[i, p.i_roll] - prior[1]
-        e_pitch = obs[i, p.i_pitch] - prior[2]
+        # Measurement update (time-varying gain over the first steps); none
+        # during an earth-sensor outage.
         k = steps[i]
-        for r in range(n_z):
-            if k < n_sched:
-                zi[r] = prior[r] + schedule[k, r, 0] * e_roll + schedule[k, r, 1] * e_pitch
-            else:
-                zi[r] = prior[r] + kalman_gain[r, 0] * e_roll + kalman_gain[r, 1] * e_pitch
+        if p.i_valid < 0 or obs[i, p.i_valid] >= 0.5:
+            e_roll = obs[i, p.i_roll] - prior[1]
+            e_pitch = obs[i, p.i_pitch] - prior[2]
+            for r in range(n_z):
+                if k < n_sched:
+                    zi[r] = prior[r] + schedule[k, r, 0] * e_roll + schedule[k, r, 1] * e_pitch
+                else:
+                    zi[r] = prior[r] + kalman_gain[r, 0] * e_roll + kalman_gain[r, 1] * e_pitch
+        else:
+            for r in range(n_z):
+                zi[r] = prior[r]
 
-        h1, h2, h3 = obs[i, p.i_h1], obs[i, p.i_h2], obs[i, p.i_h3]
-        dh[0], dh[1], dh[2] = h1, h2, h3 - p.bias_momentum
-        # Coil dipole and its torque, from the onboard field and the estimate.
+        # Coil dipole and its torque, from the onboard field and the
+        # estimate; the removal acts on the healthy wheels' momentum only.
         m1 = m2 = m3 = 0.0
         tc1 = tc2 = tc3 = 0.0
-        if p.removal:
+        bo1 = bo2 = bo3 = 0.0
+        if p.removal or any_failed:
             bo1, bo2, bo3 = dipole_field(p.field_strength, p.sin_inc, p.cos_inc,
                                          obs[i, p.i_cos_u], obs[i, p.i_sin_u])
-            m1, m2, m3, tc1, tc2, tc3 = removal_dipole(h1, h2, h3, p.bias_momentum, zi[0], zi[1], zi[2],
-                                                       bo1, bo2, bo3, p.removal_time_constant, p.max_dipole)
+        if p.removal:
+            m1, m2, m3, tc1, tc2, tc3 = removal_dipole(
+                0.0 if failed[0] else h1, 0.0 if failed[1] else h2, p.bias_momentum if failed[2] else h3,
+                p.bias_momentum, zi[0], zi[1], zi[2], bo1, bo2, bo3, p.removal_time_constant, p.max_dipole)
         # Wheel torque: LQR on the plant estimate plus the feed-forward of
         # the estimated disturbance, the wheels' gyroscopic torque and the
         # coil torque.
@@ -462,15 +507,26 @@ def lqg_step(obs, z, torque_prev, steps, transition, torque_input, schedule, kal
             for c in range(3):
                 acc += coupling[a, c] * dh[c]
             wanted[a] = acc
+        if any_failed:
+            # The coils take what the law wants of the failed wheels; the
+            # healthy ones absorb the whole coil torque.
+            fb1, fb2, fb3 = body_field(bo1, bo2, bo3, zi[0], zi[1], zi[2])
+            m1, m2, m3, tc1, tc2, tc3 = takeover_dipole(
+                wanted[0] + tc1, wanted[1] + tc2, wanted[2] + tc3, failed[0], failed[1], failed[2],
+                m1, m2, m3, fb1, fb2, fb3, p.max_dipole)
         wanted[0] += tc1
         wanted[1] += tc2
         wanted[2] += tc3
         # What the simulator will apply: the torque rating of the normalised
-        # action, then the momentum limits over the period.
+        # action, then the momentum limits over the period; nothing on a
+        # failed wheel.
         applied[0] = limit_wheel_torque(_clip(wanted[0] / tau_max, -1.0, 1.0) * tau_max, h1, 0.0, span, dt)
         applied[1] = limit_wheel_torque(_clip(wanted[1] / tau_max, -1.0, 1.0) * tau_max, h2, 0.0, span, dt)
         applied[2] = limit_wheel_torque(_clip(wanted[2] / tau_max, -1.0, 1.0) * tau_max, h3,
                                         p.bias_momentum, span, dt)
+        for a in range(3):
+            if failed[a]:
+                applied[a] = 0.0
         # The body torque known onboard for the next prediction.
         for a in range(3):
             acc = -applied[a]
@@ -480,6 +536,9 @@ def lqg_step(obs, z, torque_prev, steps, transition, torque_input, schedule, kal
         torque_prev[i, 0] += tc1
         torque_prev[i, 1] += tc2
         torque_prev[i, 2] += tc3
+        if tracks_wheels:
+            for a in range(3):
+                predicted_momentum[i, a] = obs[i, p.i_h[a]] + dt * applied[a]
         steps[i] = k + 1
 
         for a in range(3):
@@ -505,6 +564,10 @@ class LQGBaseline(Controller):
 
     ``act`` returns float32 actions in ``[-1, 1]``: wheel torques over
     ``max_wheel_torque`` and dipoles over ``max_dipole`` of the nominal config.
+    With the validity flags in ``observation_names``
+    (:data:`~sat_attitude_env.observation.VALIDITY_NAMES`) it predicts
+    through earth-sensor outages and flies a failed wheel's axis on the
+    coils (module docstring, "Faults").
     """
 
     name = "LQGBaseline"
@@ -526,11 +589,15 @@ class LQGBaseline(Controller):
         if name is not None:
             self.name = str(name)
         ix = self._read_columns(observation_names, _NEEDED)
+        i_valid, i_wheel_valid = fault_columns(self.observation_names)
+        self._tracks_wheels = max(i_wheel_valid) >= 0
         inclination = math.radians(cfg.inclination_deg)
         self._params = KernelParams(
             i_roll=ix["roll_measured"], i_pitch=ix["pitch_measured"], i_h1=ix["wheel_momentum_1"],
-            i_h2=ix["wheel_momentum_2"], i_h3=ix["wheel_momentum_3"], i_cos_u=ix["cos_orbit_phase"],
-            i_sin_u=ix["sin_orbit_phase"], removal=momentum_removal,
+            i_h2=ix["wheel_momentum_2"], i_h3=ix["wheel_momentum_3"],
+            i_h=(ix["wheel_momentum_1"], ix["wheel_momentum_2"], ix["wheel_momentum_3"]),
+            i_cos_u=ix["cos_orbit_phase"], i_sin_u=ix["sin_orbit_phase"], i_valid=i_valid,
+            i_wheel_valid=i_wheel_valid, removal=momentum_removal,
             removal_time_constant=float(design.removal_time_constant),
             # The onboard field model is the non-tilted dipole: it needs only
             # the orbit phase the observation carries.
@@ -550,6 +617,7 @@ class LQGBaseline(Controller):
         self._z = np.zeros((n, N_STATES))
         self._torque = np.zeros((n, 3))
         self._step_counts = np.zeros(n, dtype=np.int64)
+        self._predicted_momentum = np.zeros((n, 3))
 
     def diagnostics(self) -> dict:
         """The filter's estimates after the last observation, ``(n,)``
@@ -569,10 +637,16 @@ class LQGBaseline(Controller):
 
     def _act(self, obs: np.ndarray) -> np.ndarray:
         action = np.empty((obs.shape[0], 6), dtype=np.float32)
-        lqg_step(obs, self._z, self._torque, self._step_counts, *self._arrays, self._params, action)
+        lqg_step(obs, self._z, self._torque, self._step_counts, self._predicted_momentum, *self._arrays,
+                 self._params, action)
         return action
 
     def _absorb_wheel_torque(self, torque: np.ndarray) -> None:
         # The known body torque is -(applied wheel torque) + gyroscopic and
-        # coil terms (lqg_step): the filter's next prediction uses it.
+        # coil terms (lqg_step): the filter's next prediction uses it.  A
+        # failed wheel's torque is read off its tachometer against the
+        # predicted momentum, which moves with the command, so the two
+        # cancel on it.
         self._torque -= torque
+        if self._tracks_wheels:
+            self._predicted_momentum += self.config.control_period * torque

@@ -23,6 +23,18 @@ and the attitude loops never see it (docs/physics.md §5).  What the wheels
 cannot absorb (saturation), and the whole coil torque when ``coil_feedforward`` is
 off, is the "known torque" that enters the roll/pitch rate filters, the
 pseudo-measurement and the observer.
+
+Faults (docs/faults.md): the controller reads the observation's optional
+validity flags by name (absent: always valid, and the actions are those of
+the fault-free code bit for bit).  During an earth-sensor outage
+(``earth_sensor_valid`` 0) the rate filters and the yaw observer predict
+with the known torques and take no measurement, and the laws act on the
+predicted estimates.  After a wheel failure (``wheel_valid_k`` 0) the
+failed wheel gets no command, the coils take what the law wanted of it
+(:func:`~baselines.paper_method.takeover_dipole`), the healthy wheels
+absorb the coil torque, and the torque the failed wheel did exert is read
+off its tachometer into the known torque.  The controller learns of a
+fault only from the flags: detecting one is a separate problem.
 """
 
 from __future__ import annotations
@@ -39,8 +51,8 @@ from sat_attitude_env.field import dipole_field
 from sat_attitude_env.linear import linear_coefficients
 from sat_attitude_env.observation import PHASE_NAMES, SENSOR_NAMES, WHEEL_NAMES
 
-from .controller import (Controller, observation_batch, observation_columns, validate_observation,
-                         validate_wheel_action)
+from .controller import (Controller, fault_columns, observation_batch, observation_columns,
+                         validate_observation, validate_wheel_action)
 from .gains import Gains, check_config, paper_gains, raised_gains
 from .paper_method import (decoupling_torque, ROLL, ROLL_RATE, ROLL_ACCELERATION, PITCH, PITCH_RATE,
                            PITCH_ACCELERATION, YAW, YAW_RATE, YAW_ACCELERATION, ROLL_INTEGRAL,
@@ -52,8 +64,9 @@ from .paper_method import (decoupling_torque, ROLL, ROLL_RATE, ROLL_ACCELERATION
                            P_OBSERVER_FREQUENCY, P_OBSERVER_DAMPING, P_FILTER_BANDWIDTH, P_FILTER_GAIN0,
                            P_FILTER_GAIN1, P_FILTER_GAIN2, P_REMOVAL_TIME_CONSTANT, P_FIELD_STRENGTH,
                            P_SIN_INC, P_COS_INC, P_BIAS_MOMENTUM, P_MAX_WHEEL_TORQUE, P_MAX_WHEEL_MOMENTUM,
-                           P_MAX_DIPOLE, P_DT, P_FEEDFORWARD, PARAMS_SIZE, linear_coefficients_at, clip,
-                           removal_dipole, write_action)
+                           P_MAX_DIPOLE, P_DT, P_FEEDFORWARD, P_I_EARTH_VALID, P_I_WHEEL_VALID, PARAMS_SIZE,
+                           PREDICTED_MOMENTUM, body_field, linear_coefficients_at, clip, removal_dipole,
+                           takeover_dipole, write_action)
 from .observers import (RATE_FILTERS, RateFilter, pseudo_yaw_rate, rate_filter_update,
                         steady_state_yaw_rate, yaw_observer_update)
 
@@ -72,8 +85,11 @@ def controller_step(obs, state, p, action):
     ``p``), ``state`` ``(n, STATE_SIZE)`` float64 updated in place,
     ``p`` the ``(PARAMS_SIZE,)`` parameter array, ``action`` ``(n, 6)``
     float32 written with the normalised actions (wheel torques over
-    ``max_wheel_torque``, dipoles over ``max_dipole``).  Compiled; plain Python under
-    ``NUMBA_DISABLE_JIT=1``.
+    ``max_wheel_torque``, dipoles over ``max_dipole``).  Where ``p`` has
+    the columns of the validity flags: an earth-sensor outage turns the
+    filters' and observer's updates into pure predictions, a failed wheel
+    gets no command and its axis goes to the coils (:class:`PaperBaseline`).
+    Compiled; plain Python under ``NUMBA_DISABLE_JIT=1``.
     """
     dt = p[P_DT]
     tau_max = p[P_MAX_WHEEL_TORQUE]
@@ -84,6 +100,9 @@ def controller_step(obs, state, p, action):
     i_roll, i_pitch, i_yaw = int(p[P_I_ROLL]), int(p[P_I_PITCH]), int(p[P_I_YAW])
     i_h1, i_h2, i_h3 = int(p[P_I_H1]), int(p[P_I_H2]), int(p[P_I_H3])
     i_cos_u, i_sin_u = int(p[P_I_COS_U]), int(p[P_I_SIN_U])
+    i_valid = int(p[P_I_EARTH_VALID])
+    i_w1, i_w2, i_w3 = int(p[P_I_WHEEL_VALID]), int(p[P_I_WHEEL_VALID + 1]), int(p[P_I_WHEEL_VALID + 2])
+    tracks_wheels = i_w1 >= 0 or i_w2 >= 0 or i_w3 >= 0
     gain0, gain1, gain2 = p[P_FILTER_GAIN0], p[P_FILTER_GAIN1], p[P_FILTER_GAIN2]
     bandwidth = p[P_FILTER_BANDWIDTH]
     for i in range(obs.shape[0]):
@@ -94,22 +113,40 @@ def controller_step(obs, state, p, action):
         hc1p, hc2p, hc3p = s[CONTROL], s[CONTROL + 1], s[CONTROL + 2]
         k1p, k2p, k3p = s[KNOWN], s[KNOWN + 1], s[KNOWN + 2]
         started = s[STARTED] != 0.0
+        valid = i_valid < 0 or obs[i, i_valid] >= 0.5
+        failed1 = i_w1 >= 0 and obs[i, i_w1] < 0.5
+        failed2 = i_w2 >= 0 and obs[i, i_w2] < 0.5
+        failed3 = i_w3 >= 0 and obs[i, i_w3] < 0.5
+        failed = failed1 or failed2 or failed3
+        # A failed wheel did not give the torque the last action assumed:
+        # its tachometer tells what it did give (friction, or a stuck
+        # motor), and the body felt minus that.
+        if failed1:
+            k1p += (s[PREDICTED_MOMENTUM] - h1) / dt
+        if failed2:
+            k2p += (s[PREDICTED_MOMENTUM + 1] - h2) / dt
+        if failed3:
+            k3p += (s[PREDICTED_MOMENTUM + 2] - h3) / dt
 
         # Roll and pitch from the earth sensor: rate filters driven by the
         # torques known to have acted over the last period (eq. 20).  The
-        # first step starts them from the measurement with zero rate.
+        # first valid step starts them from the measurement with zero rate;
+        # during an outage they predict with the model and zero gain.
         if started:
             roll, roll_rate, roll_acc = rate_filter_update(
                 s[ROLL], s[ROLL_RATE], s[ROLL_ACCELERATION], roll_m,
-                (k2p - hc2p - c2 * s[ROLL]) / p[P_INERTIA_2], derivative,
-                gain0, gain1, gain2, bandwidth, dt)
+                (k2p - hc2p - c2 * s[ROLL]) / p[P_INERTIA_2], derivative and valid,
+                gain0 if valid else 0.0, gain1 if valid else 0.0, gain2 if valid else 0.0, bandwidth, dt)
             pitch, pitch_rate, pitch_acc = rate_filter_update(
                 s[PITCH], s[PITCH_RATE], s[PITCH_ACCELERATION], pitch_m,
-                (k3p - hc3p - c3 * s[PITCH]) / p[P_INERTIA_3], derivative,
-                gain0, gain1, gain2, bandwidth, dt)
-        else:
+                (k3p - hc3p - c3 * s[PITCH]) / p[P_INERTIA_3], derivative and valid,
+                gain0 if valid else 0.0, gain1 if valid else 0.0, gain2 if valid else 0.0, bandwidth, dt)
+        elif valid:
             roll, roll_rate, roll_acc = roll_m, 0.0, 0.0
             pitch, pitch_rate, pitch_acc = pitch_m, 0.0, 0.0
+        else:
+            roll, roll_rate, roll_acc = s[ROLL], s[ROLL_RATE], s[ROLL_ACCELERATION]
+            pitch, pitch_rate, pitch_acc = s[PITCH], s[PITCH_RATE], s[PITCH_ACCELERATION]
 
         yaw_acc = s[YAW_ACCELERATION]
         if yaw_source == YAW_MEASURED:
@@ -123,7 +160,11 @@ def controller_step(obs, state, p, action):
                 yaw, yaw_rate, yaw_acc = yaw_m, 0.0, 0.0
             yaw_rate_m = yaw_rate
         else:
-            if yaw_source == YAW_PSEUDO:
+            if not valid:
+                # No roll reading, no pseudo-measurement: an innovation of
+                # zero leaves the observer's prediction.
+                yaw_rate_m = s[YAW_RATE]
+            elif yaw_source == YAW_PSEUDO:
                 # eqs. 27-28 with the roll control torque that acted.
                 yaw_rate_m = pseudo_yaw_rate(roll, hc2p, k2p, c2, a2)
             else:
@@ -143,28 +184,46 @@ def controller_step(obs, state, p, action):
                                           (p[P_INERTIA_1], p[P_INERTIA_2], p[P_INERTIA_3]),
                                           p[P_ORBIT_RATE])
 
-        # Magnetic momentum removal with the onboard (non-tilted dipole) field.
+        # Magnetic momentum removal with the onboard (non-tilted dipole)
+        # field, of the healthy wheels' momentum only (a failed wheel's is
+        # the friction's to remove).
         m1 = m2 = m3 = 0.0
         tc1 = tc2 = tc3 = 0.0
-        if removal:
+        bo1 = bo2 = bo3 = 0.0
+        if removal or failed:
             cos_u, sin_u = obs[i, i_cos_u], obs[i, i_sin_u]
             bo1, bo2, bo3 = dipole_field(p[P_FIELD_STRENGTH], p[P_SIN_INC], p[P_COS_INC],
                                          cos_u, sin_u)
-            m1, m2, m3, tc1, tc2, tc3 = removal_dipole(h1, h2, h3, p[P_BIAS_MOMENTUM], yaw, roll, pitch,
-                                                       bo1, bo2, bo3, p[P_REMOVAL_TIME_CONSTANT],
-                                                       p[P_MAX_DIPOLE])
+        if removal:
+            m1, m2, m3, tc1, tc2, tc3 = removal_dipole(
+                0.0 if failed1 else h1, 0.0 if failed2 else h2, p[P_BIAS_MOMENTUM] if failed3 else h3,
+                p[P_BIAS_MOMENTUM], yaw, roll, pitch, bo1, bo2, bo3, p[P_REMOVAL_TIME_CONSTANT],
+                p[P_MAX_DIPOLE])
 
         wanted1 = hd1 + hc1 + ff * tc1
         wanted2 = hd2 + hc2 + ff * tc2
         wanted3 = hd3 + hc3 + ff * tc3
+        if failed:
+            # The coils take what the law wanted of the failed wheels; the
+            # healthy ones absorb the coil torque as before.
+            fb1, fb2, fb3 = body_field(bo1, bo2, bo3, yaw, roll, pitch)
+            m1, m2, m3, tc1, tc2, tc3 = takeover_dipole(wanted1, wanted2, wanted3, failed1, failed2, failed3,
+                                                        m1, m2, m3, fb1, fb2, fb3, p[P_MAX_DIPOLE])
+            wanted1 = hd1 + hc1 + ff * tc1
+            wanted2 = hd2 + hc2 + ff * tc2
+            wanted3 = hd3 + hc3 + ff * tc3
         # What the simulator will apply, by its own rule: the torque rating
         # of the normalised action, then the momentum limits of the nominal
-        # model over the period.
+        # model over the period; nothing on a failed wheel.
         span = p[P_MAX_WHEEL_MOMENTUM]
-        applied1 = limit_wheel_torque(clip(wanted1 / tau_max, -1.0, 1.0) * tau_max, h1, 0.0, span, dt)
-        applied2 = limit_wheel_torque(clip(wanted2 / tau_max, -1.0, 1.0) * tau_max, h2, 0.0, span, dt)
-        applied3 = limit_wheel_torque(clip(wanted3 / tau_max, -1.0, 1.0) * tau_max, h3,
-                                      p[P_BIAS_MOMENTUM], span, dt)
+        applied1 = applied2 = applied3 = 0.0
+        if not failed1:
+            applied1 = limit_wheel_torque(clip(wanted1 / tau_max, -1.0, 1.0) * tau_max, h1, 0.0, span, dt)
+        if not failed2:
+            applied2 = limit_wheel_torque(clip(wanted2 / tau_max, -1.0, 1.0) * tau_max, h2, 0.0, span, dt)
+        if not failed3:
+            applied3 = limit_wheel_torque(clip(wanted3 / tau_max, -1.0, 1.0) * tau_max, h3,
+                                          p[P_BIAS_MOMENTUM], span, dt)
 
         s[ROLL], s[ROLL_RATE], s[ROLL_ACCELERATION] = roll, roll_rate, roll_acc
         s[PITCH], s[PITCH_RATE], s[PITCH_ACCELERATION] = pitch, pitch_rate, pitch_acc
@@ -176,7 +235,12 @@ def controller_step(obs, state, p, action):
         s[KNOWN + 1] = tc2 - ff * tc2 + (wanted2 - applied2)
         s[KNOWN + 2] = tc3 - ff * tc3 + (wanted3 - applied3)
         s[YAW_RATE_MEASUREMENT] = yaw_rate_m
-        s[STARTED] = 1.0
+        if started or valid:
+            s[STARTED] = 1.0
+        if tracks_wheels:
+            s[PREDICTED_MOMENTUM] = h1 + dt * applied1
+            s[PREDICTED_MOMENTUM + 1] = h2 + dt * applied2
+            s[PREDICTED_MOMENTUM + 2] = h3 + dt * applied3
 
         write_action(action, i, applied1, applied2, applied3, m1, m2, m3, tau_max, p[P_MAX_DIPOLE])
 
@@ -212,6 +276,28 @@ class PaperBaseline(Controller):
     ``act`` returns float32 actions in ``[-1, 1]``: wheel torques over
     ``max_wheel_torque`` and dipoles over ``max_dipole`` of the *nominal*
     config.
+
+    Faults, when ``observation_names`` carry the validity flags
+    (:data:`~sat_attitude_env.observation.VALIDITY_NAMES`; the controller
+    does not detect faults, it is told):
+
+    * ``earth_sensor_valid`` 0 (an outage: the reading is held): the roll
+      and pitch rate filters predict with the known torques and zero gain
+      (the filtered derivative too, with the model), the yaw observer
+      propagates without its pseudo-measurement, and the PID/PD laws and
+      integrators keep running on the predicted estimates.  Before the
+      first valid reading the filters stay at zero and do not start.
+    * ``wheel_valid_k`` 0 (the wheel along ``b_k`` failed): no command to
+      it; the wheel torque the law wanted on that axis goes to the coils
+      as ``(d x B_b) / |B_b|^2`` on top of the removal dipole, saturated
+      keeping direction (:func:`~baselines.paper_method.takeover_dipole`;
+      along ``B_b`` there is no authority, and the bias momentum's
+      gyroscopic stiffness holds roll/yaw there); the coil torque on the
+      healthy axes is fed forward to their wheels as before; the momentum
+      removal leaves the failed wheel's momentum to its friction; and the
+      failed wheel's tachometer change over the period gives the torque it
+      did exert, which replaces its commanded torque in the known torque.
+      The gains are unchanged.
     """
 
     name = "PaperBaseline"
@@ -289,6 +375,13 @@ class PaperBaseline(Controller):
         p[P_MAX_DIPOLE] = cfg.max_dipole
         p[P_DT] = self._dt
         p[P_FEEDFORWARD] = 1.0 if self.coil_feedforward else 0.0
+        # The flags are controller_step's: a subclass with a kernel of its
+        # own (the maneuver task's) reads its own columns.
+        if self.env_id in (ENV_ID, FULL_STATE_ENV_ID):
+            p[P_I_EARTH_VALID], wheel_valid = fault_columns(self.observation_names)
+        else:
+            p[P_I_EARTH_VALID], wheel_valid = -1, (-1, -1, -1)
+        p[P_I_WHEEL_VALID:P_I_WHEEL_VALID + 3] = wheel_valid
         return p
 
     # Policy protocol
@@ -329,8 +422,12 @@ class PaperBaseline(Controller):
     def _absorb_wheel_torque(self, torque: np.ndarray) -> None:
         # The body feels minus the wheel torque: it enters the filters as
         # known torque (the KNOWN columns), in which the kernel's own wheel
-        # command is already cancelled.
+        # command is already cancelled.  A failed wheel's torque is read off
+        # its tachometer against the predicted momentum, which moves with
+        # the command, so the two cancel on it.
         self._state[:, KNOWN:KNOWN + 3] -= torque
+        if np.any(self._kernel_params[P_I_WHEEL_VALID:P_I_WHEEL_VALID + 3] >= 0):
+            self._state[:, PREDICTED_MOMENTUM:PREDICTED_MOMENTUM + 3] += self._dt * torque
 
 
 class FullStateBaseline(PaperBaseline):

@@ -1,16 +1,18 @@
 """The paper's method as compiled pieces, shared by its Earth-pointing
 controllers (:mod:`baselines.paper`) and its maneuver controller
 (:mod:`baselines.maneuver`): the controller state and parameter layouts,
-the one-way decoupling, the momentum-free linear coefficients and the
-magnetic momentum removal (docs/physics.md §5).
+the one-way decoupling, the momentum-free linear coefficients, the
+magnetic momentum removal (docs/physics.md §5) and the coils' takeover of a
+failed wheel's axis (:func:`takeover_dipole`, which
+:class:`~baselines.lqg.LQGBaseline` shares).
 """
 
 from __future__ import annotations
 
 from numba import njit
 
-__all__ = ["decoupling_torque", "linear_coefficients_at", "clip", "write_action", "removal_dipole", "STATE_SIZE",
-           "PARAMS_SIZE", "YAW_SOURCES"]
+__all__ = ["decoupling_torque", "linear_coefficients_at", "clip", "write_action", "removal_dipole", "body_field",
+           "saturate_dipole", "takeover_dipole", "STATE_SIZE", "PARAMS_SIZE", "YAW_SOURCES"]
 
 
 @njit(cache=True)
@@ -51,7 +53,12 @@ KNOWN = 14
 YAW_RATE_MEASUREMENT = 17
 #: 1.0 once the rate filters have started from a measurement.
 STARTED = 18
-STATE_SIZE = 19
+#: Each wheel's momentum (N m s, as the tachometer reads it) at the next
+#: observation if the wheel executes the torque applied in the last action;
+#: written only when the observation has wheel-validity flags.  For a failed
+#: wheel the reading's departure from it is the torque the wheel did exert.
+PREDICTED_MOMENTUM = 19
+STATE_SIZE = 22
 
 #: Where the yaw estimate comes from.
 YAW_MEASURED, YAW_PSEUDO, YAW_STEADY_STATE = 0, 1, 2
@@ -68,8 +75,10 @@ YAW_SOURCES = {"measured": YAW_MEASURED, "pseudo": YAW_PSEUDO, "steady_state": Y
  P_OBSERVER_FREQUENCY, P_OBSERVER_DAMPING, P_FILTER_BANDWIDTH, P_FILTER_GAIN0, P_FILTER_GAIN1,
  P_FILTER_GAIN2, P_REMOVAL_TIME_CONSTANT, P_FIELD_STRENGTH, P_SIN_INC, P_COS_INC,
  P_BIAS_MOMENTUM, P_MAX_WHEEL_TORQUE, P_MAX_WHEEL_MOMENTUM, P_MAX_DIPOLE, P_DT,
- P_FEEDFORWARD) = range(43)
-PARAMS_SIZE = 43
+ P_FEEDFORWARD, P_I_EARTH_VALID, P_I_WHEEL_VALID) = range(45)
+#: ``P_I_EARTH_VALID`` and ``P_I_WHEEL_VALID`` (the first of three) hold the
+#: columns of the optional validity flags, -1 when the observation has none.
+PARAMS_SIZE = 47
 
 
 @njit(cache=True)
@@ -104,23 +113,66 @@ def write_action(action, i, wheel_torque1, wheel_torque2, wheel_torque3, m1, m2,
 
 
 @njit(cache=True)
+def body_field(bo1, bo2, bo3, yaw, roll, pitch):
+    """The orbit-frame field ``B_o`` (T) in body axes to first order in the
+    attitude (rad): ``B_b = B_o - psi x B_o``.  Scalars; compiled."""
+    return (bo1 - (roll * bo3 - pitch * bo2), bo2 - (pitch * bo1 - yaw * bo3),
+            bo3 - (yaw * bo2 - roll * bo1))
+
+
+@njit(cache=True)
+def saturate_dipole(m1, m2, m3, max_dipole):
+    """``m`` (A m^2) scaled down so that no coil exceeds ``max_dipole``,
+    keeping its direction.  Scalars; compiled."""
+    peak = max(max(abs(m1), abs(m2)), abs(m3))
+    scale = min(1.0, max_dipole / max(peak, 1e-300))
+    return m1 * scale, m2 * scale, m3 * scale
+
+
+@njit(cache=True)
 def removal_dipole(h1, h2, h3, bias, yaw, roll, pitch, bo1, bo2, bo3, time_constant, max_dipole):
     """Magnetic momentum removal (docs/physics.md §5, item 6), the law of
     the paper method (:class:`~baselines.paper.PaperBaseline`;
     :class:`~baselines.lqg.LQGBaseline` uses it too): dipole
     ``m = k (dh x B_b) / |B_b|^2`` (A m^2), ``dh = h - (0, 0, bias)`` (N m s),
     ``k = 1 / time_constant`` (1/s), saturated at ``max_dipole`` per coil
-    keeping its direction; ``B_b = B_o - psi x B_o`` is the orbit-frame
-    field ``B_o`` (T) in body axes to first order in the estimated attitude
-    (rad).  Returns ``(m1, m2, m3, T_C1, T_C2, T_C3)``, ``T_C = m x B_b``
-    (N m).  Scalars; compiled."""
-    fb1 = bo1 - (roll * bo3 - pitch * bo2)
-    fb2 = bo2 - (pitch * bo1 - yaw * bo3)
-    fb3 = bo3 - (yaw * bo2 - roll * bo1)
+    keeping its direction; ``B_b`` is the orbit-frame field ``B_o`` (T) in
+    body axes at the estimated attitude (rad, :func:`body_field`).  Returns
+    ``(m1, m2, m3, T_C1, T_C2, T_C3)``, ``T_C = m x B_b`` (N m).  Scalars;
+    compiled."""
+    fb1, fb2, fb3 = body_field(bo1, bo2, bo3, yaw, roll, pitch)
     dh1, dh2, dh3 = h1, h2, h3 - bias
     k = 1.0 / (time_constant * (fb1 * fb1 + fb2 * fb2 + fb3 * fb3))
     m1, m2, m3 = k * (dh2 * fb3 - dh3 * fb2), k * (dh3 * fb1 - dh1 * fb3), k * (dh1 * fb2 - dh2 * fb1)
-    peak = max(max(abs(m1), abs(m2)), abs(m3))
-    scale = min(1.0, max_dipole / max(peak, 1e-300))
-    m1, m2, m3 = m1 * scale, m2 * scale, m3 * scale
+    m1, m2, m3 = saturate_dipole(m1, m2, m3, max_dipole)
+    return m1, m2, m3, m2 * fb3 - m3 * fb2, m3 * fb1 - m1 * fb3, m1 * fb2 - m2 * fb1
+
+
+@njit(cache=True)
+def takeover_dipole(wanted1, wanted2, wanted3, failed1, failed2, failed3, m1, m2, m3, fb1, fb2, fb3,
+                    max_dipole):
+    """The coils taking the axes of failed wheels, for both classical
+    controllers (:class:`~baselines.paper.PaperBaseline`,
+    :class:`~baselines.lqg.LQGBaseline`).
+
+    ``wanted`` is the wheel torque (N m, body axes) the controller's law
+    wants; ``failed`` flags the wheels that cannot give it; ``m`` the dipole
+    (A m^2) already commanded (momentum removal, 0 without) and ``B_b`` the
+    onboard field model in body axes at the estimated attitude (T,
+    :func:`body_field`).  The failed axes' part ``d = sum_k wanted_k e_k``
+    is added as ``(d x B_b) / |B_b|^2``, whose torque ``-d + B_b (B_b . d) /
+    |B_b|^2`` is what the wheel torque ``d`` would exert on the body less
+    its part along ``B_b``, which no coil can give; the sum is saturated at
+    ``max_dipole`` keeping its direction (the same form as
+    :func:`removal_dipole`, whose ``k dh`` is a wheel torque too).  Returns
+    ``(m1, m2, m3, T_C1, T_C2, T_C3)`` with ``T_C = m x B_b`` (N m): its
+    components on the healthy axes are the caller's to feed forward to those
+    wheels.  Scalars; compiled.
+    """
+    d1 = wanted1 if failed1 else 0.0
+    d2 = wanted2 if failed2 else 0.0
+    d3 = wanted3 if failed3 else 0.0
+    k = 1.0 / (fb1 * fb1 + fb2 * fb2 + fb3 * fb3)
+    m1, m2, m3 = saturate_dipole(m1 + k * (d2 * fb3 - d3 * fb2), m2 + k * (d3 * fb1 - d1 * fb3),
+                                 m3 + k * (d1 * fb2 - d2 * fb1), max_dipole)
     return m1, m2, m3, m2 * fb3 - m3 * fb2, m3 * fb1 - m1 * fb3, m1 * fb2 - m2 * fb1
