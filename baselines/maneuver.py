@@ -101,8 +101,10 @@ MEASUREMENT_YAW = ("zero", "estimate")
 #: Decoupling torques :class:`ManeuverBaseline` offers.
 DECOUPLINGS = ("nonlinear", "linear")
 
-# Controller state: the paper kernel's columns (baselines.paper) with the
-# YAW columns holding the yaw-deviation observer, plus the plan-dependent
+# Controller state: the paper kernel's columns up to STARTED
+# (baselines.paper_method; its fault columns from PREDICTED_MOMENTUM on are
+# not used here) with the YAW columns holding the yaw-deviation observer,
+# plus the plan-dependent
 # coefficients of the last step (diagnostics).
 #: ``K11`` (yaw stiffness along the plan, N m/rad) and ``G21`` (N m s) of the last step.
 YAW_STIFFNESS, ROLL_YAW_RATE_COEFFICIENT = 19, 20

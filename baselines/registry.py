@@ -27,6 +27,7 @@ from .maneuver_lqg import PlanLQG
 from .paper import FullStateBaseline, PaperBaseline, SteadyStateYawBaseline
 
 __all__ = ["ControllerSpec", "CONTROLLERS", "register", "make_controller", "controllers_for", "flies_on",
+           "observation_names_of",
            "stage_policies"]
 
 
@@ -109,8 +110,19 @@ def controllers_for(scenario, names: Optional[Sequence[str]] = None, full_state:
         if not flies_on(CONTROLLERS[n].env_id, sc):
             raise ValueError(f"controller {n!r} is made for {CONTROLLERS[n].env_id} and cannot fly "
                              f"scenario {sc.name!r}")
-    layout = ObservationLayout(full_state=full_state).names() if sc.env_id is None else None
+    layout = observation_names_of(sc, full_state)
     return [make_controller(n, sc.nominal, observation_names=layout) for n in names]
+
+
+def observation_names_of(scenario, full_state: bool) -> Optional[tuple]:
+    """The observation names of ``scenario``'s Earth-pointing environment
+    (with the measured yaw when ``full_state``; with the validity flags
+    when it configures outages or a wheel failure), or None on another
+    task (its controllers take their own environment's)."""
+    sc = get_scenario(scenario)
+    if sc.env_id is not None:
+        return None
+    return ObservationLayout(full_state=full_state).for_config(sc.config()).names()
 
 
 def stage_policies(config=None) -> list:

@@ -10,7 +10,7 @@ import sys
 from typing import Optional, Sequence
 
 from agents.policy import is_shipped_name, load_policy, pretrained_names
-from baselines.registry import CONTROLLERS, flies_on, make_controller
+from baselines.registry import CONTROLLERS, flies_on, make_controller, observation_names_of
 from sat_attitude_env import FULL_STATE_ENV_ID
 from sat_attitude_env.scenarios import get_scenario
 
@@ -99,6 +99,9 @@ def resolve_policy(name: str, scenario="paper", observation_names: Optional[Sequ
         if not flies_on(CONTROLLERS[name].env_id, scenario):
             raise ValueError(f"controller {name!r} is made for {CONTROLLERS[name].env_id} and cannot fly "
                              f"scenario {get_scenario(scenario).name!r}")
+        if observation_names is None and scenario is not None:
+            observation_names = observation_names_of(
+                scenario, full_state=CONTROLLERS[name].env_id == FULL_STATE_ENV_ID)
         return make_controller(name, get_scenario(scenario).nominal, observation_names=observation_names)
     if not is_shipped_name(name) and not os.path.isdir(name):
         raise ValueError(f"policy {name!r}: the path does not exist (or is not a directory); name a controller "
