@@ -169,3 +169,253 @@ def test_roll_pitch_split():
         2.0 * yaw_blind_floor(no_constant)["yaw"], rel=1e-9)
     with pytest.raises(ValueError, match="split"):
         yaw_blind_floor(cfg, split="nearest")
+
+
+def _bias_index(name):
+    from baselines.limits import BIAS_NAMES
+    return BIAS_NAMES.index(name)
+
+
+def _alone(modes, name):
+    """The mode headed by bias ``name`` with every other bias coefficient 0, or None."""
+    k = _bias_index(name)
+    for m in modes:
+        others = [c for j, c in enumerate(m.bias) if j != k]
+        if m.bias[k] == 1.0 and not any(others):
+            return m
+    return None
+
+
+def test_bias_pbh_with_and_without_the_constant_torque():
+    """With the constant torques unknown every bias alone is invisible, the
+    earth-sensor ones as an attitude offset held by a constant torque; with
+    the torques known the earth-sensor biases are seen and only the
+    roll- and pitch-wheel tachometers (and a roll pair) stay invisible."""
+    from baselines.limits import bias_modes
+
+    cfg = SatelliteConfig()
+    k = linear_coefficients(cfg)
+    w = cfg.orbit_rate
+    modes = bias_modes(cfg)
+    assert len(modes) == 6 and modes[0].bias == (0.0,) * 5 and modes[0].yaw_torque == 1.0
+    roll, pitch = _alone(modes, "earth_sensor_roll"), _alone(modes, "earth_sensor_pitch")
+    assert roll.attitude == (0.0, -1.0, 0.0) and roll.torque[1] == pytest.approx(-k["c2"], rel=1e-9)
+    assert pitch.attitude == (0.0, 0.0, -1.0) and pitch.torque[2] == pytest.approx(-k["c3"], rel=1e-9)
+    yaw_wheel = _alone(modes, "tachometer_1")   # reads as a constant roll torque, attitude at rest
+    assert yaw_wheel.attitude == (0.0, 0.0, 0.0) and yaw_wheel.torque[1] == pytest.approx(-w, rel=1e-9)
+    roll_wheel = _alone(modes, "tachometer_2")  # true h2 = -b: the satellite yaws by Omega h2 / b1
+    assert roll_wheel.torque == (0.0, 0.0, 0.0)
+    assert roll_wheel.attitude[0] == pytest.approx(-w / k["b1"], rel=1e-9)
+    assert _alone(modes, "tachometer_3").attitude == (0.0, 0.0, 0.0)
+
+    known = bias_modes(cfg, constant_torque=False)
+    assert len(known) == 3
+    assert _alone(known, "earth_sensor_roll") is None and _alone(known, "earth_sensor_pitch") is None
+    assert all(not m.bias[_bias_index("earth_sensor_pitch")] for m in known)
+    assert _alone(known, "tachometer_2") is not None and _alone(known, "tachometer_3") is not None
+    # Roll held at -b by the yaw wheel's momentum instead of a torque: c2 b = -Omega b1.
+    pair = next(m for m in known if m.bias[_bias_index("earth_sensor_roll")] == 1.0)
+    assert pair.bias[_bias_index("tachometer_1")] == pytest.approx(-k["c2"] / w, rel=1e-9)
+
+
+def test_earth_sensor_bias_motion_is_invisible():
+    """Independent of the PBH code: the free motion from roll at -b, the
+    bias b and the constant roll torque -c2 b keeps every output at zero."""
+    from baselines.limits import biased_model
+
+    cfg = SatelliteConfig()
+    model = biased_model(cfg)
+    z0 = np.zeros(model.a.shape[0])
+    b = 8.7e-4
+    z0[model.state_names.index("roll")] = -b
+    z0[model.state_names.index("bias_earth_sensor_roll")] = b
+    z0[model.state_names.index("const_roll")] = -linear_coefficients(cfg)["c2"] * b
+    for t in (0.0, 1000.0, cfg.orbit_period):
+        assert np.abs(model.c @ scipy.linalg.expm(model.a * t) @ z0).max() < 1e-15
+    z0[model.state_names.index("const_roll")] = 0.0  # without the torque it shows
+    assert np.abs(model.c @ scipy.linalg.expm(model.a * 1000.0) @ z0).max() > 1e-4
+
+
+def _hand_bias_floor(cfg, earth, tach, scale):
+    pitch = (cfg.bias_momentum - tach[2]) / (1.0 + scale[2])
+    k = linear_coefficients(cfg, wheel_momentum=(0.0, 0.0, pitch))
+    h2 = -tach[1] / (1.0 + scale[1])
+    a0, a1, a2 = cfg.disturbance_a0[0], cfg.disturbance_a1[0], cfg.disturbance_a2[0]
+    yaw = abs(a0 + cfg.orbit_rate * h2) / k["b1"] + abs(a1 - 1j * a2) / abs(k["a2"] * cfg.orbit_rate)
+    return {"yaw": yaw, "roll": abs(earth[0]), "pitch": abs(earth[1])}
+
+
+@pytest.mark.parametrize("earth, tach, scale", [
+    ((0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
+    ((8e-4, -5e-4), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
+    ((-3e-4, 2e-4), (0.015, -0.02, 0.01), (0.005, -0.01, 0.01)),
+    ((0.0, 0.0), (0.0, 0.02, -0.02), (0.0, 0.01, -0.01)),
+])
+def test_bias_floor_by_hand(earth, tach, scale):
+    from baselines.limits import bias_floor
+
+    cfg = SatelliteConfig()
+    got = bias_floor(cfg, earth, tach, scale)
+    want = _hand_bias_floor(cfg, earth, tach, scale)
+    for axis in want:
+        assert got[axis] == pytest.approx(want[axis], rel=1e-9, abs=1e-15)
+    if not any(tach) and not any(scale):
+        assert got["yaw"] == pytest.approx(yaw_blind_floor(cfg)["yaw"], rel=1e-9)
+
+
+def test_bias_draw_floor_by_hand():
+    from baselines.limits import bias_draw_floor
+
+    cfg = SatelliteConfig()
+    floor = yaw_blind_floor(cfg)["yaw"]
+    # Earth-sensor bias only: +-0.05 deg stays under the yaw floor, so the
+    # worst axis keeps it; roll and pitch average a / 2.
+    a = np.deg2rad(0.05)
+    only = bias_draw_floor(cfg, earth_sensor_bias=a)
+    assert only["expected_rad"]["worst_axis"] == pytest.approx(floor, rel=1e-9)
+    assert only["expected_rad"]["roll"] == pytest.approx(a / 2, rel=1e-9)
+    assert only["worst_rad"]["pitch"] == pytest.approx(a, rel=1e-9)
+    # A larger bias: E max(Y, |b_r|, |b_p|) = e - (e^3 - Y^3) / (3 e^2).
+    e = 2e-3
+    big = bias_draw_floor(cfg, earth_sensor_bias=e)["expected_rad"]["worst_axis"]
+    assert big == pytest.approx(e - (e ** 3 - floor ** 3) / (3 * e * e), rel=1e-3)
+    # Tachometer bias: E|m + r u| over u uniform on [-1, 1] is (m^2 + r^2) / (2 r)
+    # for |m| < r, averaged over the same 4 midpoint nodes of the pitch-wheel bias.
+    w = 0.02
+    got = bias_draw_floor(cfg, tachometer_bias=w)
+    want = []
+    for b3 in w * (np.arange(4) * 2 + 1 - 4) / 4:
+        k = linear_coefficients(cfg, wheel_momentum=(0.0, 0.0, cfg.bias_momentum - b3))
+        m, r = -5e-6 / k["b1"], cfg.orbit_rate * w / k["b1"]
+        want.append((m * m + r * r) / (2 * r) + 7.07e-6 / abs(k["a2"] * cfg.orbit_rate))
+    assert got["expected_rad"]["yaw"] == pytest.approx(np.mean(want), rel=1e-3)
+    corner = _hand_bias_floor(cfg, (0.0, 0.0), (0.0, w, w), (0.0, 0.0, 0.0))["yaw"]
+    assert got["worst_rad"]["yaw"] == pytest.approx(corner, rel=1e-9)
+    # The biased_sensors draw: twice the nodes move the mean by < 1e-3.
+    full = [bias_draw_floor(cfg, a, w, 0.01, nodes=n)["expected_rad"]["worst_axis"] for n in (24, 48)]
+    assert full[0] == pytest.approx(full[1], rel=1e-3)
+    with pytest.raises(ValueError, match="tachometer_bias"):
+        bias_draw_floor(cfg, tachometer_bias=-0.01)
+    with pytest.raises(ValueError, match="tachometer_scale_error"):
+        bias_draw_floor(cfg, tachometer_scale_error=1.0)
+
+
+def test_bias_floor_refuses_bad_values():
+    from baselines.limits import bias_floor
+
+    with pytest.raises(ValueError, match="earth_sensor_bias"):
+        bias_floor(None, (np.nan, 0.0))
+    with pytest.raises(ValueError, match="tachometer_bias"):
+        bias_floor(None, (0.0, 0.0), (0.0, 0.0))
+    with pytest.raises(ValueError, match="tachometer_scale_error"):
+        bias_floor(None, (0.0, 0.0), (0.0, 0.0, 0.0), (0.0, -1.0, 0.0))
+
+
+def test_failed_wheel_constant_torque_by_hand():
+    """A constant torque on a transverse axis is stored by the other
+    transverse wheel (the orbit turns its momentum into torque): with the
+    yaw wheel gone the roll torque is held by the roll stiffness, with the
+    roll wheel gone the yaw torque by the yaw stiffness."""
+    from baselines.limits import _failed_wheel, failed_wheel_floor
+
+    cfg = SatelliteConfig()
+    k = linear_coefficients(cfg)
+    w = cfg.orbit_rate
+    const = cfg.replace(disturbance_a1=(0.0, 0.0, 0.0), disturbance_a2=(0.0, 0.0, 0.0))
+    no_yaw_wheel = _failed_wheel(const, 0, yaw_measured=True)
+    assert no_yaw_wheel["floor"] == pytest.approx({"yaw": 0.0, "roll": 4e-6 / k["c2"], "pitch": 0.0}, rel=1e-9)
+    assert no_yaw_wheel["remaining_wheel_momentum_N_m_s"]["constant"] == pytest.approx(5e-6 / w, rel=1e-9)
+    no_roll_wheel = _failed_wheel(const, 1, yaw_measured=True)
+    assert no_roll_wheel["floor"] == pytest.approx({"yaw": 5e-6 / k["b1"], "roll": 0.0, "pitch": 0.0}, rel=1e-9)
+    assert no_roll_wheel["remaining_wheel_momentum_N_m_s"]["constant"] == pytest.approx(4e-6 / w, rel=1e-9)
+    # Without a yaw measurement the yaw constant a0 / b1 stays either way.
+    for wheel in (0, 1):
+        assert failed_wheel_floor(const, wheel)["yaw"] == pytest.approx(5e-6 / k["b1"], rel=1e-9)
+    assert failed_wheel_floor(const, 0)["roll"] == pytest.approx(4e-6 / k["c2"], rel=1e-9)
+    assert failed_wheel_floor(const, 1)["roll"] == 0.0
+
+
+def test_failed_wheel_floor_of_the_paper_disturbance():
+    """The paper's orbit-rate yaw/roll pair is the one a single wheel's
+    momentum swing (7.07e-6 / Omega) stores, and the one yaw-blind sensors
+    cannot see: one wheel fewer changes the yaw-blind worst axis not at all."""
+    from baselines.limits import _failed_wheel, failed_wheel_floor
+
+    cfg = SatelliteConfig()
+    k = linear_coefficients(cfg)
+    blind = yaw_blind_floor(cfg)["yaw"]
+    for wheel in (0, 1):
+        measured = _failed_wheel(cfg, wheel, yaw_measured=True)
+        assert measured["swing"] == {"yaw": 0.0, "roll": 0.0, "pitch": 0.0} and measured["exact"]
+        assert measured["remaining_wheel_momentum_N_m_s"]["amplitude"] == pytest.approx(
+            7.07e-6 / cfg.orbit_rate, rel=1e-9)
+        assert failed_wheel_floor(cfg, wheel)["yaw"] == pytest.approx(blind, rel=1e-9)
+    assert failed_wheel_floor(cfg, 0)["roll"] == pytest.approx(4e-6 / k["c2"], rel=1e-9)
+    assert failed_wheel_floor(cfg, 1)["roll"] == 0.0
+    for bad in (2, -1, 0.0, True):
+        with pytest.raises(ValueError, match="wheel"):
+            failed_wheel_floor(cfg, bad)
+
+
+def _limits_parser():
+    parser = argparse.ArgumentParser()
+    add_parser(parser.add_subparsers())
+    return parser
+
+
+def test_cli_bias_and_failed_wheel(tmp_path, capsys):
+    from baselines.limits import bias_floor, failed_wheel_floor
+
+    parser = _limits_parser()
+    path = tmp_path / "bias.json"
+    args = parser.parse_args(["limits", "--bias", "0.0008", "-0.0003", "--tachometer-bias", "0", "0.02", "0",
+                              "--json", str(path)])
+    assert args.func(args) == 0
+    assert json.loads(path.read_text())["bias_floor_rad"] == pytest.approx(
+        bias_floor(None, (8e-4, -3e-4), (0.0, 0.02, 0.0)), rel=1e-12)
+    assert "roll-wheel tachometer bias" in capsys.readouterr().out
+    args = parser.parse_args(["limits", "--failed-wheel", "1", "--json", str(path)])
+    assert args.func(args) == 0
+    assert json.loads(path.read_text())["yaw_blind"]["floor"] == pytest.approx(failed_wheel_floor(None, 1))
+    assert "roll wheel (1) failed" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["--failed-wheel", "2"], "--failed-wheel"),
+    (["--bias", "nan", "0"], "--bias"),
+    (["--tachometer-bias", "0", "inf", "0"], "--tachometer-bias"),
+    (["--tachometer-scale-error", "0", "-1", "0"], "--tachometer-scale-error"),
+    (["--bias-draw", "-0.001", "0.02", "0.01"], "--bias-draw"),
+    (["--bias-draw", "0.001", "0.02", "1.5"], "--bias-draw"),
+    (["--bias", "0", "0", "--failed-wheel", "0"], "--failed-wheel"),
+])
+def test_cli_refuses_bad_fault_options(argv, option, capsys):
+    args = _limits_parser().parse_args(["limits", *argv])
+    assert args.func(args) == 2
+    assert option in capsys.readouterr().err
+
+
+def test_cli_bias_from_an_evaluation(tmp_path, capsys):
+    """Each episode's floor from the biases it drew (the faults of
+    sat-attitude evaluate --json), next to its max |angle|."""
+    from baselines.limits import bias_floor
+
+    faults = {"earth_sensor_bias": [3e-4, -6e-4], "tachometer_bias": [0.01, -0.015, 0.005],
+              "tachometer_scale_error": [0.0, 0.005, -0.002]}
+    episodes = [{"controller": "LQGBaseline", "seed": 0, "faults": faults, "terminated": False,
+                 "max_abs_rad": {"yaw": 2e-3, "roll": 4e-4, "pitch": 7e-4}},
+                {"controller": "LQGBaseline", "seed": 1, "faults": None, "terminated": False,
+                 "max_abs_rad": {"yaw": 1e-3, "roll": 1e-4, "pitch": 2e-4}}]
+    source, out = tmp_path / "eval.json", tmp_path / "floors.json"
+    source.write_text(json.dumps({"summary": {}, "episodes": episodes}))
+    args = _limits_parser().parse_args(["limits", "--bias-from", str(source), "--json", str(out)])
+    assert args.func(args) == 0
+    rows = json.loads(out.read_text())["episodes"]
+    assert len(rows) == 1  # the episode without biases is left out
+    floor = bias_floor(None, *faults.values())
+    assert rows[0]["bias_floor_rad"] == pytest.approx(floor, rel=1e-12)
+    assert rows[0]["worst_axis_ratio"] == pytest.approx(2e-3 / max(floor.values()), rel=1e-12)
+    assert "LQGBaseline" in capsys.readouterr().out
+    source.write_text(json.dumps({"rows": []}))
+    assert args.func(args) == 2
+    assert "--bias-from" in capsys.readouterr().err
