@@ -66,14 +66,21 @@ def yaw_blind_floor_rad(scenario: str) -> Optional[float]:
     the same in every episode up to a fixed scale.  Where the scenario
     draws the inertia or the bias, the least floor over the corners of the
     drawn box that are valid satellites (so that a marked row is below
-    the floor of every satellite it flew).  None: another task, another
-    field, a disturbance drawn per episode (``generalization``), or none."""
+    the floor of every satellite it flew).  Outages, a failed wheel and a
+    command delay leave it a floor (they take information or authority
+    away).  None: another task, another field, a disturbance drawn per
+    episode (``generalization``), sensor biases or a residual dipole (the
+    floor then depends on each episode's draw: docs/limits.md), or no
+    disturbance."""
     sc = SCENARIOS.get(scenario)
     if sc is None or sc.env_id is not None:
         return None
     cfg = sc.config()
     dr = cfg.randomization
     if not cfg.disturbance or cfg.magnetic_field != "dipole":
+        return None
+    if (any(cfg.earth_sensor_bias + cfg.tachometer_bias + cfg.tachometer_scale_error + cfg.residual_dipole)
+            or (dr is not None and dr.draws_faults)):
         return None
     if dr is not None and (dr.disturbance_coefficients > 0 or dr.field_tilt_deg is not None
                            or dr.disturbance_scale[0] != dr.disturbance_scale[1]):

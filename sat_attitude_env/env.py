@@ -234,7 +234,11 @@ class EarthPointingEnv(SatelliteEnv):
     ``EarthPointingFullState-v0`` appends the measured yaw (rad, same noise)
     at index 7.  ``observe_last_action=True`` appends the previous action (6
     entries); ``observe_magnetometer=True`` appends the body-frame field (T,
-    3 entries, ``magnetometer_sigma`` noise).  True attitude is never
+    3 entries, ``magnetometer_sigma`` noise).  With earth-sensor outages or
+    a wheel failure configured (``earth_sensor_outages``, ``wheel_failure``:
+    docs/faults.md) the observation ends with four flags in [0, 1]:
+    ``earth_sensor_valid`` (0: an outage, roll and pitch hold the last valid
+    reading) and ``wheel_valid_1..3`` (0: failed).  True attitude is never
     observed.
 
     ## Rewards
@@ -265,6 +269,14 @@ class EarthPointingEnv(SatelliteEnv):
     last step ``info["is_success"]`` is True when no termination happened
     and every true angle stayed within ``success_tolerance`` (2e-3 rad) after
     the episode's first ``settle_time`` (2000 s).
+
+    ## Faults
+
+    Off by default: ``wheel_failure``, ``earth_sensor_outages``,
+    ``earth_sensor_bias``, ``tachometer_bias``, ``tachometer_scale_error``,
+    ``residual_dipole``, ``command_delay`` (docs/faults.md).  They draw from
+    the episode's own stream, so turning one on shifts no other draw;
+    ``satellite["faults"]`` is what the episode drew.
 
     ## Info
 

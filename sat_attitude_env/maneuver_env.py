@@ -71,8 +71,10 @@ class ManeuverEnv(SatelliteEnv):
     is ahead of it and both angles are within ``earth_sensor_range``.
     ``full_state`` appends the measured Earth-pointing yaw (body relative to
     the orbit frame, ``yaw_measured``), ``observe_last_action`` and
-    ``observe_magnetometer`` append what they do for Earth pointing.  The
-    true attitude is never observed.
+    ``observe_magnetometer`` append what they do for Earth pointing, and so
+    do the faults (docs/faults.md: with outages or a wheel failure the three
+    ``wheel_valid`` flags are appended; an outage also sets
+    ``earth_sensor_valid`` to 0).  The true attitude is never observed.
 
     ## Rewards
 
