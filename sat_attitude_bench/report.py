@@ -22,7 +22,7 @@ import json
 import math
 from typing import Optional, Sequence
 
-from baselines.limits import yaw_blind_floor
+from baselines.limits import bias_floor, yaw_blind_floor
 from baselines.registry import CONTROLLERS
 from sat_attitude_env.scenarios import SCENARIOS
 
@@ -152,6 +152,19 @@ def fault_text(faults: dict) -> str:
     return f"seed {faults['seed']}: " + ("; ".join(parts) if parts else "none")
 
 
+def _bias_floor_text(sc, faults: dict) -> str:
+    """``"; its floor ..."``: the yaw-blind floor with one seed's drawn
+    sensor biases (:func:`baselines.limits.bias_floor`), or nothing for a
+    seed without biases or a scenario the floor does not model."""
+    keys = ("earth_sensor_bias", "tachometer_bias", "tachometer_scale_error")
+    if sc is None or sc.env_id is not None or not any(k in faults for k in keys) or "residual_dipole" in faults:
+        return ""
+    floor = bias_floor(sc.nominal, earth_sensor_bias=faults.get("earth_sensor_bias", (0.0, 0.0)),
+                       tachometer_bias=faults.get("tachometer_bias", (0.0, 0.0, 0.0)),
+                       tachometer_scale_error=faults.get("tachometer_scale_error", (0.0, 0.0, 0.0)))
+    return f"; yaw-blind floor with these biases: worst axis {max(floor.values()):.4g} rad"
+
+
 def is_learned(row: dict) -> bool:
     """Whether ``row`` is a learned agent's: its label is no registered
     controller's row label."""
@@ -265,7 +278,7 @@ def markdown_table(rows: Sequence[dict], extra_columns: Sequence[tuple] = (),
             text += "  " + note
         if first.get("faults"):
             text += ("\n\nFaults as drawn (the same for every row: they come from the seed):\n\n"
-                     + "\n".join(f"* {fault_text(f)}" for f in first["faults"]))
+                     + "\n".join(f"* {fault_text(f)}{_bias_floor_text(sc, f)}" for f in first["faults"]))
         out.append(text + "\n")
     return "\n".join(out)
 

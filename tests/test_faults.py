@@ -255,3 +255,17 @@ def test_the_rows_say_what_failed_and_when():
     assert "* seed 4: wheel 1 (roll) fails at 400 s" in markdown_table([summary])
     plain = summarize(evaluate(LQGBaseline(), "paper", seeds=[0], orbits=0.02, transient_orbits=0.0))
     assert "faults" not in plain
+
+
+def test_a_biased_row_gives_each_seeds_floor_from_its_drawn_biases():
+    from baselines import LQGBaseline
+    from baselines.limits import bias_floor
+    from sat_attitude_bench.report import markdown_table
+    from sat_attitude_env.evaluation import evaluate, summarize
+
+    summary = summarize(evaluate(LQGBaseline(), "biased_sensors", seeds=[0, 1], orbits=0.05, transient_orbits=0.0))
+    table = markdown_table([summary])
+    for drawn in summary["faults"]:
+        floor = bias_floor(SatelliteConfig(), drawn["earth_sensor_bias"], drawn["tachometer_bias"],
+                           drawn["tachometer_scale_error"])
+        assert f"yaw-blind floor with these biases: worst axis {max(floor.values()):.4g} rad" in table
