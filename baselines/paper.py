@@ -33,8 +33,11 @@ predicted estimates.  After a wheel failure (``wheel_valid_k`` 0) the
 failed wheel gets no command, the coils take what the law wanted of it
 (:func:`~baselines.paper_method.takeover_dipole`), the healthy wheels
 absorb the coil torque, and the torque the failed wheel did exert is read
-off its tachometer into the known torque.  The controller learns of a
-fault only from the flags: detecting one is a separate problem.
+off its tachometer into the known torque.  With a roll or yaw wheel failed
+the decoupling no longer cancels the roll-rate gyroscopic term of the yaw
+equation, ``-[(C - A - B) Omega + H] psi2_dot``: it acts, as known torque.
+The controller learns of a fault only from the flags: detecting one is a
+separate problem.
 """
 
 from __future__ import annotations
@@ -183,6 +186,17 @@ def controller_step(obs, state, p, action):
         hd1, hd2, hd3 = decoupling_torque(roll, roll_rate, pitch_rate, (h1, h2, h3),
                                           (p[P_INERTIA_1], p[P_INERTIA_2], p[P_INERTIA_3]),
                                           p[P_ORBIT_RATE])
+        # With a transverse wheel failed the roll-rate gyroscopic term of the
+        # yaw equation is left to act (and known).  Cancelled by the healthy
+        # yaw wheel, it turns roll into yaw-wheel momentum whose orbit-rate
+        # torque falls back on the wheel-less roll axis; demanded of the
+        # coils, it fights the gyroscopic stiffness that holds roll and yaw
+        # where the coils have no authority.  Either closes a loop that
+        # diverges over orbits (tests/test_baselines_faults.py).
+        gyroscopic1 = 0.0
+        if failed1 or failed2:
+            gyroscopic1 = -((p[P_INERTIA_3] - p[P_INERTIA_1] - p[P_INERTIA_2]) * p[P_ORBIT_RATE] + h3) * roll_rate
+            hd1 -= gyroscopic1
 
         # Magnetic momentum removal with the onboard (non-tilted dipole)
         # field, of the healthy wheels' momentum only (a failed wheel's is
@@ -231,7 +245,7 @@ def controller_step(obs, state, p, action):
         s[ROLL_INTEGRAL], s[PITCH_INTEGRAL] = roll_int, pitch_int
         s[CONTROL], s[CONTROL + 1], s[CONTROL + 2] = hc1, hc2, hc3
         # Torque on the body that is known but not absorbed by the wheels.
-        s[KNOWN] = tc1 - ff * tc1 + (wanted1 - applied1)
+        s[KNOWN] = tc1 - ff * tc1 + (wanted1 - applied1) + gyroscopic1
         s[KNOWN + 1] = tc2 - ff * tc2 + (wanted2 - applied2)
         s[KNOWN + 2] = tc3 - ff * tc3 + (wanted3 - applied3)
         s[YAW_RATE_MEASUREMENT] = yaw_rate_m
@@ -297,7 +311,15 @@ class PaperBaseline(Controller):
       removal leaves the failed wheel's momentum to its friction; and the
       failed wheel's tachometer change over the period gives the torque it
       did exert, which replaces its commanded torque in the known torque.
-      The gains are unchanged.
+      With the yaw or the roll wheel failed, the yaw wheel command (or the
+      coils' demand) leaves out the decoupling's roll-rate gyroscopic term
+      ``-[(C - A - B) Omega + H] psi2_dot``, which enters the known yaw
+      torque instead: cancelled by the healthy yaw wheel it stores roll as
+      yaw-wheel momentum (about ``-H psi2``) whose orbit-rate torque
+      ``h1 Omega`` lands on the roll axis only the coils can reach, and
+      demanded of the coils it fights the gyroscopic stiffness that holds
+      roll and yaw where they have no authority; either way the loop
+      diverged over orbits.  The gains are unchanged.
     """
 
     name = "PaperBaseline"

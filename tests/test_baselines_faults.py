@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from baselines.lqg import LQGBaseline
-from baselines.paper import PaperBaseline
+from baselines.paper import FullStateBaseline, PaperBaseline
 from baselines.paper_method import (CONTROL, KNOWN, P_C2_0, P_C3, P_INERTIA_2, P_INERTIA_3, P_ORBIT_RATE,
                                     PITCH, PITCH_ACCELERATION, PITCH_RATE, PREDICTED_MOMENTUM, ROLL,
                                     ROLL_ACCELERATION, ROLL_RATE, body_field, takeover_dipole)
-from sat_attitude_env.config import SatelliteConfig
+from sat_attitude_env.config import SatelliteConfig, WheelFailure
 from sat_attitude_env.evaluation import evaluate_many
 from sat_attitude_env.field import dipole_field
 from sat_attitude_env.observation import VALIDITY_NAMES, ObservationLayout
@@ -148,6 +148,11 @@ def test_failed_wheel_gets_no_torque_and_the_coils_take_its_axis(name, wheel):
     dipole = action[:, 3:].astype(np.float64) * cfg.max_dipole
     inc = math.radians(cfg.inclination_deg)
     est = failing.diagnostics()
+    if name == "paper":
+        # Neither the coils nor the healthy yaw wheel take the decoupling's
+        # roll-rate gyroscopic term of the yaw equation.
+        a, b, c = cfg.inertia
+        wanted[:, 0] += ((c - a - b) * cfg.orbit_rate + o[:, 4]) * est["roll_rate_estimate"]
     for i in range(o.shape[0]):
         bo = dipole_field(cfg.earth_magnetic_moment / cfg.orbit_radius**3, math.sin(inc), math.cos(inc),
                           o[i, 5], o[i, 6])
@@ -161,6 +166,12 @@ def test_failed_wheel_gets_no_torque_and_the_coils_take_its_axis(name, wheel):
         # The healthy wheels absorb the coil torque on their axes.
         for j in set(range(3)) - {wheel}:
             assert action[i, j] * cfg.max_wheel_torque == pytest.approx(wanted[i, j] + torque[j], rel=1e-5, abs=1e-9)
+        if name == "paper":
+            # The body feels the gyroscopic term, and the filters know it
+            # (with the coil torque and the failed wheel's wanted torque).
+            gyroscopic = -((c - a - b) * cfg.orbit_rate + o[i, 4]) * est["roll_rate_estimate"][i]
+            known = failing._state[i, KNOWN] - (torque[0] + wanted[i, 0] if wheel == 0 else 0.0)
+            assert known == pytest.approx(gyroscopic, rel=1e-4, abs=1e-11)
 
 
 @pytest.mark.parametrize("name", CONTROLLERS)
@@ -221,3 +232,27 @@ def test_reconfigured_lqg_survives_a_day_with_a_failed_yaw_wheel():
     # Measured 1.5e-3 rad (the fault-free day: 1.3e-3).
     assert max(told[0].max_abs_rad.values()) < 5e-3
     assert blind[0].terminated
+
+
+@pytest.mark.parametrize("wheel, bound", [(0, 0.015), (1, 0.005)])
+def test_paper_controllers_hold_a_day_with_a_transverse_wheel_failed_early(wheel, bound):
+    # Seed 0, the wheel failing off at 2000 s: the longest time for a slow
+    # divergence to grow.  While the decoupling still cancelled the yaw
+    # equation's roll-rate gyroscopic term, the healthy yaw wheel turned
+    # roll into momentum whose orbit-rate torque fell back on the wheel-less
+    # roll axis (x1.50 per orbit without noise or disturbance; stage 1
+    # terminated at 63616 s, stage 2 reached 0.0165 rad), and with the yaw
+    # wheel failed the coils fought that term (x1.9 per orbit up to their
+    # saturation; 0.0335 and 0.0358 rad).  Measured with the term left to
+    # act: stage 1 0.00884 / 0.00169 rad, stage 2 0.00717 / 0.00248 rad
+    # (yaw / roll wheel failed).
+    sc = get_scenario("wheel_failure")
+    failure = WheelFailure(wheels=(wheel,), time=2000.0, friction_time_constant=600.0)
+    names = ObservationLayout(full_state=True).for_config(sc.config(wheel_failure=failure)).names()
+    rows = evaluate_many([FullStateBaseline(sc.nominal, observation_names=names),
+                          PaperBaseline(sc.nominal, observation_names=names)],
+                         sc, seeds=[0], overrides=dict(wheel_failure=failure))
+    for (row,) in rows:
+        assert row.faults["wheel_failure"]["wheel"] == wheel
+        assert not row.terminated and row.steps == sc.config().episode_steps
+        assert max(row.max_abs_rad.values()) < bound
