@@ -66,9 +66,10 @@ nominal :class:`~sat_attitude_env.config.SatelliteConfig`:
   failed wheel exerted over a period, read off its tachometer, replaces
   the commanded one in the filter's known torque.  The LQR gain is the
   fault-free one: with the coils on the failed axis it flies the day of
-  the ``wheel_failure`` scenario with a worst-axis maximum of 1.3-1.8e-3
-  rad (seeds 0-9, yaw or roll wheel) against 1.3e-3 rad without the
-  fault, so no gain is re-designed per failed wheel.
+  the ``wheel_failure`` scenario close to its fault-free figure
+  (docs/faults.md, from ``sat-attitude benchmark``), so no gain is
+  re-designed per failed wheel.  With tachometer noise the torque read
+  off a failed wheel's tachometer carries sqrt(2)/dt times that noise.
 
 Default weights (per second of the control period): LQR ``Q = diag(1, 1,
 1, 3e4, 3e4, 0)`` on ``x``, ``R = 1e3`` per wheel; process noise ``1e-10

@@ -79,7 +79,7 @@ from .paper_method import (CONTROL, KNOWN, P_BIAS_MOMENTUM, P_DT, P_FEEDFORWARD,
                            P_OBSERVER_FREQUENCY, P_ORBIT_RATE, P_DERIVATIVE, P_REMOVAL,
                            P_REMOVAL_TIME_CONSTANT, P_SIN_INC, P_COS_INC, PARAMS_SIZE, PITCH,
                            PITCH_ACCELERATION, PITCH_INTEGRAL, PITCH_RATE, ROLL, ROLL_ACCELERATION,
-                           ROLL_INTEGRAL, ROLL_RATE, STARTED, YAW, YAW_RATE, YAW_RATE_MEASUREMENT, clip,
+                           ROLL_INTEGRAL, ROLL_RATE, STARTED, STATE_SIZE, YAW, YAW_RATE, YAW_RATE_MEASUREMENT, clip,
                            decoupling_torque, linear_coefficients_at, removal_dipole,
                            write_action)
 from .paper import PaperBaseline
@@ -101,21 +101,20 @@ MEASUREMENT_YAW = ("zero", "estimate")
 #: Decoupling torques :class:`ManeuverBaseline` offers.
 DECOUPLINGS = ("nonlinear", "linear")
 
-# Controller state: the paper kernel's columns up to STARTED
-# (baselines.paper_method; its fault columns from PREDICTED_MOMENTUM on are
-# not used here) with the YAW columns holding the yaw-deviation observer,
-# plus the plan-dependent
+# Controller state: the paper kernel's columns (baselines.paper_method; its
+# fault columns from PREDICTED_MOMENTUM on are not used here) with the YAW
+# columns holding the yaw-deviation observer, then the plan-dependent
 # coefficients of the last step (diagnostics).
 #: ``K11`` (yaw stiffness along the plan, N m/rad) and ``G21`` (N m s) of the last step.
-YAW_STIFFNESS, ROLL_YAW_RATE_COEFFICIENT = 19, 20
+YAW_STIFFNESS, ROLL_YAW_RATE_COEFFICIENT = STATE_SIZE, STATE_SIZE + 1
 #: The desired frame's inertial rate at the last observation (3, rad/s,
 #: desired axes) and its change the last command's feed-forward assumed
 #: over the period (3, rad/s).
-DESIRED_RATE, DESIRED_RATE_CHANGE = 21, 24
+DESIRED_RATE, DESIRED_RATE_CHANGE = STATE_SIZE + 2, STATE_SIZE + 5
 #: The rate-step impulse still to deliver (3, wheel momentum, N m s) and the
 #: part of it the wheels delivered over the last period (3, wheel torque, N m).
-PENDING_IMPULSE, DELIVERED_IMPULSE = 27, 30
-MANEUVER_STATE_SIZE = 33
+PENDING_IMPULSE, DELIVERED_IMPULSE = STATE_SIZE + 8, STATE_SIZE + 11
+MANEUVER_STATE_SIZE = STATE_SIZE + 14
 
 # Parameters: the paper kernel's array, then the observation columns of the
 # sensor's validity flag and of the nine desired-motion entries, and the

@@ -123,12 +123,13 @@ def controller_step(obs, state, p, action):
         failed = failed1 or failed2 or failed3
         # A failed wheel did not give the torque the last action assumed:
         # its tachometer tells what it did give (friction, or a stuck
-        # motor), and the body felt minus that.
-        if failed1:
+        # motor), and the body felt minus that.  Before the filters start
+        # there is no last action (and no predicted momentum) to correct.
+        if started and failed1:
             k1p += (s[PREDICTED_MOMENTUM] - h1) / dt
-        if failed2:
+        if started and failed2:
             k2p += (s[PREDICTED_MOMENTUM + 1] - h2) / dt
-        if failed3:
+        if started and failed3:
             k3p += (s[PREDICTED_MOMENTUM + 2] - h3) / dt
 
         # Roll and pitch from the earth sensor: rate filters driven by the

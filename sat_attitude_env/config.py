@@ -95,9 +95,12 @@ def _pair(name, value):
         items = tuple(value)
     except TypeError:
         items = None
-    if items is None or len(items) != 2:
+    if items is None or len(items) != 2 or isinstance(value, str):
         raise _bad(name, value, "must be a pair (roll, pitch) of real numbers")
-    return _vector3(name, items + (0.0,))[:2]
+    for i, v in enumerate(items):
+        if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
+            raise _bad(name, value, f"component {i} must be a finite real number")
+    return tuple(float(v) for v in items)
 
 
 def _flag(name, value):
@@ -211,6 +214,15 @@ class DomainRandomization:
         if not lo <= hi <= 90.0:
             raise _bad("randomization.field_tilt_deg", self.field_tilt_deg, "needs 0 <= lo <= hi <= 90 degrees")
         object.__setattr__(self, "field_tilt_deg", (lo, hi))
+
+    @property
+    def draws_physics(self) -> bool:
+        """Whether any range of the satellite, its disturbance, its field or
+        its sensor noise is drawn (then ``draw_episode`` draws them, in its
+        fixed order, from the episode's main stream)."""
+        return (self.inertia > 0.0 or self.bias_momentum > 0.0 or self.disturbance_scale != (1.0, 1.0)
+                or self.sensor_noise_scale != (1.0, 1.0) or self.disturbance_coefficients > 0.0
+                or self.field_tilt_deg is not None)
 
     @property
     def draws_faults(self) -> bool:
@@ -491,6 +503,15 @@ class SatelliteConfig:
             s(name, _vector3(name, getattr(self, name)))
         if any(abs(v) >= 1.0 for v in self.tachometer_scale_error):
             raise _bad("tachometer_scale_error", self.tachometer_scale_error, "each must be within (-1, 1)")
+        dr = self.randomization
+        if dr is not None:
+            # What the randomisation can draw must stay a working sensor.
+            for name, centre, limit in (("earth_sensor_bias", self.earth_sensor_bias, self.earth_sensor_range),
+                                        ("tachometer_scale_error", self.tachometer_scale_error, 1.0)):
+                reach = max(abs(c) for c in centre) + getattr(dr, name)
+                if reach >= limit:
+                    raise _bad(f"randomization.{name}", getattr(dr, name),
+                               f"draws up to {reach:g} about {name}={centre}: must stay below {limit:g}")
         _flag("command_delay", self.command_delay)
         duration = self.episode_steps * self.control_period
         failure = self.wheel_failure
@@ -511,11 +532,14 @@ class SatelliteConfig:
                 if start >= duration:
                     raise _bad("earth_sensor_outages", outages,
                                f"intervals[{k}] starts at {start:g} s, after the episode ends ({duration:g} s)")
-            if outages.per_day * duration / ONE_DAY > MAX_OUTAGES / 2:
+            expected = outages.per_day * duration / ONE_DAY
+            room = (MAX_OUTAGES - len(outages.intervals)) / 2
+            if expected > room:
                 raise _bad("earth_sensor_outages", outages,
-                           f"per_day={outages.per_day:g} expects {outages.per_day * duration / ONE_DAY:.3g} "
-                           f"outages in this {duration:g} s episode; an episode holds at most {MAX_OUTAGES}: "
-                           f"keep the expectation <= {MAX_OUTAGES // 2}")
+                           f"per_day={outages.per_day:g} expects {expected:.3g} drawn outages in this "
+                           f"{duration:g} s episode beside {len(outages.intervals)} fixed ones; an episode "
+                           f"holds at most {MAX_OUTAGES}: keep the expectation <= {room:g} (half the room "
+                           "left, so that the drawn ones are rarely cut)")
 
     @property
     def has_faults(self) -> bool:
@@ -540,28 +564,39 @@ class SatelliteConfig:
         by at most ``MAX_STEP_ANGLE`` rad in one step."""
         dr = self.randomization
         moment = min(self.inertia) * (1.0 - (dr.inertia if dr is not None else 0.0))
-        sources = [("max_wheel_torque", math.sqrt(3.0) * self.max_wheel_torque, "N m of wheel torque")]
+        # (field named, its value, the size the bound scales, torque N m, what)
+        sources = [("max_wheel_torque", self.max_wheel_torque, self.max_wheel_torque,
+                    math.sqrt(3.0) * self.max_wheel_torque, "N m of wheel torque")]
         if self.magnetic_field is not None:
             # The magnetometer's bound of the field at this orbit, T.
             field_max = 3.0 * self.earth_magnetic_moment / self.orbit_radius**3
-            sources.append(("max_dipole", math.sqrt(3.0) * self.max_dipole * field_max,
+            sources.append(("max_dipole", self.max_dipole, self.max_dipole,
+                            math.sqrt(3.0) * self.max_dipole * field_max,
                             f"N m of coil torque in a field of up to {field_max:.3g} T"))
+            # The residual dipole: its largest component plus what the randomisation may add.
+            drawn = dr.residual_dipole if dr is not None else 0.0
+            residual = max(abs(m) for m in self.residual_dipole) + drawn
+            if residual > 0.0:
+                named = (("randomization.residual_dipole", drawn) if drawn > max(map(abs, self.residual_dipole))
+                         else ("residual_dipole", self.residual_dipole))
+                sources.append(named + (residual, math.sqrt(3.0) * residual * field_max,
+                                        f"N m of residual-dipole torque in a field of up to {field_max:.3g} T"))
         if self.disturbance:
             scale = self.disturbance_scale
             if dr is not None:
                 scale *= dr.disturbance_scale[1] * max(1.0, dr.disturbance_coefficients)
             peak = math.sqrt(sum((abs(a0) + math.hypot(a1, a2)) ** 2 for a0, a1, a2 in zip(
                 self.disturbance_a0, self.disturbance_a1, self.disturbance_a2)))
-            sources.append(("disturbance_scale", scale * peak, "N m of disturbance torque"))
-        for name, torque, what in sources:
+            sources.append(("disturbance_scale", self.disturbance_scale, self.disturbance_scale, scale * peak,
+                            "N m of disturbance torque"))
+        for name, value, size, torque, what in sources:
             turn = 0.5 * torque / moment * step**2
             if not turn <= MAX_STEP_ANGLE:
-                value = getattr(self, name)
                 raise _bad(name, value,
                            f"gives up to {torque:.3g} {what}, which turns the smallest moment of inertia "
                            f"({moment:.3g} kg m^2) by {turn:.3g} rad in one RK4 step of {step:g} s; the "
                            f"simulation needs <= {MAX_STEP_ANGLE} rad: keep {name} <= "
-                           f"{value * MAX_STEP_ANGLE / turn:.3g} or shorten control_period / substeps")
+                           f"{size * MAX_STEP_ANGLE / turn:.3g} or shorten control_period / substeps")
 
     # Derived quantities (properties, so they cannot disagree with the fields).
 

@@ -282,7 +282,9 @@ def step_array(state, action, t, p: PhysicsParams):
     """One control period for a batch: ``state`` ``(n, 10)``, normalised
     ``action`` ``(n, 6)`` (clipped to [-1, 1] here), times ``t`` (s), every
     satellite with the parameters ``p``.  Returns ``(new_state,
-    wheel_torque, dipole)``, the last two as applied, ``(n, 3)`` each."""
+    wheel_torque, dipole)``, the last two as applied, ``(n, 3)`` each.
+    The fault-free physics: faults (docs/faults.md) act in the
+    environments' episode step (:func:`fault_commands`)."""
     x, n, t = _batch(state, t)
     a = np.ascontiguousarray(np.broadcast_to(np.asarray(action, dtype=np.float64), (n, 6)))
     torque, dipole = np.empty((n, 3)), np.empty((n, 3))

@@ -32,7 +32,7 @@ from .params import (N_SAT, P_CONTROL_PERIOD, P_FAULTS, S_BIAS, T_ATTITUDE_LIMIT
                      T_SETTLE_TIME, T_SUCCESS_TOLERANCE, igrf_array, shared_physics)
 from .field import DRAWN_FIELD
 from .sensors import NoiseBlocks
-from .task import Episode, draw_episode, draw_faults, fault_stream, out_of_bounds, reward_terms, validate_options
+from .task import Episode, draw_episode, draw_faults, fault_streams, out_of_bounds, reward_terms, validate_options
 
 __all__ = ["EpisodeParams", "EpisodeState", "EarthPointingTask", "INFO_KEYS", "SKIP", "STEP", "OBSERVE",
            "episode_step", "first_bad_action", "run_step", "state_valid"]
@@ -146,7 +146,7 @@ class EpisodeState:
         """Begin satellite ``index``'s new episode (drawn by
         :func:`~sat_attitude_env.task.draw_episode` from ``rng``, which then
         seeds its noise stream; with ``config.has_faults`` the faults are
-        drawn from the :func:`~sat_attitude_env.task.fault_stream` of that
+        drawn from the :func:`~sat_attitude_env.task.fault_streams` of that
         seed)."""
         self.x[index, 0:4] = episode.quaternion
         self.x[index, 4:7] = episode.body_rate
@@ -159,7 +159,7 @@ class EpisodeState:
         self.held[index] = 0.0
         seed = self.noise.restart(index, rng)
         if config.has_faults:
-            draw_faults(fault_stream(seed), config, episode.time, self.sat[index])
+            draw_faults(fault_streams(seed), config, episode.time, self.sat[index])
 
     def time(self, params: EpisodeParams) -> np.ndarray:
         """``(n,)`` simulation time since the ascending node, s."""
@@ -333,7 +333,6 @@ class EarthPointingTask:
 
     def __init__(self, config: SatelliteConfig, layout: ObservationLayout):
         self.config = config
-        self.layout = layout
         self.layout = layout = layout.for_config(config)
         self.params = EpisodeParams.build(config, layout)
 

@@ -200,6 +200,7 @@ def _maneuver_step(x, t0, steps, worst, judged, last_action, sat, noise, noise_p
         finite = state_valid(x, i)
         elapsed = steps[i] * dt
         p = noise_position[i]
+        held_roll, held_pitch = held[i, 0], held[i, 1]
         measure(i, x, t0[i] + elapsed, sat, phys, igrf, task, noise, p, last_action, held, scratch, truth)
         noise_position[i] = p + 1
         if p + 1 >= block:
@@ -244,6 +245,8 @@ def _maneuver_step(x, t0, steps, worst, judged, last_action, sat, noise, noise_p
             obs[i, valid_column] = 0.0 if outage else 1.0
         else:
             obs[i, placement[0]] = obs[i, placement[1]] = obs[i, valid_column] = 0.0
+            # Out of view is no reading: an outage holds the last one in view.
+            held[i, 0], held[i, 1] = held_roll, held_pitch
         for k in range(9):
             obs[i, desired_column + k] = m[k]
         if not finite:

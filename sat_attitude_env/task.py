@@ -24,7 +24,7 @@ __all__ = [
     "RESET_OPTIONS",
     "draw_episode",
     "draw_faults",
-    "fault_stream",
+    "fault_streams",
     "reward_terms",
     "out_of_bounds",
 ]
@@ -150,7 +150,8 @@ def draw_episode(rng: np.random.Generator, config: SatelliteConfig, options: dic
     """Draw one episode's parameters and initial state from ``rng``.
 
     Order of draws (fixed, so seeds reproduce): domain randomisation (when
-    configured: inertia, bias, disturbance scale, sensor noise, then the
+    it draws any of these, ``DomainRandomization.draws_physics``: inertia,
+    bias, disturbance scale, sensor noise, then the
     disturbance coefficients when ``disturbance_coefficients > 0``, then
     the true field's strength factor, tilt and right ascension when
     ``field_tilt_deg`` is given), then
@@ -163,7 +164,9 @@ def draw_episode(rng: np.random.Generator, config: SatelliteConfig, options: dic
     )
     disturbance = field_error = None
     dr = config.randomization
-    if dr is not None:
+    # A randomization of the fault ranges only draws from the fault stream,
+    # so it shifts none of these draws.
+    if dr is not None and dr.draws_physics:
         while True:
             factors = rng.uniform(1.0 - dr.inertia, 1.0 + dr.inertia, size=3)
             a, b, c = (float(x * f) for x, f in zip(config.inertia, factors))
@@ -199,18 +202,21 @@ def draw_episode(rng: np.random.Generator, config: SatelliteConfig, options: dic
                    time=options.get("time", 0.0))
 
 
-#: The key of the faults' generator beside the noise streams' seed
-#: (:func:`fault_stream`).
+#: The key of the faults' generators beside the noise streams' seed
+#: (:func:`fault_streams`).
 FAULT_STREAM = 1000
 
 
-def fault_stream(seed: int) -> np.random.Generator:
-    """The generator of an episode's fault draws, from its noise seed
-    (:meth:`~sat_attitude_env.sensors.NoiseBlocks.restart`): its own stream,
-    so faults shift none of the episode's other draws, and a faulty
-    scenario flies the same initial state, disturbance and noise as its
-    fault-free twin."""
-    return np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, FAULT_STREAM])))
+def fault_streams(seed: int) -> tuple:
+    """The generators of an episode's fault draws, from its noise seed
+    (:meth:`~sat_attitude_env.sensors.NoiseBlocks.restart`): one for the
+    sensor biases and the residual dipole, one for the wheel failure, one
+    for the outages.  Streams of their own, so a fault shifts none of the
+    episode's other draws (a faulty scenario flies the same initial state,
+    disturbance and noise as its fault-free twin) and none of the other
+    faults' draws."""
+    return tuple(np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, FAULT_STREAM, k])))
+                 for k in range(3))
 
 
 def _about(rng, centre, half_range):
@@ -219,48 +225,43 @@ def _about(rng, centre, half_range):
     return tuple(float(c + d) for c, d in zip(centre, rng.uniform(-half_range, half_range, size=len(centre))))
 
 
-def draw_faults(rng: np.random.Generator, config: SatelliteConfig, t0: float, row: np.ndarray) -> dict:
-    """Draw one episode's faults (``config.has_faults``) from ``rng`` (its
-    :func:`fault_stream`) into the satellite's ``sat`` ``row`` (in place);
-    the episode starts at ``t0`` s.  Returns what was drawn, as named values
-    (times in s from the episode's start, angles in rad).
+def draw_faults(streams: tuple, config: SatelliteConfig, t0: float, row: np.ndarray) -> None:
+    """Draw one episode's faults (``config.has_faults``) from ``streams``
+    (its :func:`fault_streams`) into the satellite's ``sat`` ``row`` (in
+    place); the episode starts at ``t0`` s.
 
-    Order of draws (fixed): the sensor biases, tachometer scale errors and
-    residual dipole (each about the configured value, by the
-    randomisation's half-range), the failed wheel and its time, then the
-    number of drawn outages, their starts and lengths.
+    Order of draws, each stream its own: the earth-sensor biases,
+    tachometer biases, tachometer scale errors and residual dipole (each
+    about the configured value, by the randomisation's half-range); the
+    failed wheel and its time; the number of drawn outages, their starts
+    and lengths.
     """
+    biases, failures, outage_draws = streams
     dr = config.randomization
     half = (lambda name: getattr(dr, name)) if dr is not None else (lambda name: 0.0)
-    sensor_bias = _about(rng, config.earth_sensor_bias, half("earth_sensor_bias"))
-    tach_bias = _about(rng, config.tachometer_bias, half("tachometer_bias"))
-    tach_scale = _about(rng, config.tachometer_scale_error, half("tachometer_scale_error"))
-    residual = _about(rng, config.residual_dipole, half("residual_dipole"))
-    row[S_SENSOR_BIAS:S_SENSOR_BIAS + 2] = sensor_bias
-    row[S_TACHOMETER_BIAS:S_TACHOMETER_BIAS + 3] = tach_bias
-    row[S_TACHOMETER_GAIN:S_TACHOMETER_GAIN + 3] = [1.0 + v for v in tach_scale]
-    row[S_RESIDUAL_DIPOLE:S_RESIDUAL_DIPOLE + 3] = residual
-    drawn = {"earth_sensor_bias": sensor_bias, "tachometer_bias": tach_bias,
-             "tachometer_scale_error": tach_scale, "residual_dipole": residual}
+    row[S_SENSOR_BIAS:S_SENSOR_BIAS + 2] = _about(biases, config.earth_sensor_bias, half("earth_sensor_bias"))
+    row[S_TACHOMETER_BIAS:S_TACHOMETER_BIAS + 3] = _about(biases, config.tachometer_bias, half("tachometer_bias"))
+    row[S_TACHOMETER_GAIN:S_TACHOMETER_GAIN + 3] = [
+        1.0 + v for v in _about(biases, config.tachometer_scale_error, half("tachometer_scale_error"))]
+    row[S_RESIDUAL_DIPOLE:S_RESIDUAL_DIPOLE + 3] = _about(biases, config.residual_dipole, half("residual_dipole"))
 
     failure = config.wheel_failure
     if failure is not None:
-        wheel = failure.wheels[int(rng.integers(len(failure.wheels)))]
-        when = float(rng.uniform(*failure.time))
+        wheel = failure.wheels[int(failures.integers(len(failure.wheels)))]
+        when = float(failures.uniform(*failure.time))
         stuck = failure.stuck_duration if failure.mode == "stuck" else 0.0
         row[S_FAILED_WHEEL] = wheel
         row[S_FAILURE_TIME] = t0 + when
         row[S_STUCK_END] = t0 + when + stuck
         row[S_STUCK_TORQUE] = failure.stuck_torque
         row[S_FRICTION_DECAY] = math.exp(-config.control_period / failure.friction_time_constant)
-        drawn["wheel_failure"] = {"wheel": wheel, "time": when, "mode": failure.mode}
 
     outages = config.earth_sensor_outages
     if outages is not None:
         duration = config.episode_steps * config.control_period
-        count = int(rng.poisson(outages.per_day * duration / ONE_DAY))
-        starts = np.sort(rng.uniform(0.0, duration, size=count))
-        lengths = rng.uniform(*outages.duration, size=count)
+        count = int(outage_draws.poisson(outages.per_day * duration / ONE_DAY))
+        starts = np.sort(outage_draws.uniform(0.0, duration, size=count))
+        lengths = outage_draws.uniform(*outages.duration, size=count)
         # A drawn outage never covers the episode's first reading.
         intervals = list(outages.intervals) + [(max(float(a), config.control_period), float(b))
                                                for a, b in zip(starts, lengths)]
@@ -269,8 +270,6 @@ def draw_faults(rng: np.random.Generator, config: SatelliteConfig, t0: float, ro
         for k, (start, length) in enumerate(intervals):
             row[S_OUTAGES + 2 * k] = t0 + start
             row[S_OUTAGES + 2 * k + 1] = t0 + start + length
-        drawn["earth_sensor_outages"] = tuple(intervals)
-    return drawn
 
 
 @njit(cache=True)

@@ -256,3 +256,17 @@ def test_paper_controllers_hold_a_day_with_a_transverse_wheel_failed_early(wheel
         assert row.faults["wheel_failure"]["wheel"] == wheel
         assert not row.terminated and row.steps == sc.config().episode_steps
         assert max(row.max_abs_rad.values()) < bound
+
+
+@pytest.mark.parametrize("wheel", [0, 1, 2])
+def test_a_wheel_failed_from_the_first_observation_leaves_the_estimates_alone(wheel):
+    # At the first step there is no last action to correct from the
+    # tachometer: the estimates equal those of a healthy first step.
+    obs = synthetic(n=1, steps=1)
+    failed = obs.copy()
+    failed[:, :, WHEEL + wheel] = 0.0
+    healthy, broken = PaperBaseline(observation_names=NAMES), PaperBaseline(observation_names=NAMES)
+    run(healthy, obs)
+    run(broken, failed)
+    for key in ("yaw_estimate", "roll_estimate", "pitch_estimate"):
+        np.testing.assert_array_equal(broken.diagnostics()[key], healthy.diagnostics()[key])

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from sat_attitude_env import EarthPointingEnv, EarthPointingVectorEnv, ManeuverEnv
+from sat_attitude_env import EarthPointingEnv, EarthPointingVectorEnv, ManeuverConfig, ManeuverEnv
 from sat_attitude_env.config import DomainRandomization, SatelliteConfig
 from sat_attitude_env.faults import SensorOutages, WheelFailure
 from sat_attitude_env.observation import VALIDITY_NAMES, ObservationLayout
@@ -210,6 +210,14 @@ def test_the_vector_env_reports_each_satellites_faults():
     (dict(tachometer_scale_error=(0.0, 1.0, 0.0)), r"tachometer_scale_error=.*each must be within \(-1, 1\)"),
     (dict(residual_dipole=(0.0, math.nan, 0.0)), r"residual_dipole=.*component 1 must be a finite"),
     (dict(command_delay=1), r"command_delay=1: must be True or False"),
+    (dict(tachometer_scale_error=(-0.9, 0.0, 0.0), randomization=DomainRandomization(tachometer_scale_error=0.5)),
+     r"randomization.tachometer_scale_error=0.5: draws up to 1.4 .* must stay below 1"),
+    (dict(randomization=DomainRandomization(earth_sensor_bias=0.5)),
+     r"randomization.earth_sensor_bias=0.5: draws up to 0.5 .* must stay below 0.5"),
+    (dict(residual_dipole=(1e7, 0.0, 0.0)), r"residual_dipole=\(10000000.0, 0.0, 0.0\): gives up to .* keep residual"),
+    (dict(randomization=DomainRandomization(residual_dipole=1e8)), r"randomization.residual_dipole=1.*keep randomization"),
+    (dict(earth_sensor_outages=dict(per_day=500.0, intervals=tuple((10.0 * k + 10.0, 1.0) for k in range(10)))),
+     r"expects 4.03 drawn outages .* beside 10 fixed ones; .* keep the expectation <= 3"),
 ])
 def test_bad_fault_settings_are_refused_by_name(fields, match):
     with pytest.raises(ValueError, match=match):
@@ -269,3 +277,39 @@ def test_a_biased_row_gives_each_seeds_floor_from_its_drawn_biases():
         floor = bias_floor(SatelliteConfig(), drawn["earth_sensor_bias"], drawn["tachometer_bias"],
                            drawn["tachometer_scale_error"])
         assert f"yaw-blind floor with these biases: worst axis {max(floor.values()):.4g} rad" in table
+
+
+def test_a_randomization_of_fault_ranges_only_shifts_no_other_draw():
+    dr = DomainRandomization(earth_sensor_bias=1e-3, tachometer_bias=0.02, tachometer_scale_error=0.01)
+    biased, plain = EarthPointingEnv(randomization=dr, episode_orbits=0.03), EarthPointingEnv(episode_orbits=0.03)
+    actions = np.random.default_rng(3).uniform(-0.2, 0.2, (60, 6))
+    ob, sb, _ = _run(biased, actions)
+    op, sp, _ = _run(plain, actions)
+    np.testing.assert_array_equal(sb, sp)
+    np.testing.assert_allclose(ob[:, :2] - op[:, :2], np.tile(biased.satellite["faults"]["earth_sensor_bias"],
+                                                              (len(ob), 1)), atol=1e-9)
+    # A wheel failure added draws from its own stream: the biases stay.
+    failing = EarthPointingEnv(randomization=dr, episode_orbits=0.03, wheel_failure=WheelFailure(time=(5.0, 9.0)))
+    failing.reset(seed=0)
+    drawn = failing.satellite["faults"]
+    assert drawn["earth_sensor_bias"] == biased.satellite["faults"]["earth_sensor_bias"]
+    assert 5.0 <= drawn["wheel_failure"]["time"] <= 9.0
+
+
+def test_an_outage_on_the_maneuver_task_holds_the_last_reading_in_view():
+    # A sensor range so small that the Earth is out of view at the start.
+    plan = ManeuverConfig(start=20.0, slews=(2, 2), slew_duration=(30.0, 40.0), dwell=(10.0, 20.0),
+                          max_roll=math.radians(0.5), max_pitch=math.radians(0.5), max_yaw=math.radians(0.5))
+    env = ManeuverEnv(earth_sensor_range=0.004, initial_attitude_range=0.0035, episode_orbits=0.03,
+                      maneuver=plan, earth_sensor_outages=SensorOutages(intervals=((6.0, 6.0), (40.0, 5.0))))
+    # Roll starts beyond the sensor's range: no reading in view before the first outage.
+    obs, _, infos = _run(env, np.zeros((50, 6)), seed=2, options=dict(attitude=(0.0, 0.0045, 0.0)))
+    names = env.observation_names
+    roll, pitch, valid = (names.index(k) for k in ("roll_measured", "pitch_measured", "earth_sensor_valid"))
+    in_view = [i for i in range(len(obs)) if obs[i, valid] == 1.0]
+    for t0, t1 in ((6, 12), (40, 45)):
+        before = [i for i in in_view if i < t0]
+        held = obs[before[-1], [roll, pitch]] if before else np.zeros(2)
+        np.testing.assert_array_equal(obs[t0:t1][:, [roll, pitch]], np.tile(held, (t1 - t0, 1)))
+        assert np.all(obs[t0:t1, valid] == 0.0)
+    assert obs[0, valid] == 0.0 and np.all(obs[6:12, [roll, pitch]] == 0.0)
