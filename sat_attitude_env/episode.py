@@ -114,8 +114,6 @@ class EpisodeState:
         sat: ``(n, N_SAT)`` each satellite's (possibly randomised)
             parameters, its faults included.
         noise: the sensors' :class:`~sat_attitude_env.sensors.NoiseBlocks`.
-        held: ``(n, 2)`` the last valid earth-sensor reading (roll, pitch),
-            rad: what an outage reports.
     """
 
     x: np.ndarray
@@ -125,13 +123,12 @@ class EpisodeState:
     last_action: np.ndarray
     sat: np.ndarray
     noise: NoiseBlocks
-    held: np.ndarray
 
     @classmethod
     def empty(cls, params: EpisodeParams, n: int) -> "EpisodeState":
         return cls(np.zeros((n, 10)), np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n),
                    np.zeros((n, 6)), np.zeros((n, N_SAT)),
-                   NoiseBlocks(n, params.layout.noise_groups(params.config)), np.zeros((n, 2)))
+                   NoiseBlocks(n, params.layout.noise_groups(params.config)))
 
     @property
     def num_envs(self) -> int:
@@ -156,7 +153,6 @@ class EpisodeState:
         self.worst[index] = 0.0
         self.last_action[index] = 0.0
         self.sat[index] = episode.sat
-        self.held[index] = 0.0
         seed = self.noise.restart(index, rng)
         if config.has_faults:
             draw_faults(fault_streams(seed), config, episode.time, self.sat[index])
@@ -201,7 +197,7 @@ def first_bad_action(action, mode):
 
 
 @njit(cache=True)
-def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, held, phys, igrf, task, standin,
+def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, phys, igrf, task, standin,
                   action, mode, obs, truth, reward, flags):
     bad = first_bad_action(action, mode)
     if bad >= 0:
@@ -238,7 +234,7 @@ def _episode_step(x, t0, steps, worst, last_action, sat, noise, noise_position, 
                 dipole[k] = 0.0
         finite = state_valid(x, i)
         p = noise_position[i]
-        measure(i, x, t0[i] + steps[i] * dt, sat, phys, igrf, task, noise, p, last_action, held, obs, truth)
+        measure(i, x, t0[i] + steps[i] * dt, sat, phys, igrf, task, noise, p, last_action, obs, truth)
         noise_position[i] = p + 1
         if p + 1 >= block:
             exhausted += 1
@@ -310,7 +306,7 @@ def episode_step(params: EpisodeParams, state: EpisodeState, action: np.ndarray,
     noise = state.noise
     return run_step(_episode_step, state, params.obs_dim, N_TRUTH, action, (
         state.x, state.t0, state.steps, state.worst, state.last_action, state.sat, noise.buffer, noise.position,
-        state.held, params.phys, params.igrf, params.task, params.standin, action, mode))
+        params.phys, params.igrf, params.task, params.standin, action, mode))
 
 
 class EarthPointingTask:

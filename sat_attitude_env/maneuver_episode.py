@@ -35,7 +35,7 @@ from .frames import dcm_components, nadir_angles
 from .maneuver import (HOLD, MAX_SLEWS, PLAN_COLUMNS, ManeuverConfig, ManeuverPlan, desired_dcm_components,
                        desired_rate, draw_plan, plan_motion_of)
 from .observation import DESIRED_NAMES, N_TRUTH, TRUTH, VALID_NAME, ObservationLayout, in_outage, measure
-from .params import (P_CONTROL_PERIOD, P_FAULTS, P_ORBIT_RATE, S_BIAS, T_ATTITUDE_LIMIT,
+from .params import (P_CONTROL_PERIOD, P_FAULTS, P_ORBIT_RATE, S_BIAS, S_HELD_READING, T_ATTITUDE_LIMIT,
                      T_EPISODE_STEPS, T_SENSOR_RANGE, T_SETTLE_TIME)
 from .task import RESET_OPTIONS, draw_episode, out_of_bounds, reward_terms, validate_options
 
@@ -156,7 +156,7 @@ class ManeuverState:
 
 
 @njit(cache=True)
-def _maneuver_step(x, t0, steps, worst, judged, last_action, sat, noise, noise_position, held, phys, igrf, task,
+def _maneuver_step(x, t0, steps, worst, judged, last_action, sat, noise, noise_position, phys, igrf, task,
                    mtask, standin, placement, columns, plans, action, mode, scratch, obs, truth, reward, flags):
     bad = first_bad_action(action, mode)
     if bad >= 0:
@@ -200,8 +200,8 @@ def _maneuver_step(x, t0, steps, worst, judged, last_action, sat, noise, noise_p
         finite = state_valid(x, i)
         elapsed = steps[i] * dt
         p = noise_position[i]
-        held_roll, held_pitch = held[i, 0], held[i, 1]
-        measure(i, x, t0[i] + elapsed, sat, phys, igrf, task, noise, p, last_action, held, scratch, truth)
+        held_roll, held_pitch = sat[i, S_HELD_READING], sat[i, S_HELD_READING + 1]
+        measure(i, x, t0[i] + elapsed, sat, phys, igrf, task, noise, p, last_action, scratch, truth)
         noise_position[i] = p + 1
         if p + 1 >= block:
             exhausted += 1
@@ -246,7 +246,7 @@ def _maneuver_step(x, t0, steps, worst, judged, last_action, sat, noise, noise_p
         else:
             obs[i, placement[0]] = obs[i, placement[1]] = obs[i, valid_column] = 0.0
             # Out of view is no reading: an outage holds the last one in view.
-            held[i, 0], held[i, 1] = held_roll, held_pitch
+            sat[i, S_HELD_READING], sat[i, S_HELD_READING + 1] = held_roll, held_pitch
         for k in range(9):
             obs[i, desired_column + k] = m[k]
         if not finite:
@@ -292,7 +292,7 @@ def maneuver_step(params: ManeuverParams, state: ManeuverState, action: np.ndarr
     noise = st.noise
     return run_step(_maneuver_step, state, params.obs_dim, N_MANEUVER_TRUTH, action, (
         st.x, st.t0, st.steps, st.worst, state.judged, st.last_action, st.sat, noise.buffer, noise.position,
-        st.held, ep.phys, ep.igrf, ep.task, params.mtask, params.standin, params.placement, params.columns, state.plans,
+        ep.phys, ep.igrf, ep.task, params.mtask, params.standin, params.placement, params.columns, state.plans,
         action, mode, state.scratch))
 
 

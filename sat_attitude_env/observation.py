@@ -19,7 +19,7 @@ from .field import true_field
 from .frames import attitude_and_nadir_angles, dcm_components
 from .maneuver import MAX_DESIRED_ACCELERATION, MAX_DESIRED_RATE
 from .params import (P_DISTURBANCE, P_FAULTS, P_MAX_WHEEL_MOMENTUM, P_ORBIT_RATE, S_BIAS, S_FAILED_WHEEL,
-                     S_FAILURE_TIME, S_OUTAGE_COUNT, S_OUTAGES, S_SENSOR_BIAS, S_SENSOR_SIGMA, S_TACHOMETER_BIAS,
+                     S_FAILURE_TIME, S_HELD_READING, S_OUTAGE_COUNT, S_OUTAGES, S_SENSOR_BIAS, S_SENSOR_SIGMA, S_TACHOMETER_BIAS,
                      S_TACHOMETER_GAIN, T_FIELD_RANGE, T_FULL_STATE, T_LAST_ACTION, T_MAGNETOMETER,
                      T_MAGNETOMETER_SIGMA, T_SENSOR_RANGE, T_TACHOMETER_SIGMA, T_VALIDITY, task_array)
 from .sensors import earth_sensor
@@ -220,7 +220,7 @@ def wheel_failed(sat, i, wheel, t):
 
 
 @njit(cache=True)
-def measure(i, x, t, sat, phys, igrf, task, noise, p, last_action, held, obs, truth):
+def measure(i, x, t, sat, phys, igrf, task, noise, p, last_action, obs, truth):
     """Measure satellite ``i`` of a batch at time ``t`` (s): its observation
     into ``obs[i]`` and its truth into ``truth[i]`` (the :data:`TRUTH`
     columns ``attitude``, ``body_rate``, ``wheel_momentum``,
@@ -230,9 +230,10 @@ def measure(i, x, t, sat, phys, igrf, task, noise, p, last_action, held, obs, tr
     satellites' parameter rows, ``igrf`` the IGRF model or ``None``; ``noise[p, i]`` is the satellite's row of
     standard-normal draws in the order of
     :meth:`ObservationLayout.noise_groups`; ``last_action[i]`` its previous
-    clipped action, ``held[i]`` its last valid earth-sensor reading
-    (updated here).  With faults (``phys[P_FAULTS]``) the readings carry
-    their biases and scale errors, an outage reports ``held[i]``, and the
+    clipped action.  ``sat[i, S_HELD_READING:]`` keeps its last valid
+    earth-sensor reading (updated here).  With faults (``phys[P_FAULTS]``)
+    the readings carry their biases and scale errors, an outage reports the
+    held reading, and the
     validity flags are written (docs/faults.md).  Every observed component
     saturates at its sensor's range, so it lies in the observation space.  (Whole arrays and an index
     rather than row views: a view costs reference counting in compiled
@@ -269,9 +270,9 @@ def measure(i, x, t, sat, phys, igrf, task, noise, p, last_action, held, obs, tr
         sensor_valid = not in_outage(sat, i, t)
     if sensor_valid:
         obs[i, 0], obs[i, 1] = earth_sensor(nadir_roll, nadir_pitch, noise[p, i, 0], noise[p, i, 1], sigma, r)
-        held[i, 0], held[i, 1] = obs[i, 0], obs[i, 1]
+        sat[i, S_HELD_READING], sat[i, S_HELD_READING + 1] = obs[i, 0], obs[i, 1]
     else:
-        obs[i, 0], obs[i, 1] = held[i, 0], held[i, 1]
+        obs[i, 0], obs[i, 1] = sat[i, S_HELD_READING], sat[i, S_HELD_READING + 1]
     k = 2
     yaw_m = 0.0
     if task[T_FULL_STATE] != 0.0:

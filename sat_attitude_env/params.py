@@ -58,7 +58,12 @@ S_TACHOMETER_GAIN = 35  # 1 + scale error (3)
 S_RESIDUAL_DIPOLE = 38  # body axes, A m^2 (3)
 S_OUTAGE_COUNT = 41
 S_OUTAGES = 42  # (start, end) pairs, s since the ascending node, MAX_OUTAGES of them
-N_SAT = S_OUTAGES + 2 * MAX_OUTAGES
+# The last valid earth-sensor reading (roll, pitch), rad: what an outage
+# reports.  Episode state, not a parameter: it lives in the row because one
+# more array argument to the compiled measurement costs its per-satellite
+# call ~10 % (reference counting).
+S_HELD_READING = S_OUTAGES + 2 * MAX_OUTAGES
+N_SAT = S_HELD_READING + 2
 
 # Entries of the shared ``phys`` array.
 P_ORBIT_RATE = 0  # Omega, rad/s
