@@ -636,6 +636,15 @@ class LQGBaseline(Controller):
             "pitch_rate_estimate": z[:, 5].copy(), "disturbance_estimate": dist,
         }
 
+    def yaw_estimate(self) -> np.ndarray:
+        """The current yaw estimates, ``(n,)`` rad, without a copy: a
+        read-only view of the filter state, valid until the next
+        :meth:`act` or :meth:`reset` (``diagnostics()["yaw_estimate"]`` is
+        the copy)."""
+        view = self._z[:, 0]
+        view.flags.writeable = False
+        return view
+
     def _act(self, obs: np.ndarray) -> np.ndarray:
         action = np.empty((obs.shape[0], 6), dtype=np.float32)
         lqg_step(obs, self._z, self._torque, self._step_counts, self._predicted_momentum, *self._arrays,

@@ -303,3 +303,17 @@ def test_set_executed_wheel_action_refuses_bad_input():
         policy.set_executed_wheel_action(np.zeros((2, 6)))
     with pytest.raises(ValueError, match="finite"):
         policy.set_executed_wheel_action(np.array([[0.0, np.nan, 0.0], [0.0, 0.0, 0.0]]))
+
+
+def test_yaw_estimate_is_a_read_only_view_of_the_diagnostics_yaw():
+    from sat_attitude_env import EarthPointingEnv
+
+    env, policy = EarthPointingEnv(), LQGBaseline()
+    obs, _ = env.reset(seed=1)
+    policy.reset()
+    for _ in range(30):
+        obs, *_ = env.step(policy.act(obs))
+    view = policy.yaw_estimate()
+    np.testing.assert_array_equal(view, policy.diagnostics()["yaw_estimate"])
+    with pytest.raises(ValueError):
+        view[0] = 1.0
