@@ -143,7 +143,7 @@ _NEEDED = SENSOR_NAMES + WHEEL_NAMES + PHASE_NAMES
 #: validity flags', -1 when absent), limits, the removal law and the onboard
 #: field model (SI units).
 KernelParams = namedtuple("KernelParams", [
-    "i_roll", "i_pitch", "i_h1", "i_h2", "i_h3", "i_h", "i_cos_u", "i_sin_u", "i_valid", "i_wheel_valid",
+    "i_roll", "i_pitch", "i_h", "i_cos_u", "i_sin_u", "i_valid", "i_wheel_valid",
     "removal", "removal_time_constant", "field_strength", "sin_inc", "cos_inc",
     "bias_momentum", "max_wheel_torque", "max_wheel_momentum", "max_dipole", "dt",
 ])
@@ -453,7 +453,7 @@ def lqg_step(obs, z, torque_prev, steps, predicted_momentum, transition, torque_
     failed = np.zeros(3, dtype=np.bool_)
     for i in range(obs.shape[0]):
         zi = z[i]
-        h1, h2, h3 = obs[i, p.i_h1], obs[i, p.i_h2], obs[i, p.i_h3]
+        h1, h2, h3 = obs[i, p.i_h[0]], obs[i, p.i_h[1]], obs[i, p.i_h[2]]
         dh[0], dh[1], dh[2] = h1, h2, h3 - p.bias_momentum
         any_failed = False
         for a in range(3):
@@ -594,8 +594,7 @@ class LQGBaseline(Controller):
         self._tracks_wheels = max(i_wheel_valid) >= 0
         inclination = math.radians(cfg.inclination_deg)
         self._params = KernelParams(
-            i_roll=ix["roll_measured"], i_pitch=ix["pitch_measured"], i_h1=ix["wheel_momentum_1"],
-            i_h2=ix["wheel_momentum_2"], i_h3=ix["wheel_momentum_3"],
+            i_roll=ix["roll_measured"], i_pitch=ix["pitch_measured"],
             i_h=(ix["wheel_momentum_1"], ix["wheel_momentum_2"], ix["wheel_momentum_3"]),
             i_cos_u=ix["cos_orbit_phase"], i_sin_u=ix["sin_orbit_phase"], i_valid=i_valid,
             i_wheel_valid=i_wheel_valid, removal=momentum_removal,

@@ -69,7 +69,7 @@ from .paper_method import (decoupling_torque, ROLL, ROLL_RATE, ROLL_ACCELERATION
                            P_SIN_INC, P_COS_INC, P_BIAS_MOMENTUM, P_MAX_WHEEL_TORQUE, P_MAX_WHEEL_MOMENTUM,
                            P_MAX_DIPOLE, P_DT, P_FEEDFORWARD, P_I_EARTH_VALID, P_I_WHEEL_VALID, PARAMS_SIZE,
                            PREDICTED_MOMENTUM, body_field, linear_coefficients_at, clip, removal_dipole,
-                           takeover_dipole, write_action)
+                           roll_rate_yaw_torque, takeover_dipole, write_action)
 from .observers import (RATE_FILTERS, RateFilter, pseudo_yaw_rate, rate_filter_update,
                         steady_state_yaw_rate, yaw_observer_update)
 
@@ -196,7 +196,8 @@ def controller_step(obs, state, p, action):
         # diverges over orbits (tests/test_baselines_faults.py).
         gyroscopic1 = 0.0
         if failed1 or failed2:
-            gyroscopic1 = -((p[P_INERTIA_3] - p[P_INERTIA_1] - p[P_INERTIA_2]) * p[P_ORBIT_RATE] + h3) * roll_rate
+            gyroscopic1 = roll_rate_yaw_torque(roll_rate, h3, (p[P_INERTIA_1], p[P_INERTIA_2], p[P_INERTIA_3]),
+                                               p[P_ORBIT_RATE])
             hd1 -= gyroscopic1
 
         # Magnetic momentum removal with the onboard (non-tilted dipole)

@@ -11,8 +11,19 @@ from __future__ import annotations
 
 from numba import njit
 
-__all__ = ["decoupling_torque", "linear_coefficients_at", "clip", "write_action", "removal_dipole", "body_field",
-           "saturate_dipole", "takeover_dipole", "STATE_SIZE", "PARAMS_SIZE", "YAW_SOURCES"]
+__all__ = ["decoupling_torque", "linear_coefficients_at", "clip", "write_action", "removal_dipole",
+           "roll_rate_yaw_torque", "body_field", "saturate_dipole", "takeover_dipole", "STATE_SIZE", "PARAMS_SIZE",
+           "YAW_SOURCES"]
+
+
+@njit(cache=True)
+def roll_rate_yaw_torque(roll_rate, pitch_momentum, inertia, orbit_rate):
+    """The roll-rate gyroscopic term of the linearised yaw equation that the
+    decoupling cancels, ``-[(C - A - B) Omega + H] psi2_dot`` (N m):
+    ``roll_rate`` rad/s, ``pitch_momentum`` ``H`` N m s, ``inertia``
+    ``(A, B, C)`` kg m^2, ``orbit_rate`` rad/s.  Scalars; compiled."""
+    a, b, c = inertia
+    return -((c - a - b) * orbit_rate + pitch_momentum) * roll_rate
 
 
 @njit(cache=True)
@@ -31,10 +42,9 @@ def decoupling_torque(roll, roll_rate, pitch_rate, wheel_momentum, inertia, orbi
     ``(A, B, C)`` kg m^2 (nominal), ``orbit_rate`` rad/s.  Scalars (the
     momenta and inertia as triples); compiled.
     """
-    a, b, c = inertia
     h1, h2, h3 = wheel_momentum
     w = orbit_rate
-    return (-((c - a - b) * w + h3) * roll_rate + h2 * (w + pitch_rate),
+    return (roll_rate_yaw_torque(roll_rate, h3, inertia, w) + h2 * (w + pitch_rate),
             -h1 * (w + pitch_rate),
             w * h2 * roll + h1 * roll_rate)
 

@@ -19,8 +19,8 @@ from .field import true_field
 from .frames import attitude_and_nadir_angles, dcm_components
 from .maneuver import MAX_DESIRED_ACCELERATION, MAX_DESIRED_RATE
 from .params import (P_DISTURBANCE, P_FAULTS, P_MAX_WHEEL_MOMENTUM, P_ORBIT_RATE, S_BIAS, S_FAILED_WHEEL,
-                     S_FAILURE_TIME, S_HELD_READING, S_OUTAGE_COUNT, S_OUTAGES, S_SENSOR_BIAS, S_SENSOR_SIGMA, S_TACHOMETER_BIAS,
-                     S_TACHOMETER_GAIN, T_FIELD_RANGE, T_FULL_STATE, T_LAST_ACTION, T_MAGNETOMETER,
+                     S_FAILURE_TIME, S_HELD_READING, S_OUTAGE_COUNT, S_OUTAGES, S_SENSOR_BIAS, S_SENSOR_SIGMA,
+                     S_TACHOMETER_BIAS, S_TACHOMETER_GAIN, T_FIELD_RANGE, T_FULL_STATE, T_LAST_ACTION, T_MAGNETOMETER,
                      T_MAGNETOMETER_SIGMA, T_SENSOR_RANGE, T_TACHOMETER_SIGMA, T_VALIDITY, task_array)
 from .sensors import earth_sensor
 from .torques import disturbance_torque
@@ -233,9 +233,9 @@ def measure(i, x, t, sat, phys, igrf, task, noise, p, last_action, obs, truth):
     clipped action.  ``sat[i, S_HELD_READING:]`` keeps its last valid
     earth-sensor reading (updated here).  With faults (``phys[P_FAULTS]``)
     the readings carry their biases and scale errors, an outage reports the
-    held reading, and the
-    validity flags are written (docs/faults.md).  Every observed component
-    saturates at its sensor's range, so it lies in the observation space.  (Whole arrays and an index
+    held reading, and the validity flags are written (docs/faults.md).
+    Every observed component saturates at its sensor's range, so it lies in
+    the observation space.  (Whole arrays and an index
     rather than row views: a view costs reference counting in compiled
     code, as much as the measurement itself.)
     """

@@ -24,8 +24,8 @@ from .config import EARTH_ROTATION_RATE, SatelliteConfig
 from .faults import MAX_OUTAGES
 from .igrf import earth_rotation_angle, igrf_model
 
-__all__ = ["FIELD_MODEL_CODES", "PhysicsParams", "describe_faults", "describe_satellite", "igrf_array", "params_from_config",
-           "satellite_row", "shared_physics", "task_array"]
+__all__ = ["FIELD_MODEL_CODES", "PhysicsParams", "describe_faults", "describe_satellite", "igrf_array",
+           "params_from_config", "satellite_row", "shared_physics", "task_array"]
 
 #: ``SatelliteConfig.magnetic_field`` values in the order of their code ``phys[P_FIELD_MODEL]`` (0: no field).
 FIELD_MODEL_CODES = (None, "dipole", "tilted_dipole", "igrf")

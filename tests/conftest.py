@@ -5,10 +5,15 @@ determinism tests for free.  What a task needs for short episodes (so that
 autoreset is exercised) and its extra configurations go in :data:`CASES`."""
 
 import importlib.util
+import json
 import math
+import os
+import subprocess
+import sys
 from dataclasses import dataclass, field
 
 import gymnasium as gym
+import numpy as np
 import pytest
 
 import sat_attitude_env
@@ -109,3 +114,16 @@ def pytest_generate_tests(metafunc):
                 params.append(pytest.param((case, kwargs), marks=marks))
                 ids.append(f"{env_id.split('/')[-1]}-{k}")
         metafunc.parametrize("task_variant", params, ids=ids)
+
+
+@pytest.fixture
+def printed_array():
+    """``run(code, jit_off)``: the array a Python snippet prints as JSON, run
+    in a fresh interpreter with the kernels compiled or, with ``jit_off``,
+    as the plain Python they are written in (``NUMBA_DISABLE_JIT=1``)."""
+    def run(code: str, jit_off: bool) -> np.ndarray:
+        env_vars = dict(os.environ, NUMBA_DISABLE_JIT="1" if jit_off else "0")
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                             env=env_vars)
+        return np.array(json.loads(out.stdout))
+    return run

@@ -266,7 +266,7 @@ def test_info_keys_select_what_info_holds():
             EarthPointingEnv(info_keys=bad)
 
 
-def test_kernels_run_as_plain_python():
+def test_kernels_run_as_plain_python(printed_array):
     # NUMBA_DISABLE_JIT=1 runs the kernels as the Python they are written
     # in: same numbers (to libm's last bit) on a short case.
     code = (
@@ -277,18 +277,7 @@ def test_kernels_run_as_plain_python():
         "rows = [np.r_[o, i['attitude']] for o, _, _, _, i in (env.step(np.full(6, 0.02)) for _ in range(20))]\n"
         "print(json.dumps(np.array(rows).tolist()))\n"
     )
-    import json
-    import os
-    import subprocess
-    import sys
-
-    def run(jit_off):
-        env_vars = dict(os.environ, NUMBA_DISABLE_JIT="1" if jit_off else "0")
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                             env=env_vars)
-        return np.array(json.loads(out.stdout))
-
-    np.testing.assert_allclose(run(True), run(False), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(printed_array(code, True), printed_array(code, False), rtol=1e-12, atol=1e-15)
 
 
 def test_igrf_field_is_the_igrf_along_the_orbit():

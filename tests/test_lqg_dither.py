@@ -119,14 +119,9 @@ def test_the_limits_command_refuses_mixed_active_sensing_flags(capsys):
     assert "--fragility flies the scenario's satellite" in capsys.readouterr().err
 
 
-def test_the_kernel_runs_as_plain_python():
+def test_the_kernel_runs_as_plain_python(printed_array):
     # NUMBA_DISABLE_JIT=1 runs dither_step as the Python it is written in:
     # the same actions and filter state on a short closed loop.
-    import json
-    import os
-    import subprocess
-    import sys
-
     code = (
         "import json, numpy as np\n"
         "from baselines.lqg_dither import LQGDitherBaseline\n"
@@ -142,9 +137,4 @@ def test_the_kernel_runs_as_plain_python():
         "print(json.dumps(np.array(rows).tolist()))\n"
     )
 
-    def run(jit_off):
-        env_vars = dict(os.environ, NUMBA_DISABLE_JIT="1" if jit_off else "0")
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env_vars)
-        return np.array(json.loads(out.stdout))
-
-    np.testing.assert_allclose(run(True), run(False), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(printed_array(code, True), printed_array(code, False), rtol=1e-9, atol=1e-12)

@@ -3,11 +3,7 @@ the environment on top of them, and the physics facts its sizing and
 documentation rest on."""
 
 import dataclasses
-import json
 import math
-import os
-import subprocess
-import sys
 
 import gymnasium as gym
 import numpy as np
@@ -435,7 +431,7 @@ def test_vector_env_plan_option_applies_to_every_episode():
     assert plan not in venv.plans
 
 
-def test_kernels_run_as_plain_python():
+def test_kernels_run_as_plain_python(printed_array):
     code = (
         "import json, numpy as np, sat_attitude_env\n"
         "from sat_attitude_env.maneuver import ManeuverConfig\n"
@@ -445,12 +441,7 @@ def test_kernels_run_as_plain_python():
         "rows = [np.r_[o, i['tracking_error']] for o, _, _, _, i in (env.step(np.full(6, 0.02)) for _ in range(30))]\n"
         "print(json.dumps(np.array(rows).tolist()))\n"
     )
-    def run(jit_off):
-        env_vars = dict(os.environ, NUMBA_DISABLE_JIT="1" if jit_off else "0")
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env_vars)
-        return np.array(json.loads(out.stdout))
-
-    np.testing.assert_allclose(run(True), run(False), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(printed_array(code, True), printed_array(code, False), rtol=1e-12, atol=1e-15)
 
 
 # Physics facts the sizing rule and docs/physics.md rest on, checked with the simulator
